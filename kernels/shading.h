@@ -44,10 +44,15 @@ inline float3 unoccluded_contribution(const ShadingPoint *s, float3 x, float3 nx
     return s->albedo * INV_PI * I * (cos_p * cos_x / fmax(d2, dmin2));
 }
 
-/* 1 when the segment between s (lifted by eps along its normal) and x (lifted along nx) is free. */
+/* 1 when the segment between s (lifted by eps along its normal) and x (lifted along nx) is free.
+ * Built with -DWSPD_CL_SKIP_SHADOW_RAYS every light counts as visible and no ray is traced: the
+ * benchmark's measure of how much of a method's render time its shadow rays take. */
 inline int visible(const ShadingPoint *s, float3 x, float3 nx, float eps,
                    __global const float4 *nodes, __global const float4 *tris)
 {
+#ifdef WSPD_CL_SKIP_SHADOW_RAYS
+    return 1;
+#endif
     float3 o = s->pos + eps * s->normal;
     float3 w = (x + eps * nx) - o;
     float len = length(w);

@@ -1,43 +1,124 @@
-"""Charts of the method figures (matplotlib, Agg): error against render time, one panel a scene."""
+"""Charts of the benchmark records (matplotlib, Agg, PNG): error against cost per scene, cost
+against the VPL count, and heat maps of clusters and error per pixel."""
 from __future__ import annotations
 
 from pathlib import Path
 
-MARKERS = {"lightcuts": "o", "wspd": "s", "octree-cut": "^"}
+import numpy as np
+
+COLOURS = {"brute": "grey", "lightcuts": "C0", "wspd": "C1", "octree-cut": "C2"}
+MARKERS = {"brute": "x", "lightcuts": "o", "wspd": "s", "octree-cut": "^"}
+LABELS = {"render_s": "render seconds (shading: query or cut + shadow rays)",
+          "shadow_rays_per_pixel": "shadow rays per pixel", "rel_rmse": "relative RMSE",
+          "rel_err_p99": "p99 per-pixel relative error", "build_s": "structure build seconds"}
 
 
-def error_time_chart(render_rows: list[dict], path: str | Path, metric: str = "rel_rmse") -> None:
-    """Relative RMSE (or another row key) against render seconds, log-log, one line per method,
-    points labelled with their knob; brute force's time as a vertical line."""
+def _figure(panels: int, width: float = 5.5, height: float = 4.5):
     import matplotlib
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
+    fig = Figure(figsize=(width * panels, height), dpi=100)
+    return fig, [fig.add_subplot(1, panels, k + 1) for k in range(panels)]
 
-    scenes = list(dict.fromkeys(r["scene"] for r in render_rows))
-    fig = Figure(figsize=(5.5 * len(scenes), 4.5), dpi=100)
-    for k, scene in enumerate(scenes):
-        ax = fig.add_subplot(1, len(scenes), k + 1)
-        rows = [r for r in render_rows if r["scene"] == scene]
+
+def _panel_key(r: dict) -> tuple:
+    return (r["scene"], r["vpls"], r["resolution"])
+
+
+def error_chart(records: list[dict], path: str | Path, y: str = "rel_rmse", x: str = "render_s") -> None:
+    """y (an error) against x (a cost) for the knob-sweep records, log-log, one panel per scene
+    and VPL count, one line per method with each point labelled with its knob; brute force's x as
+    a vertical line (its error is 0)."""
+    panels = list(dict.fromkeys(_panel_key(r) for r in records))
+    fig, axes = _figure(len(panels))
+    for ax, key in zip(axes, panels):
+        rows = [r for r in records if _panel_key(r) == key]
         for r in rows:
             if r["method"] == "brute":
-                ax.axvline(r["render_s"], color="grey", ls="--", lw=1)
-                ax.text(r["render_s"], 0.98, " brute", transform=ax.get_xaxis_transform(),
-                        va="top", fontsize=8, color="grey")
-        for method, marker in MARKERS.items():
-            pts = sorted((r["render_s"], r[metric], r["knob"]) for r in rows if r["method"] == method)
+                ax.axvline(r[x], color=COLOURS["brute"], ls="--", lw=1)
+                ax.text(r[x], 0.98, " brute", transform=ax.get_xaxis_transform(), va="top",
+                        fontsize=8, color=COLOURS["brute"])
+        for method in dict.fromkeys(r["method"] for r in rows if r["method"] != "brute"):
+            pts = sorted((r[x], r[y], r["knob"]) for r in rows if r["method"] == method and r[y] > 0)
             if not pts:
                 continue
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker=marker, label=method)
-            for x, y, knob in pts:
-                ax.annotate(f"{knob:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        first = rows[0]
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker=MARKERS.get(method, "o"),
+                    color=COLOURS.get(method), label=method)
+            for px, py, knob in pts:
+                ax.annotate(f"{knob:g}", (px, py), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("render seconds (shading only)")
-        ax.set_ylabel({"rel_rmse": "relative RMSE", "p99_rel_error": "p99 per-pixel relative error"}
-                      .get(metric, metric))
-        ax.set_title(f"{scene}: {first['vpls']} VPLs, {first['resolution'][0]}x{first['resolution'][1]}")
+        ax.set_xlabel(LABELS.get(x, x))
+        ax.set_ylabel(LABELS.get(y, y))
+        ax.set_title(f"{key[0]}: {key[1]} VPLs, {key[2]}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, format="png")
+
+
+def growth_chart(records: list[dict], path: str | Path) -> None:
+    """Render seconds (solid) and structure build seconds (dashed) against the VPL count, log-log,
+    one panel per scene, one colour per method (growth-sweep records, each method at its
+    default)."""
+    scenes = list(dict.fromkeys(r["scene"] for r in records))
+    fig, axes = _figure(len(scenes))
+    for ax, scene in zip(axes, scenes):
+        rows = [r for r in records if r["scene"] == scene]
+        for method in dict.fromkeys(r["method"] for r in rows):
+            pts = sorted((r["vpls"], r["render_s"], r["build_s"]) for r in rows if r["method"] == method)
+            n = [p[0] for p in pts]
+            ax.plot(n, [p[1] for p in pts], marker=MARKERS.get(method, "o"),
+                    color=COLOURS.get(method), label=f"{method} render")
+            if any(p[2] > 0 for p in pts):
+                ax.plot(n, [p[2] for p in pts], ls="--", marker=MARKERS.get(method, "o"),
+                        mfc="none", color=COLOURS.get(method), label=f"{method} build")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("VPLs")
+        ax.set_ylabel("seconds")
+        ax.set_title(f"{scene}: cost against VPL count ({rows[0]['resolution']} pixels)", fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+
+
+def heatmap_grid(path: str | Path, title: str, reference: np.ndarray, maps: list) -> None:
+    """One scene: the brute-force image, then per method (bench.DefaultMaps) its image, its
+    clusters per pixel and its relative error per pixel, each map with a colour bar."""
+    from matplotlib.colors import LogNorm
+
+    from .image import tonemap_srgb8
+    from .metrics import LUMINANCE
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    lum = reference @ LUMINANCE
+    exposure = -np.log2(max(float(np.percentile(lum, 99)), 1e-30))
+    fig = Figure(figsize=(3.6 * (len(maps) + 1), 9.6), dpi=100)
+    grid = fig.add_gridspec(3, len(maps) + 1)
+    ax = fig.add_subplot(grid[0, 0])
+    ax.imshow(tonemap_srgb8(reference, exposure), interpolation="nearest")
+    ax.set_title("brute force", fontsize=9)
+    ax.set_axis_off()
+    errors = np.concatenate([m.error.ravel() for m in maps]) if maps else np.ones(1)
+    lo, hi = max(float(np.percentile(errors, 1)), 1e-5), max(float(errors.max()), 1e-4)
+    for col, m in enumerate(maps, start=1):
+        knob = "" if m.knob is None else f" {m.knob:g}"
+        cells = [(m.image, None, "image"), (m.clusters, None, "clusters per pixel"),
+                 (m.error, LogNorm(lo, max(hi, lo * 10)), "relative error")]
+        for row, (values, norm, label) in enumerate(cells):
+            ax = fig.add_subplot(grid[row, col])
+            ax.set_axis_off()
+            if row == 0:
+                ax.imshow(tonemap_srgb8(values, exposure), interpolation="nearest")
+                ax.set_title(f"{m.method}{knob}", fontsize=9)
+                continue
+            im = ax.imshow(np.maximum(values, lo) if norm else values, cmap="inferno",
+                           norm=norm, interpolation="nearest")
+            fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04)
+    fig.suptitle(title, fontsize=11)
+    fig.savefig(path, format="png", bbox_inches="tight")

@@ -76,6 +76,28 @@ def _float_range(low: float, strict: bool):
 _nonneg_float, _positive_float = _float_range(0.0, strict=False), _float_range(0.0, strict=True)
 
 
+def _methods(text: str) -> tuple[str, ...]:
+    from .methods import METHOD_NAMES
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    unknown = [n for n in names if n not in METHOD_NAMES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown method '{','.join(unknown) or text}' "
+                                         f"(choose from {','.join(METHOD_NAMES)})")
+    return names
+
+
+def _bundled_scenes(command: str, names: tuple[str, ...]) -> list[str]:
+    bundled = Path(__file__).resolve().parent.parent / "scenes"
+    if not bundled.is_dir():
+        raise UserError(f"{command}: name the scene files (the bundled scenes are in a source "
+                        "checkout)")
+    return [str(bundled / f) for f in names]
+
+
+def _command_line(default: str) -> str:
+    return "wspd-cl " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("wspd-cl") else default
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .methods import METHOD_NAMES
     from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
@@ -146,35 +168,66 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also trace the same rays with Embree (pip install 'wspd-cl[peer]')")
     b.add_argument("--json", action="store_true", help="print the result as JSON")
 
-    w = sub.add_parser("bench-methods", help="measure the clustering methods' build cost, speed "
-                       "and error against brute force",
-                       description="Octree + WSPD build time, memory and pairs per VPL against the "
-                       "number of VPLs and eps, and light-tree build time; then brute, lightcuts, "
-                       "wspd and octree-cut on the same VPLs, with render time, clusters per pixel "
-                       "and errors against brute.")
-    w.add_argument("scenes", nargs="*", metavar="SCENE",
-                   help="scenes to render (default: the bundled cornell_box and sphere_hall)")
-    w.add_argument("--vpls", type=_positive_int, default=100_000, metavar="N",
-                   help="VPLs of the render comparison (default: 100000)")
-    w.add_argument("--resolution", type=_resolution, default=(64, 64), metavar="WxH",
-                   help="resolution of the render comparison (default: 64x64; brute force is slow)")
-    w.add_argument("--eps", type=_positive_float, nargs="+", default=[0.25, 0.5, 1.0],
-                   metavar="E", help="eps values of the render comparison (default: 0.25 0.5 1)")
-    w.add_argument("--error", type=_nonneg_float, nargs="+", default=[0.01, 0.02, 0.05],
-                   metavar="X", help="lightcuts error values of the render comparison "
-                   "(default: 0.01 0.02 0.05)")
-    w.add_argument("--max-cut", type=_positive_int, default=1000, metavar="K",
-                   help="lightcuts max cut of the render comparison (default: 1000)")
-    w.add_argument("--build-sizes", type=_positive_int, nargs="+",
-                   default=[10_000, 100_000, 1_000_000], metavar="N",
-                   help="VPL counts of the build measurements (default: 10000 100000 1000000)")
-    w.add_argument("--build-eps", type=_positive_float, nargs="+", default=[0.25, 0.5, 1.0, 2.0],
-                   metavar="E", help="eps values of the build measurements (default: 0.25 0.5 1 2)")
-    w.add_argument("--repeat", type=_positive_int, default=3, metavar="K",
-                   help="runs of each clustered render; the median is reported (default: 3)")
-    w.add_argument("-o", "--output", default="docs/methods-results.md", metavar="F.md",
+    bp = sub.add_parser("bench", help="speed against accuracy of every method on the same inputs "
+                        "-> docs/results.md", description="Per scene: one VPL set for every method, "
+                        "a brute-force reference (cached on disk), each method's knob swept from "
+                        "almost brute force to very coarse (eps of wspd / octree-cut, error of "
+                        "lightcuts), then the cost against the number of VPLs at the defaults and "
+                        "the shadow-ray peer (Embree, when installed). Writes the results page with "
+                        "charts, and every run as CSV and JSON in the folder beside it. Full run: "
+                        "about 30 minutes on 2 cores; --quick: about a minute.")
+    bp.add_argument("scenes", nargs="*", metavar="SCENE", help="scenes (default: the bundled "
+                    "cornell_box, sphere_hall and lamp_city)")
+    bp.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
+                    "(2000 VPLs, 24x24 pixels, 3 knob values, growth 500-8000 VPLs, one repeat); "
+                    "the other options override it")
+    bp.add_argument("--methods", type=_methods, metavar="LIST", help="comma list of "
+                    f"{','.join(METHOD_NAMES)} (default: all; brute force is always rendered, "
+                    "as the reference)")
+    bp.add_argument("--vpls", type=_positive_int, nargs="+", metavar="N",
+                    help="VPL counts of the knob sweeps (default: 100000)")
+    bp.add_argument("--resolution", type=_resolution, metavar="WxH",
+                    help="resolution of the knob sweeps (default: 64x64; brute force is slow)")
+    bp.add_argument("--eps", type=_positive_float, nargs="+", metavar="E",
+                    help="eps values of wspd and octree-cut (default: 0.2 0.35 0.5 1 2 4)")
+    bp.add_argument("--error", type=_nonneg_float, nargs="+", metavar="X",
+                    help="error values of lightcuts (default: 0.002 0.005 0.01 0.02 0.05 0.1 0.2)")
+    bp.add_argument("--max-cut", type=_positive_int, metavar="K",
+                    help=f"lightcuts max cut (default: {DEFAULT_MAX_CUT})")
+    bp.add_argument("--repeat", type=_positive_int, metavar="K",
+                    help="runs per setting, medians reported (default: 3)")
+    bp.add_argument("--growth-vpls", type=_nonneg_int, nargs="+", metavar="N",
+                    help="VPL counts of the cost-growth sweep at the defaults (default: 1000 10000 "
+                    "100000 1000000; 0: no growth sweep)")
+    bp.add_argument("--growth-resolution", type=_resolution, metavar="WxH",
+                    help="resolution of the growth sweep (default: 16x16)")
+    bp.add_argument("--peer-rays", type=_nonneg_int, metavar="R",
+                    help="rays of the Embree comparison per scene (default: 2097152; 0: none)")
+    bp.add_argument("-o", "--output", metavar="F.md", help="results page; charts, CSV and JSON go "
+                    "in the folder of the same name beside it (default: docs/results.md, with "
+                    "--quick bench-quick.md)")
+    bp.add_argument("--cache", metavar="DIR", help="folder of the cached brute-force references "
+                    "(default: $XDG_CACHE_HOME/wspd-cl/references or ~/.cache/wspd-cl/references)")
+    bp.add_argument("--no-cache", action="store_true", help="render every reference afresh and "
+                    "keep none")
+    bp.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`)")
+
+    w = sub.add_parser("bench-build", help="measure the build cost of the clustering structures",
+                       description="Octree + WSPD build time, peak memory and pairs per VPL against "
+                       "the number of VPLs and eps; light-tree build time and memory; the light-tree "
+                       "heuristic against the exact greedy build (cut sizes, error).")
+    w.add_argument("scene", nargs="?", metavar="SCENE",
+                   help="scene whose VPL sets are used (default: the bundled cornell_box)")
+    w.add_argument("--sizes", type=_positive_int, nargs="+", default=[10_000, 100_000, 1_000_000],
+                   metavar="N", help="VPL counts (default: 10000 100000 1000000)")
+    w.add_argument("--eps", type=_positive_float, nargs="+", default=[0.25, 0.5, 1.0, 2.0],
+                   metavar="E", help="eps values of the WSPD (default: 0.25 0.5 1 2)")
+    w.add_argument("--quality-vpls", type=_positive_int, default=2000, metavar="N",
+                   help="VPLs of the light-tree quality comparison (the exact build is O(n^2); "
+                   "default: 2000)")
+    w.add_argument("-o", "--output", default="docs/build-results.md", metavar="F.md",
                    help="markdown report; the measurements go beside it as .json "
-                   "(default: docs/methods-results.md)")
+                   "(default: docs/build-results.md)")
     w.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`)")
 
     c = sub.add_parser("compare", help="error metrics of an image against a reference",
@@ -300,38 +353,76 @@ def cmd_bench_rays(args) -> int:
     return 0
 
 
-def cmd_bench_methods(args) -> int:
-    from .bench_methods import build_figures, render_figures, tree_quality, write_report
+def cmd_bench_build(args) -> int:
+    from .bench_build import build_figures, tree_quality, write_report
     from .device import Device, select_device
     from .image import check_output_path
     from .scene import load_scene
 
     out = check_output_path(args.output, (".md",), "-o")
-    json_path = out.with_suffix(".json")
     info = select_device(args.device)
-    bundled = Path(__file__).resolve().parent.parent / "scenes"
-    if not args.scenes and not bundled.is_dir():
-        raise UserError("bench-methods: name the scene files (the bundled scenes are in a source "
-                        "checkout)")
-    scenes = args.scenes or [str(bundled / f) for f in ("cornell_box.toml", "sphere_hall.toml")]
-    loaded = [load_scene(s) for s in scenes]
+    scene = load_scene(args.scene or _bundled_scenes("bench-build", ("cornell_box.toml",))[0])
     device = Device.open(info)
 
     def say(msg):
         print(msg, file=sys.stderr, flush=True)
 
-    build_rows, tree_rows = build_figures(loaded[0], device, sorted(args.build_sizes),
-                                          args.build_eps, say)
-    quality_rows = tree_quality(loaded[0], device, min(2000, args.vpls), progress=say)
-    render_rows = []
-    for scene in loaded:
-        render_rows += render_figures(scene, device, args.vpls, args.resolution, args.eps,
-                                      args.error, args.max_cut, args.repeat, say)
-    command = "wspd-cl " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("wspd-cl") else \
-        "wspd-cl bench-methods"
-    write_report(out, json_path, build_rows, tree_rows, quality_rows, render_rows, device, command)
-    say(f"wrote {out} and {json_path}")
+    build_rows, tree_rows = build_figures(scene, device, sorted(args.sizes), args.eps, say)
+    quality_rows = tree_quality(scene, device, args.quality_vpls, progress=say)
+    write_report(out, out.with_suffix(".json"), build_rows, tree_rows, quality_rows, device,
+                 _command_line("wspd-cl bench-build"))
+    say(f"wrote {out} and {out.with_suffix('.json')}")
     return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import QUICK_PLAN, Bench, BenchPlan, ReferenceCache, plan_with
+    from .device import Device, select_device
+    from .image import check_output_path
+    from .results_page import write_results
+    from .scene import check_resolution, load_scene
+
+    out = check_output_path(args.output or ("bench-quick.md" if args.quick else "docs/results.md"),
+                            (".md",), "-o")
+    if out.with_suffix("").is_file():
+        raise UserError(f"-o {out}: {out.with_suffix('')} (the folder of its charts) is a file")
+    if args.cache and args.no_cache:
+        raise UserError("--cache and --no-cache exclude each other")
+    for option, res in (("--resolution", args.resolution), ("--growth-resolution",
+                                                             args.growth_resolution)):
+        if res:
+            check_resolution(res, option)
+    plan = plan_with(QUICK_PLAN if args.quick else BenchPlan(), methods=args.methods,
+                     vpls=_tuple(args.vpls), resolution=args.resolution, eps=_tuple(args.eps),
+                     errors=_tuple(args.error), max_cut=args.max_cut, repeat=args.repeat,
+                     growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
+                     growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
+    info = select_device(args.device)
+    scenes = [load_scene(s) for s in (args.scenes or _bundled_scenes(
+        "bench", ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml")))]
+    if len({s.name for s in scenes}) < len(scenes):
+        raise UserError("bench: two scenes have the same name")
+    cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
+
+    def say(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    import pyopencl as cl
+    try:
+        result = Bench(Device.open(info), plan, cache, say)(scenes)
+    except cl.Error as exc:
+        raise UserError(f"OpenCL error on {info.name}: {str(exc).splitlines()[0]}") from None
+    try:
+        paths = write_results(out, result, _command_line("wspd-cl bench"))
+    except OSError as exc:
+        raise UserError(f"cannot write the results: {exc}") from None
+    say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "
+        f"({result.meta['bench_s'] / 60:.1f} minutes)")
+    return 0
+
+
+def _tuple(values):
+    return None if values is None else tuple(values)
 
 
 def cmd_compare(args) -> int:
@@ -403,7 +494,7 @@ def main(argv: list[str] | None = None) -> int:
     previous, warnings.showwarning = warnings.showwarning, _warning_line
     try:
         return {"render": cmd_render, "bench-rays": cmd_bench_rays,
-                "bench-methods": cmd_bench_methods, "compare": cmd_compare, "devices": cmd_devices}[args.command](args)
+                "bench": cmd_bench, "bench-build": cmd_bench_build, "compare": cmd_compare, "devices": cmd_devices}[args.command](args)
     except UserError as exc:
         print(f"wspd-cl: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -191,13 +191,14 @@ class Programs:
 
 
 class Device:
-    """A context with one profiling queue on its (first) device, and its Programs."""
+    """A context with one profiling queue on its (first) device, and its Programs (built with
+    the extra build options, e.g. ("-DWSPD_CL_SKIP_SHADOW_RAYS",))."""
 
-    def __init__(self, context: cl.Context):
+    def __init__(self, context: cl.Context, build_options: tuple[str, ...] = ()):
         self.context = context
         self.queue = cl.CommandQueue(context,
                                      properties=cl.command_queue_properties.PROFILING_ENABLE)
-        self.programs = Programs(context)
+        self.programs = Programs(context, build_options)
 
     @classmethod
     def open(cls, info: DeviceInfo) -> "Device":

@@ -1,26 +1,25 @@
-"""Figures of the clustering methods (`wspd-cl bench-methods`): build cost of the octree + WSPD
-(against the number of VPLs and epsilon) and of the light tree, and image error / speed of wspd,
-octree-cut and lightcuts against brute force on the same VPLs, BVH, clamp and device. Writes a
-markdown report and a JSON file of every measurement."""
+"""Build figures of the clustering structures (`wspd-cl bench-build`): build time, peak memory and
+size of the octree + WSPD (against the number of VPLs and epsilon) and of the light tree, and the
+light-tree heuristic against the exact greedy build. Writes a markdown report and a JSON file of
+every measurement. Speed against accuracy of the methods is `wspd-cl bench` (bench.py)."""
 from __future__ import annotations
 
 import json
 import platform
-import statistics
 import time
 import tracemalloc
 from pathlib import Path
 
-import numpy as np
 
 from .bvh import build_bvh
 from .device import Device
 from .device_scene import DeviceScene
 from .methods import make_method
 from .lighttree import build_light_tree
-from .metrics import relative_error_map, relative_rmse
+from .metrics import relative_rmse
 from .octree import build_octree
 from .render import render
+from .results_page import markdown_table
 from .scene import Scene
 from .vpl import generate_vpls
 from .wspd import wspd_pairs
@@ -85,23 +84,6 @@ def _reference(scene: Scene, device: Device, n_vpls: int, resolution):
     return common, render(scene, device, make_method("brute"), **common)
 
 
-def render_figures(scene: Scene, device: Device, n_vpls: int, resolution, eps_list, error_list,
-                   max_cut: int, repeats: int = 3, progress=print) -> list[dict]:
-    """brute (once), wspd / octree-cut at each eps and lightcuts at each error (median of
-    `repeats`) on one VPL set."""
-    common, ref = _reference(scene, device, n_vpls, resolution)
-    rows = [_row(scene, ref, ref, [ref.stats["render_s"]], None)]
-    progress(f"render {scene.name} brute: {ref.stats['render_s']:.1f} s")
-    runs_of = [("lightcuts", x, dict(error=x, max_cut=max_cut)) for x in error_list] + \
-        [(m, x, dict(eps=x)) for m in ("wspd", "octree-cut") for x in eps_list]
-    for method, knob, kw in runs_of:
-        runs = [render(scene, device, make_method(method, **kw), **common) for _ in range(repeats)]
-        rows.append(_row(scene, runs[0], ref, [r.stats["render_s"] for r in runs], knob))
-        progress(f"render {scene.name} {method} {knob}: {rows[-1]['render_s']:.2f} s, "
-                 f"rel. RMSE {rows[-1]['rel_rmse']:.4f}")
-    return rows
-
-
 def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(32, 32),
                  windows=(2, 8, 32), error: float = 0.02, progress=print) -> list[dict]:
     """The light-tree heuristic against the exact greedy agglomeration: build seconds, mean cut
@@ -127,91 +109,40 @@ def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(3
     return rows
 
 
-def _row(scene, result, ref, times, knob) -> dict:
-    """knob: eps of wspd / octree-cut, error of lightcuts, None for brute."""
-    st = result.stats
-    return {"scene": scene.name, "method": st["method"], "knob": knob, "vpls": st["vpls"],
-            "resolution": st["resolution"], "device": st["device"],
-            "render_s": statistics.median(times), "render_s_runs": times,
-            "render_kernel_s": st["render_kernel_s"], "method_build_s": st["method_build_s"],
-            "shadow_rays_per_pixel": st["shadow_rays_per_pixel"],
-            "clusters_per_pixel": st["clusters_per_pixel"],
-            "rel_rmse": relative_rmse(result.image, ref.image),
-            "p99_rel_error": float(np.percentile(relative_error_map(result.image, ref.image), 99)),
-            "cut_truncated_pixels": st.get("cut_truncated_pixels", 0),
-            "speedup_over_brute": ref.stats["render_s"] / statistics.median(times)}
-
-
-def _table(header: list[str], rows: list[list]) -> list[str]:
-    """Markdown table lines; the first column left-aligned, the others right-aligned."""
-    return ["| " + " | ".join(header) + " |",
-            "| --- | " + " | ".join("---:" for _ in header[1:]) + " |"] + \
-        ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-
-
-def markdown(build_rows, tree_rows, quality_rows, render_rows, device: Device, command: str) -> str:
+def markdown(build_rows, tree_rows, quality_rows, device: Device, command: str) -> str:
     mib = 2 ** 20
-    lines = ["# Method figures", "",
+    lines = ["# Build figures of the clustering structures", "",
              f"Measured with `{command}` on {time.strftime('%Y-%m-%d')}: {device.name}, "
              f"{platform.processor() or platform.machine()}, Python {platform.python_version()}. "
-             "Render times are wall seconds of the shading phase (query or cut + shadow rays), "
-             "median of the repeats for the clustering methods, one run for brute; build times are "
-             "single runs, peak memory is traced (tracemalloc) in a separate run. Every method of a "
-             "scene shades the same VPL set with the same BVH, clamp and device; errors are against "
-             "that brute-force image (p99: 99th percentile of the per-pixel relative error on "
-             "luminance, floor 1e-3 of the maximum).", "", "## Octree + WSPD build (numpy, host)", ""]
-    lines += _table(["scene", "VPLs", "eps", "octree s", "WSPD s", "pairs/VPL",
+             "Build times are single runs on the host (numpy) over the first n VPLs of one VPL set "
+             "of the scene; peak memory is traced (tracemalloc) in a separate run. The tree-quality "
+             "rows render lightcuts on one VPL set against its brute-force image. Speed against "
+             "accuracy of the methods: [results.md](results.md) (`wspd-cl bench`).", "",
+             "## Octree + WSPD build (numpy, host)", ""]
+    lines += markdown_table(["scene", "VPLs", "eps", "octree s", "WSPD s", "pairs/VPL",
                      "peak MiB (octree / WSPD)", "structure MiB"],
                     [[r["scene"], r["vpls"], r["eps"], f"{r['octree_build_s']:.2f}",
                       f"{r['wspd_build_s']:.2f}", f"{r['pairs_per_vpl']:.1f}",
                       f"{r['octree_peak_bytes'] / mib:.0f} / {r['wspd_peak_bytes'] / mib:.0f}",
                       f"{(r['octree_bytes'] + r['wspd_bytes']) / mib:.0f}"] for r in build_rows])
     lines += ["", "## Light tree build (numpy, host)", ""]
-    lines += _table(["scene", "VPLs", "nodes", "build s", "peak MiB", "tree MiB"],
+    lines += markdown_table(["scene", "VPLs", "nodes", "build s", "peak MiB", "tree MiB"],
                     [[r["scene"], r["vpls"], r["light_tree_nodes"], f"{r['light_tree_build_s']:.2f}",
                       f"{r['light_tree_peak_bytes'] / mib:.0f}", f"{r['light_tree_bytes'] / mib:.0f}"]
                      for r in tree_rows])
     lines += ["", "## Light tree: the heuristic against the exact greedy build", ""]
-    lines += _table(["scene", "VPLs", "builder", "build s", "cut mean / p95 (error 0.02)",
+    lines += markdown_table(["scene", "VPLs", "builder", "build s", "cut mean / p95 (error 0.02)",
                      "rays/pixel", "rel. RMSE"],
                     [[r["scene"], r["vpls"], r["builder"], f"{r['light_tree_build_s']:.2f}",
                       f"{r['cut_mean']:.0f} / {r['cut_p95']:.0f}", f"{r['shadow_rays_per_pixel']:.0f}",
                       f"{r['rel_rmse']:.4f}"] for r in quality_rows])
-    lines += ["", "## Error and speed against brute force", ""]
-
-    def knob(r):
-        if r["knob"] is None:
-            return "-"
-        return f"error {r['knob']}" if r["method"] == "lightcuts" else f"eps {r['knob']}"
-    lines += _table(["scene", "method", "eps / error", "structure build s", "render s", "speedup",
-                     "clusters/pixel mean / p95 / max", "rays/pixel", "rel. RMSE", "p99 rel. error",
-                     "pixels at max cut"],
-                    [[f"{r['scene']} ({r['vpls']} VPLs, {r['resolution'][0]}x{r['resolution'][1]})",
-                      r["method"], knob(r), f"{r['method_build_s']:.2f}", f"{r['render_s']:.2f}",
-                      f"{r['speedup_over_brute']:.1f}x",
-                      f"{r['clusters_per_pixel']['mean']:.0f} / {r['clusters_per_pixel']['p95']:.0f}"
-                      f" / {r['clusters_per_pixel']['max']}", f"{r['shadow_rays_per_pixel']:.0f}",
-                      f"{r['rel_rmse']:.4f}", f"{r['p99_rel_error']:.4f}",
-                      r["cut_truncated_pixels"]] for r in render_rows])
     return "\n".join(lines) + "\n"
 
 
-def chart_paths(path: Path) -> tuple[Path, Path]:
-    """The charts beside the report: relative RMSE and p99 error against render time."""
-    return (path.with_name(path.stem + "-rmse.png"), path.with_name(path.stem + "-p99.png"))
-
-
-def write_report(path: Path, json_path: Path, build_rows, tree_rows, quality_rows, render_rows,
-                 device, command) -> None:
-    from .charts import error_time_chart
+def write_report(path: Path, json_path: Path, build_rows, tree_rows, quality_rows, device,
+                 command) -> None:
     from .image import atomic_outputs
-    rmse_png, p99_png = chart_paths(path)
-    with atomic_outputs(path, json_path, rmse_png, p99_png) as (t_md, t_json, t_rmse, t_p99):
-        error_time_chart(render_rows, t_rmse, "rel_rmse")
-        error_time_chart(render_rows, t_p99, "p99_rel_error")
-        t_md.write_text(markdown(build_rows, tree_rows, quality_rows, render_rows, device, command)
-                        + f"\n![relative RMSE against render time]({rmse_png.name})\n"
-                        + f"\n![p99 per-pixel error against render time]({p99_png.name})\n")
+    with atomic_outputs(path, json_path) as (t_md, t_json):
+        t_md.write_text(markdown(build_rows, tree_rows, quality_rows, device, command))
         t_json.write_text(json.dumps({"build": build_rows, "light_tree": tree_rows,
-                                      "light_tree_quality": quality_rows, "render": render_rows},
-                                     indent=1) + "\n")
+                                      "light_tree_quality": quality_rows}, indent=1) + "\n")

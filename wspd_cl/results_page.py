@@ -1,0 +1,320 @@
+"""The results page of `wspd-cl bench`: docs/results.md with its charts, and every record as CSV
+and JSON in the folder beside it (docs/results/). The answers to the project's questions are
+computed from the records (interpolated on each method's error-time front); a hand-written
+discussion between the DISCUSSION markers survives regeneration."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .bench import BenchResult
+
+DISCUSSION_START = "<!-- discussion: hand-written, kept when wspd-cl bench regenerates this page -->"
+DISCUSSION_END = "<!-- /discussion -->"
+CSV_COLUMNS = ["sweep", "scene", "triangles", "method", "knob_name", "knob", "default", "vpls",
+               "resolution", "clamp", "device", "repeats", "render_s", "render_kernel_s",
+               "build_s", "render_s_no_shadow_rays", "shadow_ray_share", "shadow_rays_per_pixel",
+               "clusters_mean", "clusters_p95", "clusters_max", "clusters_mean_no_shadow_rays",
+               "rel_rmse", "rel_err_mean", "rel_err_p95", "rel_err_p99", "rel_err_max", "psnr_db",
+               "flip", "ssim", "cut_truncated_pixels", "speedup", "speedup_with_build",
+               "reference_render_s", "reference_cached"]
+
+
+def front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The Pareto front of (time, error) points: by increasing time, each strictly more accurate
+    than every faster point."""
+    out: list[tuple[float, float]] = []
+    for t, e in sorted(points):
+        if e > 0 and (not out or e < out[-1][1]):
+            out.append((t, e))
+    return out
+
+
+def time_at_error(points: list[tuple[float, float]], error: float) -> float | None:
+    """Render time a method needs for `error`, interpolated log-log on its front; None outside
+    the errors its runs reached."""
+    f = front(points)
+    if not f or not (f[-1][1] <= error <= f[0][1]):
+        return None
+    for (t0, e0), (t1, e1) in zip(f, f[1:] + f[-1:]):
+        if e1 <= error <= e0:
+            if e0 == e1:
+                return t0
+            a = (math.log(e0) - math.log(error)) / (math.log(e0) - math.log(e1))
+            return math.exp(math.log(t0) + a * (math.log(t1) - math.log(t0)))
+    return f[0][0]
+
+
+def equal_error_ratios(records: list[dict], a: str, b: str, metric: str, levels: int = 4) -> list[dict]:
+    """time(a) / time(b) at equal `metric`, at `levels` errors log-spaced over the range both
+    reach, per scene and VPL count of the knob sweep (>1: b is faster). Empty where the ranges do
+    not overlap; see `error_ranges`."""
+    out = []
+    for key in dict.fromkeys((r["scene"], r["vpls"]) for r in records):
+        pa = _points(records, key, a, metric)
+        pb = _points(records, key, b, metric)
+        fa, fb = front(pa), front(pb)
+        if not fa or not fb:
+            continue
+        lo, hi = max(fa[-1][1], fb[-1][1]), min(fa[0][1], fb[0][1])
+        if lo > hi:
+            continue
+        for e in np.geomspace(lo, hi, levels) if hi > lo else [lo]:
+            ta, tb = time_at_error(pa, e), time_at_error(pb, e)
+            if ta and tb:
+                out.append({"scene": key[0], "vpls": key[1], "error": float(e), a: ta, b: tb,
+                            "ratio": ta / tb})
+    return out
+
+
+def _points(records, key, method, metric):
+    return [(r["render_s"], r[metric]) for r in records
+            if (r["scene"], r["vpls"]) == key and r["method"] == method and r["sweep"] == "knob"]
+
+
+def error_ranges(records: list[dict], method: str, metric: str) -> dict:
+    """(lowest, highest) `metric` a method reached per (scene, VPLs) of the knob sweep."""
+    out = {}
+    for r in records:
+        if r["sweep"] == "knob" and r["method"] == method:
+            lo, hi = out.get((r["scene"], r["vpls"]), (math.inf, 0.0))
+            out[(r["scene"], r["vpls"])] = (min(lo, r[metric]), max(hi, r[metric]))
+    return out
+
+
+def growth_exponents(records: list[dict]) -> list[dict]:
+    """Least-squares slope of log(seconds) against log(VPLs) per scene and method, for render and
+    build time of the growth sweep (1: linear in the number of VPLs)."""
+    out = []
+    growth = [r for r in records if r["sweep"] == "growth"]
+    for scene in dict.fromkeys(r["scene"] for r in growth):
+        for method in dict.fromkeys(r["method"] for r in growth if r["scene"] == scene):
+            rows = sorted((r["vpls"], r["render_s"], r["build_s"]) for r in growth
+                          if r["scene"] == scene and r["method"] == method)
+            if len(rows) < 2:
+                continue
+            n = np.log([r[0] for r in rows])
+            slope = lambda ys: (float(np.polyfit(n, np.log(ys), 1)[0])   # noqa: E731
+                                if all(y > 0 for y in ys) else None)
+            out.append({"scene": scene, "method": method, "vpls": [r[0] for r in rows],
+                        "render_s": [r[1] for r in rows], "build_s": [r[2] for r in rows],
+                        "render_exponent": slope([r[1] for r in rows]),
+                        "build_exponent": slope([r[2] for r in rows])})
+    return out
+
+
+def markdown_table(header: list[str], rows: list[list]) -> list[str]:
+    """Markdown table lines; the first column left-aligned, the others right-aligned."""
+    return ["| " + " | ".join(header) + " |",
+            "| --- | " + " | ".join("---:" for _ in header[1:]) + " |"] + \
+        ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+
+
+def _knob(r: dict) -> str:
+    return "-" if r["knob"] is None else f"{r['knob_name']} {r['knob']:g}"
+
+
+def _fmt(x, spec=".4f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def asset_names(result: BenchResult) -> dict[str, str]:
+    """File names (in the assets folder) of every chart, by role."""
+    names = {"rmse": "error-time-rmse.png", "p99": "error-time-p99.png",
+             "rays": "rays-error.png", "growth": "growth.png",
+             "csv": "runs.csv", "json": "runs.json"}
+    for scene in dict.fromkeys(m.scene for m in result.maps):
+        names[f"maps:{scene}"] = f"maps-{scene}.png"
+    if not any(r["sweep"] == "growth" for r in result.records):
+        del names["growth"]
+    return names
+
+
+def markdown(result: BenchResult, assets: str, names: dict[str, str], command: str,
+             discussion: str) -> str:
+    meta, recs = result.meta, result.records
+    knob = [r for r in recs if r["sweep"] == "knob"]
+    plan = meta["plan"]
+    lines = ["# Results: speed against accuracy", "",
+             f"Generated by `{command}` on {meta['date']} ({meta['bench_s'] / 60:.0f} minutes). "
+             f"Device: {meta['device']} ({meta['device_version']}, driver "
+             f"{meta['driver_version']}, {meta['compute_units']} compute units); machine: "
+             f"{meta['cpu']}, {meta['logical_cpus']} logical CPUs, Python {meta['python']}.", "",
+             "How it is measured: per scene and VPL count one VPL set, one BVH, the scene's clamp "
+             "and this device serve every method; errors are against the brute-force image of the "
+             "same VPLs (relative RMSE ‖t − r‖₂/‖r‖₂; p99: 99th percentile of the per-pixel "
+             "relative error on luminance, floor 1e-3 of the maximum). Render time is the wall "
+             f"time of the shading phase (query or cut + shadow rays), the median of {plan['repeat']} "
+             "runs (brute force: one run, possibly from the reference cache); build time is the "
+             "host (numpy) build of the method's structure, not counted in render time. "
+             "*Shadow-ray share* = 1 − (render time with the shadow rays skipped) / (render time), "
+             "the skipped runs using the same kernels built with `-DWSPD_CL_SKIP_SHADOW_RAYS` "
+             "(for lightcuts, whose cut depends on its visible estimates, the skipped run's cuts "
+             "differ slightly: its clusters per pixel are in the CSV).", "",
+             f"Every run: [{assets}/{names['csv']}]({assets}/{names['csv']}), "
+             f"[{assets}/{names['json']}]({assets}/{names['json']}).", ""]
+    lines += ["## At the defaults", ""]
+    for key in dict.fromkeys((r["scene"], r["vpls"], r["resolution"]) for r in knob):
+        rows = [r for r in knob if (r["scene"], r["vpls"], r["resolution"]) == key
+                and (r["default"] or r["method"] == "brute")]
+        tris = rows[0]["triangles"]
+        lines += [f"**{key[0]}** ({tris} triangles), {key[1]} VPLs, {key[2]} pixels:", ""]
+        lines += markdown_table(["method", "knob", "render s", "speedup over brute", "build s",
+                         "speedup incl. build", "rays/pixel", "clusters/pixel", "rel. RMSE",
+                         "p99 rel. error", "shadow-ray share"],
+                        [[r["method"], _knob(r), f"{r['render_s']:.3f}", f"{r['speedup']:.1f}x",
+                          f"{r['build_s']:.2f}", f"{r['speedup_with_build']:.1f}x",
+                          f"{r['shadow_rays_per_pixel']:.0f}", f"{r['clusters_mean']:.0f}",
+                          _fmt(r["rel_rmse"]), _fmt(r["rel_err_p99"]),
+                          f"{100 * r['shadow_ray_share']:.0f}%"] for r in rows])
+        lines.append("")
+    lines += _answers(result)
+    lines += ["## Error against time", "",
+              f"![relative RMSE against render time]({assets}/{names['rmse']})", "",
+              f"![p99 per-pixel error against render time]({assets}/{names['p99']})", "",
+              "## Shadow rays against error", "",
+              f"![relative RMSE against shadow rays per pixel]({assets}/{names['rays']})", ""]
+    if "growth" in names:
+        lines += ["## Cost against the number of VPLs", "",
+                  f"![render and build time against VPLs]({assets}/{names['growth']})", ""]
+        lines += _growth_table(recs)
+    lines += ["## Clusters and error per pixel at the defaults", ""]
+    for name, file in names.items():
+        if name.startswith("maps:"):
+            lines += [f"![{name[5:]}: images, clusters and error per pixel]({assets}/{file})", ""]
+    lines += _peer_lines(result.peers)
+    lines += ["## All knob settings", ""]
+    lines += markdown_table(["scene", "VPLs", "method", "knob", "render s", "speedup", "build s",
+                     "rays/pixel", "rel. RMSE", "p99 rel. error", "shadow-ray share",
+                     "pixels at max cut"],
+                    [[r["scene"], r["vpls"], r["method"], _knob(r), f"{r['render_s']:.3f}",
+                      f"{r['speedup']:.1f}x", f"{r['build_s']:.2f}",
+                      f"{r['shadow_rays_per_pixel']:.0f}", _fmt(r["rel_rmse"]),
+                      _fmt(r["rel_err_p99"]), f"{100 * r['shadow_ray_share']:.0f}%",
+                      r["cut_truncated_pixels"]] for r in knob])
+    lines += ["", DISCUSSION_START, discussion.strip("\n"), DISCUSSION_END]
+    return "\n".join(lines) + "\n"
+
+
+def _ratio_lines(recs, a, b, question: str, methods_absent: str) -> list[str]:
+    lines = [f"### {question}", ""]
+    for metric, label in (("rel_rmse", "relative RMSE"), ("rel_err_p99", "p99 per-pixel error")):
+        ratios = equal_error_ratios(recs, a, b, metric)
+        lines.append(f"At equal {label} (render time of {a} / render time of {b}; > 1: {b} is "
+                     f"faster; interpolated log-log on each method's error-time front, at errors "
+                     "both reach):")
+        lines.append("")
+        if ratios:
+            lines += markdown_table(["scene", "VPLs", label, f"{a} s", f"{b} s", f"{a} / {b}"],
+                            [[r["scene"], r["vpls"], f"{r['error']:.4f}", f"{r[a]:.3f}",
+                              f"{r[b]:.3f}", f"{r['ratio']:.2f}"] for r in ratios])
+        ra, rb = error_ranges(recs, a, metric), error_ranges(recs, b, metric)
+        missing = [k for k in ra if k in rb and not any((r["scene"], r["vpls"]) == k for r in ratios)]
+        for k in missing:
+            lines.append(f"- {k[0]} ({k[1]} VPLs): no common {label}: {a} reaches "
+                         f"{ra[k][0]:.4f}–{ra[k][1]:.4f}, {b} {rb[k][0]:.4f}–{rb[k][1]:.4f}.")
+        if not ra or not rb:
+            lines.append(methods_absent)
+        lines.append("")
+    return lines
+
+
+def _answers(result: BenchResult) -> list[str]:
+    recs = result.records
+    lines = ["## The questions, answered from these measurements", ""]
+    lines += _ratio_lines(recs, "lightcuts", "wspd", "Is WSPD ≥ 4× faster than Lightcuts at "
+                          "equal error (the talk's claim)?", "(lightcuts or wspd was not run)")
+    lines += _ratio_lines(recs, "octree-cut", "wspd", "Does WSPD beat its octree-cut ablation?",
+                          "(octree-cut or wspd was not run)")
+    exps = growth_exponents(recs)
+    if exps:
+        lines += ["### How does each method's cost grow with the number of VPLs?", "",
+                  "Exponent k of time ∝ VPLs^k, least-squares over the growth sweep (each method at "
+                  "its default; 1 = linear):", ""]
+        lines += markdown_table(["scene", "method", "VPLs", "render exponent", "build exponent"],
+                        [[e["scene"], e["method"], f"{e['vpls'][0]}–{e['vpls'][-1]}",
+                          _fmt(e["render_exponent"], ".2f"), _fmt(e["build_exponent"], ".2f")]
+                         for e in exps])
+        lines.append("")
+    return lines
+
+
+def _growth_table(recs) -> list[str]:
+    growth = [r for r in recs if r["sweep"] == "growth"]
+    lines = markdown_table(["scene", "VPLs", "method", "render s", "build s", "rays/pixel",
+                    "rel. RMSE", "p99 rel. error"],
+                   [[r["scene"], r["vpls"], r["method"], f"{r['render_s']:.3f}",
+                     f"{r['build_s']:.2f}", f"{r['shadow_rays_per_pixel']:.0f}",
+                     _fmt(r["rel_rmse"]), _fmt(r["rel_err_p99"])] for r in growth])
+    return lines + [""]
+
+
+def _peer_lines(peers: list[dict]) -> list[str]:
+    if not peers:
+        return []
+    lines = ["## The peer: shadow rays against Embree", "",
+             "The same surface-to-VPL segments (camera hits to the scene's VPLs) traced by our "
+             "any-hit kernel (median kernel time) and by Embree through embreex (median wall time "
+             "of its occlusion query, all cores):", ""]
+    rows = []
+    for p in peers:
+        e = p.get("embree")
+        rows.append([p["scene"], p["triangles"], p["rays"], f"{p['mrays_per_s']:.2f}",
+                     f"{e['mrays_per_s']:.2f}" if e else "not installed",
+                     f"{e['our_speed_relative']:.2f}x" if e else "-",
+                     f"{100 * e['agreement']:.3f}%" if e else "-"])
+    lines += markdown_table(["scene", "triangles", "rays", "ours M rays/s", "Embree M rays/s",
+                     "ours / Embree", "occlusion agrees"], rows)
+    return lines + [""]
+
+
+def records_csv(records: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, CSV_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in records:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in CSV_COLUMNS})
+    return buf.getvalue()
+
+
+def kept_discussion(path: Path) -> str:
+    """The hand-written discussion of an existing page (a placeholder when there is none)."""
+    if path.is_file():
+        text = path.read_text()
+        if DISCUSSION_START in text and DISCUSSION_END in text:
+            return text.split(DISCUSSION_START, 1)[1].split(DISCUSSION_END, 1)[0]
+    return "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
+
+
+def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
+    """docs/results.md (path) and its assets folder (path without suffix): charts, CSV, JSON.
+    Every file is written to a temporary name first and renamed into place together."""
+    from .charts import error_chart, growth_chart, heatmap_grid
+    from .image import atomic_outputs
+    folder = path.with_suffix("")
+    folder.mkdir(exist_ok=True)
+    names = asset_names(result)
+    roles = list(names)
+    paths = [path] + [folder / names[k] for k in roles]
+    knob = [r for r in result.records if r["sweep"] == "knob"]
+    with atomic_outputs(*paths) as tmps:
+        tmp = dict(zip(roles, tmps[1:]))
+        error_chart(knob, tmp["rmse"], "rel_rmse")
+        error_chart(knob, tmp["p99"], "rel_err_p99")
+        error_chart(knob, tmp["rays"], "rel_rmse", x="shadow_rays_per_pixel")
+        if "growth" in tmp:
+            growth_chart([r for r in result.records if r["sweep"] == "growth"], tmp["growth"])
+        for scene in dict.fromkeys(m.scene for m in result.maps):
+            maps = [m for m in result.maps if m.scene == scene]
+            heatmap_grid(tmp[f"maps:{scene}"], f"{scene}, {maps[0].vpls} VPLs: each method at "
+                         "its default", result.references[scene], maps)
+        tmp["csv"].write_text(records_csv(result.records))
+        tmp["json"].write_text(json.dumps({"meta": result.meta, "records": result.records,
+                                           "peers": result.peers}, indent=1) + "\n")
+        tmps[0].write_text(markdown(result, folder.name, names, command, kept_discussion(path)))
+    return paths

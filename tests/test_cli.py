@@ -234,21 +234,16 @@ def test_render_with_clustering_methods(tmp_path, method):
     assert read_image(cmap).shape[2] == 3 and np.isfinite(read_image(out)).all()
 
 
-def test_bench_methods_writes_its_report(tmp_path):
+def test_bench_build_writes_its_report(tmp_path):
     out = tmp_path / "r.md"
-    assert main(["bench-methods", CORNELL, "--vpls", "300", "--resolution", "12x12", "--eps", "0.5",
-                 "--error", "0.05", "--build-sizes", "500", "1000", "--build-eps", "0.5", "1",
-                 "--repeat", "1", "-o", str(out)]) == 0
+    assert main(["bench-build", CORNELL, "--sizes", "500", "1000", "--eps", "0.5", "1",
+                 "--quality-vpls", "200", "-o", str(out)]) == 0
     data = json.loads(out.with_suffix(".json").read_text())
     assert [(r["vpls"], r["eps"]) for r in data["build"]] == [(500, 0.5), (500, 1.0), (1000, 0.5), (1000, 1.0)]
     assert [r["vpls"] for r in data["light_tree"]] == [500, 1000]
-    assert [r["method"] for r in data["render"]] == ["brute", "lightcuts", "wspd", "octree-cut"]
-    assert data["render"][0]["rel_rmse"] == 0 and data["render"][1]["rel_rmse"] > 0
-    assert all(np.isfinite(r["p99_rel_error"]) for r in data["render"])
-    text = out.read_text()
-    assert "| cornell_box | 500 | 0.5 |" in text and "octree-cut" in text and "error 0.05" in text
-    for chart in ("r-rmse.png", "r-p99.png"):       # error against time, linked from the report
-        assert chart in text and read_image(tmp_path / chart).shape[2] == 3
+    assert data["light_tree_quality"][-1]["builder"] == "exact greedy"
+    assert all(r["rel_rmse"] >= 0 and r["cut_mean"] >= 1 for r in data["light_tree_quality"])
+    assert "| cornell_box | 500 | 0.5 |" in out.read_text()
 
 
 @pytest.mark.parametrize("case", ["nan", "inf", "empty", "negative", "normal"])

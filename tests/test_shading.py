@@ -4,7 +4,9 @@ import pytest
 
 from reference import closest_hits, shade_brute
 from scenes_util import occluder_scene
+from wspd_cl.bench import SKIP_SHADOW_RAYS
 from wspd_cl.bvh import build_bvh
+from wspd_cl.device import Device
 from wspd_cl.device_scene import DeviceScene
 from wspd_cl.methods import make_method
 from wspd_cl.render import camera_vectors, primary_gbuffer, render
@@ -81,5 +83,12 @@ def test_brute_matches_numpy_sum(dev, scene):
     # the occluders matter: a good part of the pixels lose light to shadows
     shadowed = (unoccluded - ref).max(axis=1) > 1e-3 * unoccluded.max()
     assert 0.05 < shadowed.mean() < 0.95
+    # the benchmark's no-shadow-ray build counts every light as visible: the unoccluded sum
+    bare = Device(dev.context, (SKIP_SHADOW_RAYS,))
+    skipped = render(scene, bare, make_method("brute"), resolution=(w, h), vpl_count=64,
+                     max_bounces=1, seed=3, clamp=clamp, vpls=vpls, bvh=bvh)
+    rel_bare = (np.abs(skipped.image.reshape(-1, 3) - unoccluded).max(axis=1)
+                / np.maximum(unoccluded @ [0.2126, 0.7152, 0.0722], 1e-6 * unoccluded.max()))
+    assert rel_bare.max() <= 1e-4
     assert result.stats["shadow_rays"] == int(result.rays.sum())
     assert 0 < result.stats["shadow_rays_per_pixel"] <= 64

@@ -50,7 +50,7 @@ class BenchPlan:
     max_cut: int = DEFAULT_MAX_CUT
     repeat: int = 3
     growth_vpls: tuple[int, ...] = (1000, 10_000, 100_000, 1_000_000)
-    growth_resolution: tuple[int, int] = (16, 16)
+    growth_resolution: tuple[int, int] = (32, 32)
     peer_rays: int = 1 << 21
 
     def knobs(self, method: str) -> list[float | None]:

@@ -98,7 +98,7 @@ def heatmap_grid(path: str | Path, title: str, reference: np.ndarray, maps: list
 
     lum = reference @ LUMINANCE
     exposure = -np.log2(max(float(np.percentile(lum, 99)), 1e-30))
-    fig = Figure(figsize=(3.6 * (len(maps) + 1), 9.6), dpi=100)
+    fig = Figure(figsize=(4.4 * (len(maps) + 1), 9.6), dpi=100)
     grid = fig.add_gridspec(3, len(maps) + 1)
     ax = fig.add_subplot(grid[0, 0])
     ax.imshow(tonemap_srgb8(reference, exposure), interpolation="nearest")

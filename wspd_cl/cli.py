@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="VPL counts of the cost-growth sweep at the defaults (default: 1000 10000 "
                     "100000 1000000; 0: no growth sweep)")
     bp.add_argument("--growth-resolution", type=_resolution, metavar="WxH",
-                    help="resolution of the growth sweep (default: 16x16)")
+                    help="resolution of the growth sweep (default: 32x32)")
     bp.add_argument("--peer-rays", type=_nonneg_int, metavar="R",
                     help="rays of the Embree comparison per scene (default: 2097152; 0: none)")
     bp.add_argument("-o", "--output", metavar="F.md", help="results page; charts, CSV and JSON go "

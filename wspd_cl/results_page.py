@@ -52,8 +52,8 @@ def time_at_error(points: list[tuple[float, float]], error: float) -> float | No
 
 def equal_error_ratios(records: list[dict], a: str, b: str, metric: str, levels: int = 4) -> list[dict]:
     """time(a) / time(b) at equal `metric`, at `levels` errors log-spaced over the range both
-    reach, per scene and VPL count of the knob sweep (>1: b is faster). Empty where the ranges do
-    not overlap; see `error_ranges`."""
+    reach (one, at its middle, where that range spans less than a factor 2), per scene and VPL
+    count of the knob sweep (>1: b is faster). Empty where the ranges do not overlap."""
     out = []
     for key in dict.fromkeys((r["scene"], r["vpls"]) for r in records):
         pa = _points(records, key, a, metric)
@@ -64,7 +64,7 @@ def equal_error_ratios(records: list[dict], a: str, b: str, metric: str, levels:
         lo, hi = max(fa[-1][1], fb[-1][1]), min(fa[0][1], fb[0][1])
         if lo > hi:
             continue
-        for e in np.geomspace(lo, hi, levels) if hi > lo else [lo]:
+        for e in np.geomspace(lo, hi, levels) if hi > 2 * lo else [math.sqrt(lo * hi)]:
             ta, tb = time_at_error(pa, e), time_at_error(pb, e)
             if ta and tb:
                 out.append({"scene": key[0], "vpls": key[1], "error": float(e), a: ta, b: tb,
@@ -78,12 +78,15 @@ def _points(records, key, method, metric):
 
 
 def error_ranges(records: list[dict], method: str, metric: str) -> dict:
-    """(lowest, highest) `metric` a method reached per (scene, VPLs) of the knob sweep."""
+    """(lowest, highest) `metric` on a method's error-time front per (scene, VPLs) of the knob
+    sweep (the runs no faster run beats in accuracy)."""
+    keys = dict.fromkeys((r["scene"], r["vpls"]) for r in records
+                         if r["sweep"] == "knob" and r["method"] == method)
     out = {}
-    for r in records:
-        if r["sweep"] == "knob" and r["method"] == method:
-            lo, hi = out.get((r["scene"], r["vpls"]), (math.inf, 0.0))
-            out[(r["scene"], r["vpls"])] = (min(lo, r[metric]), max(hi, r[metric]))
+    for key in keys:
+        f = front(_points(records, key, method, metric))
+        if f:
+            out[key] = (f[-1][1], f[0][1])
     return out
 
 
@@ -123,11 +126,14 @@ def _fmt(x, spec=".4f") -> str:
     return "-" if x is None else format(x, spec)
 
 
+ASSET_NAMES = {"rmse": "error-time-rmse.png", "p99": "error-time-p99.png",
+               "rays": "rays-error.png", "growth": "growth.png", "csv": "runs.csv",
+               "json": "runs.json"}
+
+
 def asset_names(result: BenchResult) -> dict[str, str]:
-    """File names (in the assets folder) of every chart, by role."""
-    names = {"rmse": "error-time-rmse.png", "p99": "error-time-p99.png",
-             "rays": "rays-error.png", "growth": "growth.png",
-             "csv": "runs.csv", "json": "runs.json"}
+    """File names (in the assets folder) of every chart and data file, by role."""
+    names = dict(ASSET_NAMES)
     for scene in dict.fromkeys(m.scene for m in result.maps):
         names[f"maps:{scene}"] = f"maps-{scene}.png"
     if not any(r["sweep"] == "growth" for r in result.records):
@@ -163,15 +169,19 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
         rows = [r for r in knob if (r["scene"], r["vpls"], r["resolution"]) == key
                 and (r["default"] or r["method"] == "brute")]
         tris = rows[0]["triangles"]
+        perceptual = [k for k in ("flip", "ssim") if any(r[k] is not None for r in rows)]
         lines += [f"**{key[0]}** ({tris} triangles), {key[1]} VPLs, {key[2]} pixels:", ""]
         lines += markdown_table(["method", "knob", "render s", "speedup over brute", "build s",
-                         "speedup incl. build", "rays/pixel", "clusters/pixel", "rel. RMSE",
-                         "p99 rel. error", "shadow-ray share"],
-                        [[r["method"], _knob(r), f"{r['render_s']:.3f}", f"{r['speedup']:.1f}x",
-                          f"{r['build_s']:.2f}", f"{r['speedup_with_build']:.1f}x",
-                          f"{r['shadow_rays_per_pixel']:.0f}", f"{r['clusters_mean']:.0f}",
-                          _fmt(r["rel_rmse"]), _fmt(r["rel_err_p99"]),
-                          f"{100 * r['shadow_ray_share']:.0f}%"] for r in rows])
+                                 "speedup incl. build", "rays/pixel", "clusters/pixel",
+                                 "rel. RMSE", "p99 rel. error", *(k.upper() for k in perceptual),
+                                 "shadow-ray share"],
+                                [[r["method"], _knob(r), f"{r['render_s']:.3f}",
+                                  f"{r['speedup']:.1f}x", f"{r['build_s']:.2f}",
+                                  f"{r['speedup_with_build']:.1f}x",
+                                  f"{r['shadow_rays_per_pixel']:.0f}", f"{r['clusters_mean']:.0f}",
+                                  _fmt(r["rel_rmse"]), _fmt(r["rel_err_p99"]),
+                                  *(_fmt(r[k]) for k in perceptual),
+                                  f"{100 * r['shadow_ray_share']:.0f}%"] for r in rows])
         lines.append("")
     lines += _answers(result)
     lines += ["## Error against time", "",
@@ -201,7 +211,7 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
     return "\n".join(lines) + "\n"
 
 
-def _ratio_lines(recs, a, b, question: str, methods_absent: str) -> list[str]:
+def _ratio_lines(recs, a, b, question: str, methods_absent: str, target: float | None = None) -> list[str]:
     lines = [f"### {question}", ""]
     for metric, label in (("rel_rmse", "relative RMSE"), ("rel_err_p99", "p99 per-pixel error")):
         ratios = equal_error_ratios(recs, a, b, metric)
@@ -213,11 +223,23 @@ def _ratio_lines(recs, a, b, question: str, methods_absent: str) -> list[str]:
             lines += markdown_table(["scene", "VPLs", label, f"{a} s", f"{b} s", f"{a} / {b}"],
                             [[r["scene"], r["vpls"], f"{r['error']:.4f}", f"{r[a]:.3f}",
                               f"{r[b]:.3f}", f"{r['ratio']:.2f}"] for r in ratios])
+            lines.append("")
         ra, rb = error_ranges(recs, a, metric), error_ranges(recs, b, metric)
-        missing = [k for k in ra if k in rb and not any((r["scene"], r["vpls"]) == k for r in ratios)]
-        for k in missing:
-            lines.append(f"- {k[0]} ({k[1]} VPLs): no common {label}: {a} reaches "
-                         f"{ra[k][0]:.4f}–{ra[k][1]:.4f}, {b} {rb[k][0]:.4f}–{rb[k][1]:.4f}.")
+        for k in (k for k in ra if k in rb):
+            mine = [r["ratio"] for r in ratios if (r["scene"], r["vpls"]) == k]
+            if mine:
+                lo, hi = min(mine), max(mine)
+                verdict = (f"{b} is {lo:.2f}–{hi:.2f}x as fast as {a}" if lo != hi
+                           else f"{b} is {lo:.2f}x as fast as {a}")
+                lines.append(f"- {k[0]} ({k[1]} VPLs): {verdict} at equal {label}"
+                             + (f"; {b} is never {target:g}x faster." if target and hi < target
+                                else "."))
+            else:
+                better, other = (a, b) if ra[k][1] < rb[k][0] else (b, a)
+                lines.append(f"- {k[0]} ({k[1]} VPLs): no common {label} (fronts: {a} "
+                             f"{ra[k][0]:.4f}–{ra[k][1]:.4f}, {b} {rb[k][0]:.4f}–{rb[k][1]:.4f}): "
+                             f"the least accurate front run of {better} is more accurate than the "
+                             f"most accurate run of {other}.")
         if not ra or not rb:
             lines.append(methods_absent)
         lines.append("")
@@ -228,7 +250,7 @@ def _answers(result: BenchResult) -> list[str]:
     recs = result.records
     lines = ["## The questions, answered from these measurements", ""]
     lines += _ratio_lines(recs, "lightcuts", "wspd", "Is WSPD ≥ 4× faster than Lightcuts at "
-                          "equal error (the talk's claim)?", "(lightcuts or wspd was not run)")
+                          "equal error (the talk's claim)?", "(lightcuts or wspd was not run)", target=4.0)
     lines += _ratio_lines(recs, "octree-cut", "wspd", "Does WSPD beat its octree-cut ablation?",
                           "(octree-cut or wspd was not run)")
     exps = growth_exponents(recs)
@@ -317,4 +339,7 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
         tmp["json"].write_text(json.dumps({"meta": result.meta, "records": result.records,
                                            "peers": result.peers}, indent=1) + "\n")
         tmps[0].write_text(markdown(result, folder.name, names, command, kept_discussion(path)))
+    for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
+        if stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-"):
+            stale.unlink()
     return paths

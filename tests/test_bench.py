@@ -1,0 +1,169 @@
+"""`wspd-cl bench`: the quick pipeline end to end (files and columns, not timings), the reference
+cache, and the analysis of the results page against exact cases."""
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from conftest import SCENES
+from scenes_util import occluder_scene
+from wspd_cl.bench import QUICK_PLAN, ReferenceCache
+from wspd_cl.bvh import build_bvh
+from wspd_cl.cli import main
+from wspd_cl.device import Device, select_device
+from wspd_cl.device_scene import DeviceScene
+from wspd_cl.image import read_image
+from wspd_cl.methods import METHOD_NAMES
+from wspd_cl.results_page import (CSV_COLUMNS, DISCUSSION_END, DISCUSSION_START,
+                                  equal_error_ratios, front, growth_exponents, time_at_error)
+from wspd_cl.vpl import generate_vpls
+
+BUNDLED = ("cornell_box", "sphere_hall", "lamp_city")
+
+
+def _exit_code(args):
+    try:
+        return main(args)
+    except SystemExit as exc:
+        return exc.code
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        return reader.fieldnames, list(reader)
+
+
+def test_quick_bench_writes_page_charts_csv_json(tmp_path):
+    page, cache = tmp_path / "results.md", tmp_path / "cache"
+    assert main(["bench", "--quick", "-o", str(page), "--cache", str(cache)]) == 0
+    assets = tmp_path / "results"
+    header, rows = _rows(assets / "runs.csv")
+    assert header == CSV_COLUMNS
+    data = json.loads((assets / "runs.json").read_text())
+    assert len(data["records"]) == len(rows) and data["meta"]["plan"]["vpls"] == list(QUICK_PLAN.vpls)
+    for scene in BUNDLED:
+        knob = [r for r in rows if r["scene"] == scene and r["sweep"] == "knob"]
+        expect = [(m, k) for m in METHOD_NAMES for k in QUICK_PLAN.knobs(m)]
+        assert [(r["method"], float(r["knob"]) if r["knob"] else None) for r in knob] == expect
+        growth = [r for r in rows if r["scene"] == scene and r["sweep"] == "growth"]
+        assert sorted((int(r["vpls"]), r["method"]) for r in growth) == \
+            sorted((n, m) for n in QUICK_PLAN.growth_vpls for m in METHOD_NAMES)
+        assert (assets / f"maps-{scene}.png").is_file()
+    for r in rows:
+        assert r["reference_cached"] == "False"
+        rmse, p99, share = float(r["rel_rmse"]), float(r["rel_err_p99"]), float(r["shadow_ray_share"])
+        assert math.isfinite(rmse) and math.isfinite(p99) and 0 <= share <= 1
+        assert (rmse == 0) == (r["method"] == "brute")      # only brute force is the reference
+        assert float(r["render_s"]) > 0 and float(r["speedup"]) > 0
+        assert float(r["shadow_rays_per_pixel"]) > 0 and r["device"]
+        if r["method"] == "brute":
+            assert int(r["clusters_max"]) == int(r["vpls"])
+    assert [p["scene"] for p in data["peers"]] == list(BUNDLED)
+    assert all(p["mrays_per_s"] > 0 for p in data["peers"])
+    text = page.read_text()
+    for name in ("error-time-rmse.png", "error-time-p99.png", "rays-error.png", "growth.png",
+                 "runs.csv", "runs.json", *(f"maps-{s}.png" for s in BUNDLED)):
+        assert f"results/{name}" in text
+        if name.endswith(".png"):
+            assert read_image(assets / name).shape[2] == 3
+    for heading in ("## At the defaults", "Is WSPD ≥ 4× faster than Lightcuts",
+                    "Does WSPD beat its octree-cut ablation", "cost grow", "Embree"):
+        assert heading in text
+    assert len(list(cache.glob("*.exr"))) == len(BUNDLED) * (1 + len(QUICK_PLAN.growth_vpls))
+
+    # a second run takes the references from the cache and keeps the hand-written discussion
+    before = {(r["scene"], r["sweep"], r["vpls"]): r for r in rows if r["method"] == "brute"}
+    start, end = text.index(DISCUSSION_START), text.index(DISCUSSION_END)
+    page.write_text(text[:start + len(DISCUSSION_START)] + "\nwords of a person\n" + text[end:])
+    assert main(["bench", str(SCENES / "cornell_box.toml"), "--quick", "--methods", "wspd",
+                 "--growth-vpls", "0", "--peer-rays", "0", "-o", str(page),
+                 "--cache", str(cache)]) == 0
+    assert "\nwords of a person\n" in page.read_text()
+    _, rows = _rows(assets / "runs.csv")
+    assert {r["method"] for r in rows} == {"brute", "wspd"} and {r["sweep"] for r in rows} == {"knob"}
+    brute = next(r for r in rows if r["method"] == "brute")
+    assert brute["reference_cached"] == "True"
+    assert brute["render_s"] == before[("cornell_box", "knob", brute["vpls"])]["render_s"]
+    assert not (assets / "growth.png").exists() and not (assets / "maps-lamp_city.png").exists()
+    assert (assets / "maps-cornell_box.png").is_file()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--methods", "brute,fast"], "unknown method 'fast'"),
+    (["--cache", "x", "--no-cache"], "exclude each other"),
+    (["-o", "r.txt"], "unsupported file type"),
+    (["--resolution", "100000x100000"], "larger than 8192x8192"),
+    (["--vpls", "0"], "must be >= 1"),
+    (["--eps", "nan"], "must be finite"),
+    (["no_such_scene.toml"], "no_such_scene.toml"),
+])
+def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    assert _exit_code(["bench", "-o", "r.md", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_reference_cache_round_trip_and_keys(tmp_path):
+    scene = occluder_scene()
+    dev = Device.open(select_device(None))
+    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dev, dscene, 50, 1, 0)
+    other, _ = generate_vpls(dev, dscene, 50, 1, 1)
+    key = ReferenceCache.key(scene, vpls, (8, 8), 0.01, dev)
+    assert key == ReferenceCache.key(scene, vpls, (8, 8), 0.01, dev)
+    assert len({key, ReferenceCache.key(scene, other, (8, 8), 0.01, dev),
+                ReferenceCache.key(scene, vpls, (8, 9), 0.01, dev),
+                ReferenceCache.key(scene, vpls, (8, 8), 0.02, dev)}) == 4
+    cache = ReferenceCache(tmp_path)
+    assert cache.load(key) is None
+    image = np.random.default_rng(0).random((8, 8, 3)).astype(np.float32)
+    cache.store(key, image, {"render_s": 1.5})
+    got, stats = cache.load(key)
+    assert np.array_equal(got, image) and stats == {"render_s": 1.5}
+    (tmp_path / f"{key}.json").write_text("{not json")
+    assert cache.load(key) is None                       # a damaged entry is rendered again
+    assert ReferenceCache(None).load(key) is None
+
+
+def test_front_and_time_at_error():
+    pts = [(1.0, 0.1), (2.0, 0.05), (3.0, 0.08), (4.0, 0.01), (8.0, 0.01)]
+    assert front(pts) == [(1.0, 0.1), (2.0, 0.05), (4.0, 0.01)]
+    for t, e in front(pts):
+        assert time_at_error(pts, e) == pytest.approx(t)
+    assert time_at_error(pts, 0.2) is None and time_at_error(pts, 0.005) is None
+    # log-log interpolation: halfway in log error is halfway in log time
+    assert time_at_error(pts, math.sqrt(0.05 * 0.01)) == pytest.approx(math.sqrt(2.0 * 4.0))
+    errs = np.geomspace(0.01, 0.1, 20)
+    times = [time_at_error(pts, e) for e in errs]
+    assert all(a >= b for a, b in zip(times, times[1:]))   # less error never costs less time
+
+
+def _rec(method, t, e, scene="s"):
+    return {"sweep": "knob", "scene": scene, "vpls": 10, "method": method, "render_s": t,
+            "rel_rmse": e}
+
+
+def test_equal_error_ratio_of_a_slower_copy_is_its_slowdown():
+    curve = [(0.5, 0.2), (1.0, 0.05), (3.0, 0.01)]
+    recs = [_rec("a", 2.5 * t, e) for t, e in curve] + [_rec("b", t, e) for t, e in curve]
+    ratios = equal_error_ratios(recs, "a", "b", "rel_rmse")
+    assert len(ratios) == 4 and all(r["ratio"] == pytest.approx(2.5) for r in ratios)
+    assert ratios[0]["error"] == pytest.approx(0.01) and ratios[-1]["error"] == pytest.approx(0.2)
+    disjoint = [_rec("a", t, 10 * e) for t, e in curve] + [_rec("b", t, e / 10) for t, e in curve]
+    assert equal_error_ratios(disjoint, "a", "b", "rel_rmse") == []
+
+
+def test_growth_exponents_of_power_laws():
+    recs = [{"sweep": "growth", "scene": "s", "method": m, "vpls": n, "render_s": c * n ** k,
+             "build_s": 0.0 if m == "brute" else 1e-6 * n * math.log(n)}
+            for m, c, k in (("brute", 1e-5, 1.0), ("wspd", 1e-3, 0.3)) for n in (1e3, 1e4, 1e5, 1e6)]
+    got = {e["method"]: e for e in growth_exponents(recs)}
+    assert got["brute"]["render_exponent"] == pytest.approx(1.0)
+    assert got["wspd"]["render_exponent"] == pytest.approx(0.3)
+    assert got["brute"]["build_exponent"] is None
+    assert 1.0 < got["wspd"]["build_exponent"] < 1.2          # n log n

@@ -57,3 +57,20 @@ def test_compare_refuses_bad_input(tmp_path, capsys):
         err = capsys.readouterr().err
         assert expected in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.jpg").exists()
+
+
+def test_flip_and_ssim_from_the_metrics_extra():
+    """The README's test command installs the `metrics` extra: FLIP and SSIM are computed, 0 and
+    1 for identical images, and SSIM is left out of images smaller than its 3x3 window."""
+    rng = np.random.default_rng(1)
+    ref = rng.random((16, 12, 3)).astype(np.float32) + 0.1
+    same = compare_images(ref, ref)
+    assert same["flip"] == pytest.approx(0, abs=1e-6) and same["ssim"] == pytest.approx(1)
+    worse = compare_images(ref, ref * rng.uniform(0.5, 1.5, ref.shape).astype(np.float32))
+    assert 0 < worse["flip"] <= 1 and worse["ssim"] < same["ssim"]
+    for shape in ((4, 5, 3), (2, 9, 3)):
+        small = rng.random(shape).astype(np.float32) + 0.1
+        m = compare_images(small, small * 1.1)
+        assert (m["ssim"] is None) == (min(shape[:2]) < 3)
+    black = compare_images(np.zeros_like(ref), np.zeros_like(ref))
+    assert black["relative_rmse"] == 0 and black["flip"] is None and black["psnr_db"] is None

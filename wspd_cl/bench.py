@@ -184,6 +184,28 @@ class Bench:
         result.meta["bench_s"] = time.perf_counter() - self.t0
         return result
 
+    def stress(self, scenes: list[Scene]) -> BenchResult:
+        """The stability table: every method at its default on each scene's own settings (VPLs,
+        bounces, seed, resolution) against brute force on the same VPLs; the maps of every case
+        are kept, for the pictures of each method's worst case."""
+        result = BenchResult(meta=self._meta(scenes))
+        for scene in scenes:
+            bvh = build_bvh(scene.triangles)
+            common = self._common(scene, bvh, scene.settings.vpls, scene.resolution)
+            ref = self._reference(scene, common)
+            result.records.append(self._brute_record("stress", scene, ref, common))
+            result.references[scene.name] = ref.image
+            for method in self.plan.methods:
+                if method != "brute":
+                    knob = default_knob(method)
+                    rec, first = self._measure("stress", scene, method, knob, common, ref)
+                    result.records.append(rec)
+                    result.maps.append(DefaultMaps(
+                        scene.name, len(common["vpls"]), method, knob, first.clusters,
+                        relative_error_map(first.image, ref.image), first.image))
+        result.meta["bench_s"] = time.perf_counter() - self.t0
+        return result
+
     def _log(self, message: str) -> None:
         self.say(f"[{time.perf_counter() - self.t0:6.0f} s] {message}")
 
@@ -275,9 +297,11 @@ class Bench:
 
     def _brute_record(self, sweep: str, scene: Scene, ref: Reference, common: dict) -> dict:
         st = ref.stats
-        return _record(sweep, scene, "brute", None, common, st, [st["render_s"]],
-                       [st["render_kernel_s"]], [st["render_s_no_shadow_rays"]], 0.0,
-                       compare_images(ref.image, ref.image), ref)
+        rec = _record(sweep, scene, "brute", None, common, st, [st["render_s"]],
+                      [st["render_kernel_s"]], [st["render_s_no_shadow_rays"]], 0.0,
+                      compare_images(ref.image, ref.image), ref)
+        rec.update(_image_checks(ref.image, ref.image))
+        return rec
 
     def _measure(self, sweep: str, scene: Scene, method_name: str, knob, common: dict,
                  ref: Reference) -> tuple[dict, RenderResult]:
@@ -291,12 +315,23 @@ class Bench:
         rec = _record(sweep, scene, method_name, knob, common, st, [r.stats["render_s"] for r in runs],
                       [r.stats["render_kernel_s"] for r in runs], [r.stats["render_s"] for r in bare],
                       build_s, compare_images(ref.image, runs[0].image), ref)
+        rec.update(_image_checks(runs[0].image, ref.image))
         rec["clusters_mean_no_shadow_rays"] = bare[0].stats["clusters_per_pixel"]["mean"]
         self._log(f"{scene.name} {len(common['vpls'])} VPLs {method_name} {KNOB_NAMES[method_name]} "
                   f"{knob:g}: render {rec['render_s']:.2f} s ({100 * rec['shadow_ray_share']:.0f}% "
                   f"shadow rays), build {build_s:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px, "
                   f"rel. RMSE {rec['rel_rmse']:.4f}, p99 {rec['rel_err_p99']:.4f}")
         return rec, runs[0]
+
+
+def _image_checks(image: np.ndarray, ref: np.ndarray) -> dict:
+    """finite: no NaN or infinity; nonnegative: no negative radiance; max_abs_error: the largest
+    |test - reference| over pixels and channels, as a fraction of the reference's maximum (in
+    radiance where the reference is black)."""
+    peak = float(ref.max())
+    err = float(np.abs(image.astype(np.float64) - ref).max()) if image.size else 0.0
+    return {"finite": bool(np.isfinite(image).all()), "nonnegative": bool((image >= 0).all()),
+            "reference_max": peak, "max_abs_error": err / peak if peak > 0 else err}
 
 
 def _record(sweep, scene, method, knob, common, st, render_s, kernel_s, bare_s, build_s, m,

@@ -8,6 +8,8 @@ FLIP, SSIM      when their packages are installed (`pip install 'wspd-cl[metrics
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])   # Rec. 709 weights, used throughout
@@ -15,7 +17,11 @@ RELATIVE_FLOOR = 1e-3
 
 
 def relative_rmse(test: np.ndarray, ref: np.ndarray) -> float:
-    return float(np.linalg.norm(test - ref) / np.linalg.norm(ref))
+    """0 for identical images; infinite where a black reference meets a test that is not."""
+    den, num = float(np.linalg.norm(ref)), float(np.linalg.norm(test - ref))
+    if den == 0:
+        return 0.0 if num == 0 else math.inf
+    return num / den
 
 
 def relative_error_map(test: np.ndarray, ref: np.ndarray, floor: float = RELATIVE_FLOOR) -> np.ndarray:
@@ -27,7 +33,9 @@ def relative_error_map(test: np.ndarray, ref: np.ndarray, floor: float = RELATIV
 def psnr(test: np.ndarray, ref: np.ndarray) -> float | None:
     mse = float(np.mean((test - ref) ** 2))
     peak = float(ref.max())
-    return None if mse == 0 else float(10.0 * np.log10(peak * peak / mse))
+    if mse == 0 or peak <= 0:     # identical, or no peak to measure against
+        return None
+    return float(10.0 * np.log10(peak * peak / mse))
 
 
 def compare_images(ref: np.ndarray, test: np.ndarray, floor: float = RELATIVE_FLOOR) -> dict:
@@ -40,13 +48,19 @@ def compare_images(ref: np.ndarray, test: np.ndarray, floor: float = RELATIVE_FL
            "psnr_db": psnr(test, ref), "flip": None, "ssim": None}
     try:
         import flip_evaluator
-        out["flip"] = float(flip_evaluator.evaluate(ref, test, "HDR")[1])
+        if ref.max() > 0:
+            out["flip"] = float(flip_evaluator.evaluate(ref, test, "HDR")[1])
     except ImportError:
         pass
     try:
         from skimage.metrics import structural_similarity
-        out["ssim"] = float(structural_similarity(ref, test, channel_axis=2,
-                                                  data_range=float(ref.max() - ref.min()) or 1.0))
+        win = min(7, *ref.shape[:2]) // 2 * 2 + 1      # odd, at most the image (default 7)
+        if win > min(ref.shape[:2]):
+            win -= 2
+        if win >= 3:                                        # smaller images have no SSIM
+            out["ssim"] = float(structural_similarity(
+                ref, test, channel_axis=2, win_size=win,
+                data_range=float(ref.max() - ref.min()) or 1.0))
     except ImportError:
         pass
     return out

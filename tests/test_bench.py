@@ -17,7 +17,8 @@ from wspd_cl.device_scene import DeviceScene
 from wspd_cl.image import read_image
 from wspd_cl.methods import METHOD_NAMES
 from wspd_cl.results_page import (CSV_COLUMNS, DISCUSSION_END, DISCUSSION_START,
-                                  equal_error_ratios, front, growth_exponents, time_at_error)
+                                  STABILITY_COLUMNS, equal_error_ratios, front, growth_exponents,
+                                  time_at_error)
 from wspd_cl.vpl import generate_vpls
 
 BUNDLED = ("cornell_box", "sphere_hall", "lamp_city")
@@ -89,6 +90,27 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     assert brute["render_s"] == before[("cornell_box", "knob", brute["vpls"])]["render_s"]
     assert not (assets / "growth.png").exists() and not (assets / "maps-lamp_city.png").exists()
     assert (assets / "maps-cornell_box.png").is_file()
+
+    # --stress writes the stability section and keeps the rest of the page ...
+    stress = [str(SCENES / "stress" / f"{c}.toml") for c in ("one_vpl", "slat_comb")]
+    assert main(["bench", "--stress", *stress, "-o", str(page), "--cache", str(cache)]) == 0
+    text = page.read_text()
+    assert "\nwords of a person\n" in text and "## At the defaults" in text
+    assert "## Stability: where the methods fail" in text and "results/worst-cases.png" in text
+    header, rows = _rows(assets / "stability.csv")
+    assert header == STABILITY_COLUMNS
+    assert sorted((r["scene"], r["method"]) for r in rows) == \
+        sorted((c, m) for c in ("one_vpl", "slat_comb") for m in METHOD_NAMES)
+    assert all(r["finite"] == r["nonnegative"] == "True" for r in rows)
+    assert all(float(r["rel_rmse"]) <= 1e-5 for r in rows if r["scene"] == "one_vpl")   # exact
+    assert read_image(assets / "worst-cases.png").shape[2] == 3
+    # ... and the main bench keeps it
+    assert main(["bench", str(SCENES / "cornell_box.toml"), "--quick", "--methods", "lightcuts",
+                 "--growth-vpls", "0", "--peer-rays", "0", "-o", str(page),
+                 "--cache", str(cache)]) == 0
+    text = page.read_text()
+    assert "| slat_comb |" in text and "\nwords of a person\n" in text
+    assert (assets / "worst-cases.png").is_file()
 
 
 @pytest.mark.parametrize("args, message", [

@@ -1,67 +1,111 @@
-"""Stress cases (after the stability issue): every method stays finite on degenerate inputs, and
-images do not depend on the scene's scale."""
+"""The stress cases of scenes/stress (make_stress.py) for every method: finite output, black where
+no light can arrive, the limits eps -> 0 and error -> 0 equal brute force, valid structures on
+the cases' VPL sets, a million triangles and a million VPLs; degenerate VPL sets; scale
+invariance."""
+import warnings
+
 import numpy as np
 import pytest
 
 from conftest import SCENES
-from scenes_util import box, make_scene, quad
 from wspd_cl.bvh import build_bvh
+from wspd_cl.device import Device, select_device
 from wspd_cl.methods import METHOD_NAMES, make_method
+from wspd_cl.metrics import relative_rmse
+from wspd_cl.octree import build_octree
 from wspd_cl.render import render
-from wspd_cl.scene import Camera, Scene, load_scene
+from wspd_cl.scene import load_scene
 from wspd_cl.vpl import VPLs
 
 
-def room_with(parts, camera):
-    room = box([-1, 0, -1], [1, 2, 1], inward=True)
-    return make_scene([(room, (0.6, 0.6, 0.6), (0, 0, 0)), *parts], camera, resolution=(20, 20))
+STRESS = SCENES / "stress"
+SMALL = sorted(p.stem for p in STRESS.glob("*.toml") if not p.stem.startswith("million"))
+BLACK = {"camera_inside", "sealed_light", "light_facing_void"}   # no light reaches the camera
 
 
-def light(c, size=0.2, emission=(10, 10, 10)):
-    return (quad(c, [size, 0, 0], [0, 0, size]), (0.5, 0.5, 0.5), emission)   # faces down
-
-
-CASES = {
-    # a light 1e-4 units from a wall: VPLs right at the shading points (the clamp's job)
-    "light at a wall": lambda: room_with(
-        [(quad([0.999, 1.0, 0], [0, 0.2, 0], [0, 0, 0.2], flip=True), (0.5,) * 3, (20, 20, 20))],
-        Camera((0, 1, -0.9), (1, 1, 0))),
-    # a comb of thin slats between the light and the floor: visibility inside every cluster
-    "comb of slats": lambda: room_with(
-        [light([0, 1.9, 0])] + [(box([x, 1.0, -0.8], [x + 0.02, 1.3, 0.8]), (0.5,) * 3, (0, 0, 0))
-                                 for x in np.linspace(-0.8, 0.8, 17)],
-        Camera((0, 1.0, -0.95), (0, 0, 0.3))),
-    # intensities from 1e-6 to 1e6 in one scene
-    "extreme intensities": lambda: room_with(
-        [light([-0.5, 1.9, 0], emission=(1e-6,) * 3), light([0.5, 1.9, 0], emission=(1e6,) * 3)],
-        Camera((0, 1, -0.9), (0, 0.5, 0.5))),
-    # the camera inside a closed box, the light outside it
-    "camera inside geometry": lambda: room_with(
-        [light([0, 1.9, 0]), (box([-0.3, 0.5, -0.3], [0.3, 1.1, 0.3]), (0.5,) * 3, (0, 0, 0))],
-        Camera((0, 0.8, 0), (0, 0.8, 1))),
-    # the light sealed in a closed box: no light reaches the room
-    "light sealed in a box": lambda: room_with(
-        [light([0, 1.0, 0], size=0.1), (box([-0.3, 0.5, -0.3], [0.3, 1.1, 0.3]), (0.5,) * 3, (0, 0, 0))],
-        Camera((0, 1, -0.9), (0, 0.5, 0.5))),
-}
+def load_case(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")        # degenerate_triangles warns of what it drops
+        return load_scene(STRESS / f"{name}.toml")
 
 
 @pytest.fixture(scope="module")
-def scenes():
-    return {name: make() for name, make in CASES.items()}
+def cases():
+    return {name: load_case(name) for name in SMALL}
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_stress_scenes_are_generated_and_complete():
+    """The 16 cases of make_stress.py are committed; the zero-area triangles are dropped."""
+    assert len(SMALL) == 14 and {"million_triangles", "million_vpls"} <= {p.stem for p in STRESS.glob("*.toml")}
+    with pytest.warns(UserWarning, match="dropped 200 zero-area"):
+        load_scene(STRESS / "degenerate_triangles.toml")
+
+
+@pytest.mark.parametrize("case", SMALL)
 @pytest.mark.parametrize("method", METHOD_NAMES)
-def test_methods_stay_finite(dev, scenes, case, method):
-    scene = scenes[case]
-    r = render(scene, dev, make_method(method), resolution=(20, 20), vpl_count=300, max_bounces=2,
-               seed=0, clamp=0.01)
+def test_methods_stay_finite(dev, cases, case, method):
+    scene = cases[case]
+    r = render(scene, dev, make_method(method), resolution=(20, 20), vpl_count=300,
+               max_bounces=scene.settings.max_bounces, seed=0, clamp=0.01)
     assert np.isfinite(r.image).all() and (r.image >= 0).all()
-    if case in ("light sealed in a box", "camera inside geometry"):
-        assert r.image.max() == 0          # nothing leaks through the box's walls
+    if case in BLACK:
+        assert r.image.max() == 0          # nothing leaks through walls, nothing lit is seen
     else:
         assert r.image.max() > 0
+
+
+@pytest.mark.parametrize("case", SMALL)
+def test_limits_reproduce_brute_force(dev, cases, case):
+    """eps -> 0 (every cluster a leaf) and error -> 0 (every cut the leaves) give brute force."""
+    scene = cases[case]
+    n = min(300, scene.settings.vpls)
+    kw = dict(resolution=(16, 16), vpl_count=n, max_bounces=scene.settings.max_bounces, seed=0,
+              clamp=0.01, bvh=build_bvh(scene.triangles))
+    ref = render(scene, dev, make_method("brute"), **kw)
+    kw["vpls"] = ref.vpls
+    for method in (make_method("wspd", eps=1e-9), make_method("octree-cut", eps=1e-9),
+                   make_method("lightcuts", error=0.0, max_cut=n)):
+        img = render(scene, dev, method, **kw).image
+        assert relative_rmse(img, ref.image) <= 1e-4, method.name
+
+
+@pytest.mark.parametrize("case", SMALL)
+def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
+    """Octree partition and WSPD separation / coverage on each case's own VPL set."""
+    from test_octree import check_octree
+    from test_wspd import check_wspd
+    from wspd_cl.device import Device
+    from wspd_cl.device_scene import DeviceScene
+    from wspd_cl.vpl import generate_vpls
+    scene, dev = cases[case], Device(ctx_factory())
+    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dev, dscene, min(300, scene.settings.vpls), scene.settings.max_bounces, 0)
+    pos, inten = (a[:, :3].astype(np.float64) for a in (vpls.position, vpls.intensity))
+    check_octree(pos, inten, build_octree(pos, inten))
+    check_wspd(pos, 0.5, exhaustive_sets=False)
+
+
+def test_a_million_triangles():
+    scene = load_scene(STRESS / "million_triangles.toml")
+    assert len(scene.triangles) > 1_000_000
+    dev, bvh = Device.open(select_device(None)), build_bvh(scene.triangles)
+    for method in METHOD_NAMES:
+        r = render(scene, dev, make_method(method), resolution=(8, 8), vpl_count=300,
+                   max_bounces=2, seed=0, clamp=0.01, bvh=bvh)
+        assert np.isfinite(r.image).all() and (r.image >= 0).all() and r.image.max() > 0, method
+
+
+def test_a_million_vpls_fit():
+    """1M VPLs render with every method (within the memory checks), close to brute force."""
+    scene = load_scene(STRESS / "million_vpls.toml")
+    dev = Device.open(select_device(None))
+    kw = dict(resolution=(4, 4), vpl_count=scene.settings.vpls, max_bounces=2, seed=0, clamp=0.01)
+    ref = render(scene, dev, make_method("brute"), **kw)
+    assert len(ref.vpls) == 1_000_000
+    kw["vpls"] = ref.vpls
+    for method in METHOD_NAMES[1:]:
+        img = render(scene, dev, make_method(method), **kw).image
+        assert np.isfinite(img).all() and relative_rmse(img, ref.image) < 0.25, method
 
 
 @pytest.mark.parametrize("method", METHOD_NAMES)
@@ -85,23 +129,14 @@ def test_degenerate_vpl_sets_stay_finite(dev, method, vpl_set):
         np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
 
 
-def scaled(scene: Scene, s: float) -> Scene:
-    c = scene.camera
-    cam = Camera(tuple(np.multiply(c.position, s)), tuple(np.multiply(c.look_at, s)), c.up, c.fov)
-    return Scene(scene.name, (scene.triangles.astype(np.float64) * s).astype(np.float32),
-                 scene.albedo, scene.emission, cam, scene.resolution, scene.settings)
-
-
 @pytest.mark.parametrize("method", METHOD_NAMES)
 def test_images_do_not_depend_on_the_scale(dev, method):
-    """The Cornell box scaled to a diagonal of ~1e-3 and of ~1e4 units, camera with it, renders
-    the same radiance: the emitted power grows with the area as irradiance falls with the
-    distance squared, and the clamp and ray offsets scale with the scene."""
-    cornell = load_scene(SCENES / "cornell_box.toml")
+    """The Cornell box scaled to a diagonal of ~1e-3 and of ~1e4 units (scenes/stress), camera
+    with it, renders the same radiance: the emitted power grows with the area as irradiance falls
+    with the distance squared, and the clamp and ray offsets scale with the scene."""
     images = []
-    for diagonal in (1e-3, 1e4):
-        scene = scaled(cornell, diagonal / cornell.diagonal)
+    for case in ("tiny_scale", "huge_scale"):
+        scene = load_scene(STRESS / f"{case}.toml")
         images.append(render(scene, dev, make_method(method), resolution=(24, 24), vpl_count=400,
                              max_bounces=1, seed=0, clamp=0.01, bvh=build_bvh(scene.triangles)).image)
-    rmse = np.linalg.norm(images[1] - images[0]) / np.linalg.norm(images[0])
-    assert rmse <= 1e-3, rmse
+    assert relative_rmse(images[1], images[0]) <= 1e-3

@@ -85,40 +85,73 @@ def growth_chart(records: list[dict], path: str | Path) -> None:
     fig.savefig(path, format="png")
 
 
-def heatmap_grid(path: str | Path, title: str, reference: np.ndarray, maps: list) -> None:
-    """One scene: the brute-force image, then per method (bench.DefaultMaps) its image, its
-    clusters per pixel and its relative error per pixel, each map with a colour bar."""
-    from matplotlib.colors import LogNorm
-
-    from .image import tonemap_srgb8
+def _exposure(reference: np.ndarray) -> float:
+    """Exposure (EV) that maps the reference's 99th-percentile luminance to 1."""
     from .metrics import LUMINANCE
+    return -float(np.log2(max(float(np.percentile(reference @ LUMINANCE, 99)), 1e-30)))
+
+
+def _image_cell(fig, cell, rgb: np.ndarray, exposure: float, title: str) -> None:
+    from .image import tonemap_srgb8
+    ax = fig.add_subplot(cell)
+    ax.imshow(tonemap_srgb8(rgb, exposure), interpolation="nearest")
+    ax.set_title(title, fontsize=9)
+    ax.set_axis_off()
+
+
+def _map_cell(fig, cell, values: np.ndarray, label: str, log_range=None) -> None:
+    """A per-pixel map with its colour bar; log_range (lo, hi): logarithmic colours."""
+    from matplotlib.colors import LogNorm
+    ax = fig.add_subplot(cell)
+    ax.set_axis_off()
+    if log_range:
+        lo, hi = log_range
+        im = ax.imshow(np.maximum(values, lo), cmap="inferno", norm=LogNorm(lo, max(hi, lo * 10)),
+                       interpolation="nearest")
+    else:
+        im = ax.imshow(values, cmap="inferno", interpolation="nearest")
+    fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04)
+
+
+def _error_range(maps) -> tuple[float, float]:
+    errors = np.concatenate([m.error.ravel() for m in maps]) if maps else np.ones(1)
+    errors = errors[np.isfinite(errors)] if np.isfinite(errors).any() else np.ones(1)
+    return max(float(np.percentile(errors, 1)), 1e-5), max(float(errors.max()), 1e-4)
+
+
+def _grid_figure(columns: int):
     import matplotlib
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
+    fig = Figure(figsize=(4.4 * columns, 9.6), dpi=100)
+    return fig, fig.add_gridspec(3, columns)
 
-    lum = reference @ LUMINANCE
-    exposure = -np.log2(max(float(np.percentile(lum, 99)), 1e-30))
-    fig = Figure(figsize=(4.4 * (len(maps) + 1), 9.6), dpi=100)
-    grid = fig.add_gridspec(3, len(maps) + 1)
-    ax = fig.add_subplot(grid[0, 0])
-    ax.imshow(tonemap_srgb8(reference, exposure), interpolation="nearest")
-    ax.set_title("brute force", fontsize=9)
-    ax.set_axis_off()
-    errors = np.concatenate([m.error.ravel() for m in maps]) if maps else np.ones(1)
-    lo, hi = max(float(np.percentile(errors, 1)), 1e-5), max(float(errors.max()), 1e-4)
+
+def heatmap_grid(path: str | Path, title: str, reference: np.ndarray, maps: list) -> None:
+    """One scene: the brute-force image, then per method (bench.DefaultMaps) its image, its
+    clusters per pixel and its relative error per pixel, each map with a colour bar."""
+    fig, grid = _grid_figure(len(maps) + 1)
+    exposure = _exposure(reference)
+    _image_cell(fig, grid[0, 0], reference, exposure, "brute force")
+    log_range = _error_range(maps)
     for col, m in enumerate(maps, start=1):
         knob = "" if m.knob is None else f" {m.knob:g}"
-        cells = [(m.image, None, "image"), (m.clusters, None, "clusters per pixel"),
-                 (m.error, LogNorm(lo, max(hi, lo * 10)), "relative error")]
-        for row, (values, norm, label) in enumerate(cells):
-            ax = fig.add_subplot(grid[row, col])
-            ax.set_axis_off()
-            if row == 0:
-                ax.imshow(tonemap_srgb8(values, exposure), interpolation="nearest")
-                ax.set_title(f"{m.method}{knob}", fontsize=9)
-                continue
-            im = ax.imshow(np.maximum(values, lo) if norm else values, cmap="inferno",
-                           norm=norm, interpolation="nearest")
-            fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04)
+        _image_cell(fig, grid[0, col], m.image, exposure, f"{m.method}{knob}")
+        _map_cell(fig, grid[1, col], m.clusters, "clusters per pixel")
+        _map_cell(fig, grid[2, col], m.error, "relative error", log_range)
     fig.suptitle(title, fontsize=11)
+    fig.savefig(path, format="png", bbox_inches="tight")
+
+
+def worst_case_grid(path: str | Path, cases: list) -> None:
+    """Each method's worst stress case, one column each: (maps: bench.DefaultMaps, reference
+    (h, w, 3), label): the brute-force image, the method's image, its relative error."""
+    fig, grid = _grid_figure(len(cases))
+    log_range = _error_range([m for m, _, _ in cases])
+    for col, (m, reference, label) in enumerate(cases):
+        exposure = _exposure(reference)
+        _image_cell(fig, grid[0, col], reference, exposure, f"{m.scene}: brute force")
+        _image_cell(fig, grid[1, col], m.image, exposure, f"{m.method}: {label}")
+        _map_cell(fig, grid[2, col], m.error, "relative error", log_range)
+    fig.suptitle("Each method's worst stress case (largest relative RMSE)", fontsize=11)
     fig.savefig(path, format="png", bbox_inches="tight")

@@ -76,6 +76,13 @@ def _float_range(low: float, strict: bool):
 _nonneg_float, _positive_float = _float_range(0.0, strict=False), _float_range(0.0, strict=True)
 
 
+def _exposure(text: str) -> float:
+    v = _finite_float(text)
+    if abs(v) > 100:       # 2^100 already turns any radiance white or black
+        raise argparse.ArgumentTypeError(f"must lie in [-100, 100], got {v:g}")
+    return v
+
+
 def _methods(text: str) -> tuple[str, ...]:
     from .methods import METHOD_NAMES
     names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
@@ -149,8 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--load-vpls", metavar="F.npz", help="use the VPL set in F.npz instead of "
                    "generating one (--vpls, --seed and --max-bounces are then ignored)")
     r.add_argument("--stats", metavar="F.json", help="write timings and counts as JSON")
-    r.add_argument("--exposure", type=_finite_float, default=0.0, metavar="EV",
-                   help="PNG only: scale radiance by 2^EV before tonemapping (default: 0)")
+    r.add_argument("--exposure", type=_exposure, default=0.0, metavar="EV",
+                   help="PNG only: scale radiance by 2^EV before tonemapping, EV in [-100, 100] "
+                   "(default: 0)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
 
     b = sub.add_parser("bench-rays", help="measure shadow-ray throughput (M rays/s)",
@@ -178,6 +186,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "about 30 minutes on 2 cores; --quick: about a minute.")
     bp.add_argument("scenes", nargs="*", metavar="SCENE", help="scenes (default: the bundled "
                     "cornell_box, sphere_hall and lamp_city)")
+    bp.add_argument("--stress", action="store_true", help="the stability table instead: every "
+                    "method at its default on each stress case (default: scenes/stress/*.toml, "
+                    "each with its own VPLs and resolution) against brute force; writes the "
+                    "'Stability' section of the results page (the rest of the page is kept), "
+                    "worst-case pictures and stability.csv / .json; one run per setting unless "
+                    "--repeat")
     bp.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
                     "(2000 VPLs, 24x24 pixels, 3 knob values, growth 500-8000 VPLs, one repeat); "
                     "the other options override it")
@@ -379,7 +393,7 @@ def cmd_bench(args) -> int:
     from .bench import QUICK_PLAN, Bench, BenchPlan, ReferenceCache, plan_with
     from .device import Device, select_device
     from .image import check_output_path
-    from .results_page import write_results
+    from .results_page import write_results, write_stability
     from .scene import check_resolution, load_scene
 
     out = check_output_path(args.output or ("bench-quick.md" if args.quick else "docs/results.md"),
@@ -392,14 +406,19 @@ def cmd_bench(args) -> int:
                                                              args.growth_resolution)):
         if res:
             check_resolution(res, option)
-    plan = plan_with(QUICK_PLAN if args.quick else BenchPlan(), methods=args.methods,
+    base = QUICK_PLAN if args.quick else BenchPlan(repeat=1) if args.stress else BenchPlan()
+    plan = plan_with(base, methods=args.methods,
                      vpls=_tuple(args.vpls), resolution=args.resolution, eps=_tuple(args.eps),
                      errors=_tuple(args.error), max_cut=args.max_cut, repeat=args.repeat,
                      growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
     info = select_device(args.device)
-    scenes = [load_scene(s) for s in (args.scenes or _bundled_scenes(
-        "bench", ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml")))]
+    if args.stress:
+        names = [f"stress/{p.name}" for p in sorted(
+            (Path(_bundled_scenes("bench --stress", ("stress",))[0])).glob("*.toml"))]
+    else:
+        names = ["cornell_box.toml", "sphere_hall.toml", "lamp_city.toml"]
+    scenes = [load_scene(s) for s in (args.scenes or _bundled_scenes("bench", tuple(names)))]
     if len({s.name for s in scenes}) < len(scenes):
         raise UserError("bench: two scenes have the same name")
     cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
@@ -409,11 +428,13 @@ def cmd_bench(args) -> int:
 
     import pyopencl as cl
     try:
-        result = Bench(Device.open(info), plan, cache, say)(scenes)
+        bench = Bench(Device.open(info), plan, cache, say)
+        result = bench.stress(scenes) if args.stress else bench(scenes)
     except cl.Error as exc:
         raise UserError(f"OpenCL error on {info.name}: {str(exc).splitlines()[0]}") from None
     try:
-        paths = write_results(out, result, _command_line("wspd-cl bench"))
+        paths = (write_stability if args.stress else write_results)(
+            out, result, _command_line("wspd-cl bench"))
     except OSError as exc:
         raise UserError(f"cannot write the results: {exc}") from None
     say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "

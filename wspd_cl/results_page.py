@@ -16,6 +16,10 @@ from .bench import BenchResult
 
 DISCUSSION_START = "<!-- discussion: hand-written, kept when wspd-cl bench regenerates this page -->"
 DISCUSSION_END = "<!-- /discussion -->"
+STABILITY_START = "<!-- stability: written by wspd-cl bench --stress, kept by wspd-cl bench -->"
+STABILITY_END = "<!-- /stability -->"
+NO_DISCUSSION = "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
+NO_STABILITY = "\n## Stability\n\n(Not measured yet: run `wspd-cl bench --stress`.)\n"
 CSV_COLUMNS = ["sweep", "scene", "triangles", "method", "knob_name", "knob", "default", "vpls",
                "resolution", "clamp", "device", "repeats", "render_s", "render_kernel_s",
                "build_s", "render_s_no_shadow_rays", "shadow_ray_share", "shadow_rays_per_pixel",
@@ -23,6 +27,7 @@ CSV_COLUMNS = ["sweep", "scene", "triangles", "method", "knob_name", "knob", "de
                "rel_rmse", "rel_err_mean", "rel_err_p95", "rel_err_p99", "rel_err_max", "psnr_db",
                "flip", "ssim", "cut_truncated_pixels", "speedup", "speedup_with_build",
                "reference_render_s", "reference_cached"]
+STABILITY_COLUMNS = CSV_COLUMNS + ["finite", "nonnegative", "reference_max", "max_abs_error"]
 
 
 def front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -142,7 +147,7 @@ def asset_names(result: BenchResult) -> dict[str, str]:
 
 
 def markdown(result: BenchResult, assets: str, names: dict[str, str], command: str,
-             discussion: str) -> str:
+             discussion: str, stability: str) -> str:
     meta, recs = result.meta, result.records
     knob = [r for r in recs if r["sweep"] == "knob"]
     plan = meta["plan"]
@@ -207,7 +212,8 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
                       f"{r['shadow_rays_per_pixel']:.0f}", _fmt(r["rel_rmse"]),
                       _fmt(r["rel_err_p99"]), f"{100 * r['shadow_ray_share']:.0f}%",
                       r["cut_truncated_pixels"]] for r in knob])
-    lines += ["", DISCUSSION_START, discussion.strip("\n"), DISCUSSION_END]
+    lines += ["", STABILITY_START + stability + STABILITY_END, "",
+              DISCUSSION_START + discussion + DISCUSSION_END]
     return "\n".join(lines) + "\n"
 
 
@@ -295,22 +301,30 @@ def _peer_lines(peers: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def records_csv(records: list[dict]) -> str:
+def records_csv(records: list[dict], columns: list[str] = CSV_COLUMNS) -> str:
     buf = io.StringIO()
-    w = csv.DictWriter(buf, CSV_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w = csv.DictWriter(buf, columns, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     for r in records:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in CSV_COLUMNS})
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
     return buf.getvalue()
 
 
-def kept_discussion(path: Path) -> str:
-    """The hand-written discussion of an existing page (a placeholder when there is none)."""
+def kept_block(path: Path, start: str, end: str, default: str) -> str:
+    """The text between the markers start and end of an existing page (default when none)."""
     if path.is_file():
         text = path.read_text()
-        if DISCUSSION_START in text and DISCUSSION_END in text:
-            return text.split(DISCUSSION_START, 1)[1].split(DISCUSSION_END, 1)[0]
-    return "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
+        if start in text and end in text:
+            return text.split(start, 1)[1].split(end, 1)[0]
+    return default
+
+
+def _with_block(page: str, start: str, end: str, block: str) -> str:
+    """page with the text between the markers replaced by block (appended when missing)."""
+    if start in page and end in page:
+        head, rest = page.split(start, 1)
+        return head + start + block + end + rest.split(end, 1)[1]
+    return page.rstrip("\n") + "\n\n" + start + block + end + "\n"
 
 
 def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
@@ -338,8 +352,78 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
         tmp["csv"].write_text(records_csv(result.records))
         tmp["json"].write_text(json.dumps({"meta": result.meta, "records": result.records,
                                            "peers": result.peers}, indent=1) + "\n")
-        tmps[0].write_text(markdown(result, folder.name, names, command, kept_discussion(path)))
-    for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
+        tmps[0].write_text(markdown(
+            result, folder.name, names, command,
+            kept_block(path, DISCUSSION_START, DISCUSSION_END, NO_DISCUSSION),
+            kept_block(path, STABILITY_START, STABILITY_END, NO_STABILITY)))
+    for stale in set(folder.glob("*.png")) - set(paths) - {folder / WORST_CASES}:     # charts of an earlier run's scenes
         if stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-"):
             stale.unlink()
+    return paths
+
+
+STABILITY_CSV, STABILITY_JSON, WORST_CASES = "stability.csv", "stability.json", "worst-cases.png"
+
+
+def worst_cases(result: BenchResult) -> list[tuple]:
+    """Per method (not brute), the stress case of the largest relative RMSE: (maps, reference,
+    label) for charts.worst_case_grid."""
+    out = []
+    for method in dict.fromkeys(m.method for m in result.maps):
+        recs = [r for r in result.records if r["method"] == method]
+        worst = max(recs, key=lambda r: r["rel_rmse"])
+        maps = next(m for m in result.maps if m.method == method and m.scene == worst["scene"])
+        out.append((maps, result.references[worst["scene"]],
+                    f"rel. RMSE {worst['rel_rmse']:.3g}, p99 {worst['rel_err_p99']:.3g}"))
+    return out
+
+
+def stability_block(result: BenchResult, assets: str, command: str) -> str:
+    meta, recs = result.meta, result.records
+    lines = ["", "## Stability: where the methods fail", "",
+             f"Generated by `{command}` on {meta['date']} ({meta['bench_s'] / 60:.1f} minutes, "
+             f"{meta['device']}). Every stress case of `scenes/stress/` (described in "
+             "`scenes/stress/make_stress.py`) rendered with each method at its default on the "
+             "case's own VPL set, against brute force on the same VPLs. *finite*: no NaN, no "
+             "infinity, no negative radiance; *max error*: the largest |test − reference| over "
+             "the pixels and channels, as a fraction of the reference's maximum (in radiance where "
+             "the reference is black, whose relative errors are then 0 or infinite). Every run: "
+             f"[{assets}/{STABILITY_CSV}]({assets}/{STABILITY_CSV}).", ""]
+    lines += markdown_table(
+        ["case", "triangles", "VPLs", "pixels", "method", "render s", "clusters/pixel",
+         "rel. RMSE", "p99 rel. error", "max error", "finite"],
+        [[r["scene"], r["triangles"], r["vpls"], r["resolution"], r["method"],
+          f"{r['render_s']:.3f}", f"{r['clusters_mean']:.0f}", _fmt(r["rel_rmse"]),
+          _fmt(r["rel_err_p99"]), f"{r['max_abs_error']:.3g}",
+          "yes" if r["finite"] and r["nonnegative"] else "**no**"] for r in recs])
+    worst = worst_cases(result)
+    if worst:
+        lines += ["", "Each method's worst case:", ""]
+        lines += [f"- {m.method}: `{m.scene}` ({label})" for m, _, label in worst]
+        lines += ["", f"![each method's worst stress case]({assets}/{WORST_CASES})"]
+    return "\n".join(lines) + "\n"
+
+
+def write_stability(path: Path, result: BenchResult, command: str) -> list[Path]:
+    """The stability section of the results page (path; the page is created when missing, the
+    rest of it is kept) and, in its assets folder, the worst-case pictures, CSV and JSON."""
+    from .charts import worst_case_grid
+    from .image import atomic_outputs
+    folder = path.with_suffix("")
+    folder.mkdir(exist_ok=True)
+    paths = [path, folder / STABILITY_CSV, folder / STABILITY_JSON, folder / WORST_CASES]
+    page = path.read_text() if path.is_file() else (
+        "# Results: speed against accuracy\n\n(The main results are not measured yet: run "
+        "`wspd-cl bench`.)\n")
+    worst = worst_cases(result)
+    if not worst:                          # brute force alone: nothing to picture
+        paths.pop()
+    with atomic_outputs(*paths) as tmps:
+        if worst:
+            worst_case_grid(tmps[3], worst)
+        tmps[1].write_text(records_csv(result.records, STABILITY_COLUMNS))
+        tmps[2].write_text(json.dumps({"meta": result.meta, "records": result.records},
+                                      indent=1) + "\n")
+        tmps[0].write_text(_with_block(page, STABILITY_START, STABILITY_END,
+                                       stability_block(result, folder.name, command)))
     return paths

@@ -162,6 +162,9 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
             continue
         vertices = np.asarray(geom.vertices, dtype=np.float64)
         faces = np.asarray(faces)
+        if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+            raise UserError(f"{path}: malformed mesh (vertices of shape {vertices.shape}, "
+                            f"faces of shape {faces.shape}; expected 3 coordinates and 3 corners)")
         if not np.isfinite(vertices).all():
             raise UserError(f"{path}: mesh has NaN or infinite vertex coordinates")
         if faces.min() < 0 or faces.max() >= len(vertices):

@@ -73,7 +73,7 @@ def box(lo, hi, inward=False):
 
 def down_light(c, half, emission=LIGHT):
     """A light quad at c facing -y (half-edges half[0] along x, half[1] along z)."""
-    return quad(c, [0, 0, half[1]], [half[0], 0, 0]), (0.5, 0.5, 0.5), emission
+    return quad(c, [half[0], 0, 0], [0, 0, half[1]]), (0.5, 0.5, 0.5), emission
 
 
 def room(*parts):
@@ -145,8 +145,8 @@ def main() -> None:
             (box([-0.3, 0.5, -0.3], [0.3, 1.1, 0.3]), (0.5,) * 3, (0, 0, 0))), ROOM_CAMERA),
         "light_facing_void": ("a light facing up into nothing above a floor", [
             (quad([0, 0, 0], [0, 0, 1], [1, 0, 0]), GREY, (0, 0, 0)),
-            (quad([0, 1, 0], [0.2, 0, 0], [0, 0, 0.2]), (0.5,) * 3, LIGHT)],
-            ((0, 1.5, -1.5), (0, 0, 0))),
+            (quad([0, 1, 0], [0, 0, 0.2], [0.2, 0, 0]), (0.5,) * 3, LIGHT)],
+            ((0, 0.5, -1.5), (0, 0.3, 0))),
         "coincident_vpls": ("a 1e-5-unit light, direct light only: VPLs at one point", room(
             down_light([0, 1.9, 0], (5e-6, 5e-6), (1e11,) * 3)), ROOM_CAMERA),
         "coplanar_vpls": ("a large ceiling light, direct light only: VPLs on one plane", room(

@@ -1,29 +1,13 @@
-"""Small scenes built in code for kernel tests."""
+"""Small scenes built in code for kernel tests (quad and box are the stress scenes' own)."""
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from wspd_cl.scene import Camera, RenderSettings, Scene
 
-
-def quad(c, u, v, flip=False):
-    """Two triangles of the parallelogram c +- u +- v; normal u x v (or its opposite)."""
-    c, u, v = (np.asarray(x, np.float64) for x in (c, u, v))
-    p = [c - u - v, c + u - v, c + u + v, c - u + v]
-    tris = [[p[0], p[1], p[2]], [p[0], p[2], p[3]]]
-    return np.asarray([t[::-1] for t in tris] if flip else tris)
-
-
-def box(lo, hi, inward=False):
-    """12 triangles of an axis-aligned box, normals outward (or inward)."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    c, h = (lo + hi) / 2, (hi - lo) / 2
-    ex, ey, ez = np.diag(h)
-    faces = [quad(c + ex, ey, ez), quad(c - ex, ez, ey), quad(c + ey, ez, ex),
-             quad(c - ey, ex, ez), quad(c + ez, ex, ey), quad(c - ez, ey, ex)]
-    return np.concatenate([quad_flip(f) if inward else f for f in faces])
-
-
-def quad_flip(tris):
-    return tris[:, ::-1]
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scenes" / "stress"))
+from make_stress import box, quad  # noqa: E402,F401  (the generator of scenes/stress)
 
 
 def make_scene(parts, camera, name="test", resolution=(32, 32)):

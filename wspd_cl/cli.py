@@ -94,11 +94,13 @@ def _methods(text: str) -> tuple[str, ...]:
 
 
 def _bundled_scenes(command: str, names: tuple[str, ...]) -> list[str]:
-    bundled = Path(__file__).resolve().parent.parent / "scenes"
-    if not bundled.is_dir():
-        raise UserError(f"{command}: name the scene files (the bundled scenes are in a source "
-                        "checkout)")
-    return [str(bundled / f) for f in names]
+    """The bundled scenes of a source checkout: beside the package (an editable install) or in
+    the current folder (a clone with `pip install .`)."""
+    for folder in (Path(__file__).resolve().parent.parent / "scenes", Path.cwd() / "scenes"):
+        if all((folder / f).exists() for f in names):
+            return [str(folder / f) for f in names]
+    raise UserError(f"{command}: name the scene files (the bundled scenes are in scenes/ of a "
+                    "source checkout: run it from there)")
 
 
 def _command_line(default: str) -> str:

@@ -6,6 +6,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import SCENES
 from wspd_cl.bvh import build_bvh
@@ -140,3 +142,53 @@ def test_images_do_not_depend_on_the_scale(dev, method):
         images.append(render(scene, dev, make_method(method), resolution=(24, 24), vpl_count=400,
                              max_bounces=1, seed=0, clamp=0.01, bvh=build_bvh(scene.triangles)).image)
     assert relative_rmse(images[1], images[0]) <= 1e-3
+
+
+def test_the_stress_bench_finishes_in_bounded_time(tmp_path):
+    """Every small case with every method, in a separate process with a time limit: a hang
+    fails here instead of stalling (the limit is ~30x what it takes on 2 cores)."""
+    import subprocess
+    import sys
+    cases = [str(STRESS / f"{c}.toml") for c in SMALL]
+    r = subprocess.run([sys.executable, "-m", "wspd_cl", "bench", "--stress", *cases, "--no-cache",
+                        "-o", str(tmp_path / "r.md")], capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = (tmp_path / "r" / "stability.csv").read_text().splitlines()
+    assert len(rows) == 1 + len(SMALL) * len(METHOD_NAMES)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), boxes=st.integers(0, 4), bounces=st.integers(0, 2))
+def test_random_small_scenes_keep_the_invariants(seed, boxes, bounces):
+    """A room with random boxes and a random light: every method finite and non-negative, and
+    the limits eps -> 0 and error -> 0 equal brute force on the same VPLs."""
+    from scenes_util import make_scene
+    from make_stress import box, down_light, room
+    rng = np.random.default_rng(seed)
+    parts = [down_light(rng.uniform([-0.8, 1.2, -0.8], [0.8, 1.95, 0.8]),
+                        rng.uniform(1e-3, 0.3, 2), rng.uniform(0.1, 50, 3))]
+    for _ in range(boxes):
+        lo = rng.uniform([-0.9, 0.0, -0.9], [0.7, 1.0, 0.7])
+        parts.append((box(lo, lo + rng.uniform(0.01, 0.5, 3)), rng.uniform(0, 1, 3), (0, 0, 0)))
+    from wspd_cl.scene import Camera
+    scene = make_scene(room(*parts), Camera((0, 1, -0.95), tuple(rng.uniform([-0.5, 0, 0], [0.5, 1, 1]))))
+    dev = _default_device()
+    kw = dict(resolution=(8, 8), vpl_count=120, max_bounces=bounces, seed=int(seed % 1000),
+              clamp=0.01, bvh=build_bvh(scene.triangles))
+    ref = render(scene, dev, make_method("brute"), **kw)
+    kw["vpls"] = ref.vpls
+    for method in METHOD_NAMES[1:]:
+        img = render(scene, dev, make_method(method), **kw).image
+        assert np.isfinite(img).all() and (img >= 0).all()
+    for method in (make_method("wspd", eps=1e-9), make_method("octree-cut", eps=1e-9),
+                   make_method("lightcuts", error=0.0, max_cut=120)):
+        assert relative_rmse(render(scene, dev, method, **kw).image, ref.image) <= 1e-4, method.name
+
+
+_DEVICE = []
+
+
+def _default_device():
+    if not _DEVICE:
+        _DEVICE.append(Device.open(select_device(None)))
+    return _DEVICE[0]

@@ -208,6 +208,29 @@ def test_kernels_build_from_a_path_with_spaces(tmp_path, monkeypatch, ctx_factor
     assert programs.kernel("brute.cl", "shade_brute") is not None
 
 
+def test_a_kernel_that_fails_to_build_is_one_line_naming_file_and_device(tmp_path, monkeypatch,
+                                                                         ctx_factory, capsys):
+    """A compiler error (here: a broken copy of brute.cl) reaches the user as one line naming the
+    kernel file, the device and the compiler's first error, through the CLI with exit 2."""
+    import shutil
+    import wspd_cl.device as device_module
+    from wspd_cl.device import Programs
+    broken = tmp_path / "kernels"
+    shutil.copytree(device_module.KERNEL_DIR, broken)
+    (broken / "brute.cl").write_text((broken / "brute.cl").read_text()
+                                     .replace("uint traced = 0;", "uint traced = undeclared_name;"))
+    monkeypatch.setattr(device_module, "KERNEL_DIR", broken)
+    ctx = ctx_factory()
+    with pytest.raises(UserError, match="kernel build of brute.cl failed on") as exc:
+        Programs(ctx).program("brute.cl")
+    assert "\n" not in str(exc.value) and ctx.devices[0].name.strip() in str(exc.value)
+    assert exit_code(["render", CORNELL, "-o", str(tmp_path / "o.png"), "--resolution", "4x4",
+                      "--vpls", "4", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "brute.cl" in err and "Traceback" not in err
+    assert not (tmp_path / "o.png").exists()
+
+
 @pytest.mark.parametrize("method", ["wspd", "octree-cut", "lightcuts"])
 def test_render_with_clustering_methods(tmp_path, method):
     out, stats, cmap = tmp_path / "w.exr", tmp_path / "s.json", tmp_path / "map.png"

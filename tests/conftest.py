@@ -14,6 +14,15 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
 
 
+def exit_code(args):
+    """wspd_cl.cli.main()'s exit status, whether it returns it or argparse exits."""
+    from wspd_cl.cli import main
+    try:
+        return main(args)
+    except SystemExit as exc:
+        return exc.code
+
+
 @pytest.fixture
 def dev(ctx_factory):
     """A wspd_cl Device (profiling queue, kernel cache) on the parametrised OpenCL device."""

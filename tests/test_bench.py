@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, exit_code
 from scenes_util import occluder_scene
 from wspd_cl.bench import QUICK_PLAN, ReferenceCache
 from wspd_cl.bvh import build_bvh
@@ -22,13 +22,6 @@ from wspd_cl.results_page import (CSV_COLUMNS, DISCUSSION_END, DISCUSSION_START,
 from wspd_cl.vpl import generate_vpls
 
 BUNDLED = ("cornell_box", "sphere_hall", "lamp_city")
-
-
-def _exit_code(args):
-    try:
-        return main(args)
-    except SystemExit as exc:
-        return exc.code
 
 
 def _rows(path):
@@ -124,7 +117,7 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
 ])
 def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
-    assert _exit_code(["bench", "-o", "r.md", *args]) == 2
+    assert exit_code(["bench", "-o", "r.md", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []

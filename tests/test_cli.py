@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, exit_code
 from wspd_cl.cli import main
 from wspd_cl.errors import UserError
 from wspd_cl.image import read_image
@@ -17,14 +17,6 @@ CORNELL = str(SCENES / "cornell_box.toml")
 def run_cli(*args, env=None):
     return subprocess.run([sys.executable, "-m", "wspd_cl", *args], capture_output=True,
                           text=True, env=env, timeout=300)
-
-
-def exit_code(args):
-    """main()'s exit status, whether it returns it or argparse exits."""
-    try:
-        return main(args)
-    except SystemExit as exc:
-        return exc.code
 
 
 def test_render_cornell_box_end_to_end(tmp_path):

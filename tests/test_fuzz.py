@@ -9,8 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import SCENES
-from wspd_cl.cli import main
+from conftest import SCENES, exit_code
 from wspd_cl.errors import UserError
 from wspd_cl.scene import load_scene
 
@@ -24,17 +23,10 @@ FUZZ = settings(max_examples=30, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
-def _exit_code(args):
-    try:
-        return main(args)
-    except SystemExit as exc:
-        return exc.code
-
-
 def _render_or_refuse(tmp_path, capsys, scene_path, *extra):
     out = tmp_path / "out.png"
     out.unlink(missing_ok=True)
-    code = _exit_code(["render", str(scene_path), "-o", str(out), "--resolution", "4x4",
+    code = exit_code(["render", str(scene_path), "-o", str(out), "--resolution", "4x4",
                        "--vpls", "8", "-q", *extra])
     err = capsys.readouterr().err
     assert code in (0, 2), err

@@ -10,6 +10,7 @@ against the VPL count, and the shadow-ray peer (Embree) on the scene's own rays.
 turns the BenchResult into docs/results.md, CSV, JSON and charts."""
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -70,6 +71,7 @@ def default_knob(method: str) -> float | None:
     return {"lightcuts": DEFAULT_ERROR, "wspd": DEFAULT_EPS, "octree-cut": DEFAULT_EPS}.get(method)
 
 
+@functools.lru_cache(maxsize=1)
 def kernel_sources_digest() -> str:
     """A hash of every kernel source: a cached image is stale when the kernels change."""
     h = hashlib.sha256()

@@ -93,12 +93,12 @@ def _methods(text: str) -> tuple[str, ...]:
     return names
 
 
-def _bundled_scenes(command: str, names: tuple[str, ...]) -> list[str]:
-    """The bundled scenes of a source checkout: beside the package (an editable install) or in
+def _bundled_scenes(command: str) -> Path:
+    """The scenes/ folder of a source checkout: beside the package (an editable install) or in
     the current folder (a clone with `pip install .`)."""
     for folder in (Path(__file__).resolve().parent.parent / "scenes", Path.cwd() / "scenes"):
-        if all((folder / f).exists() for f in names):
-            return [str(folder / f) for f in names]
+        if (folder / "cornell_box.toml").is_file():
+            return folder
     raise UserError(f"{command}: name the scene files (the bundled scenes are in scenes/ of a "
                     "source checkout: run it from there)")
 
@@ -377,7 +377,7 @@ def cmd_bench_build(args) -> int:
 
     out = check_output_path(args.output, (".md",), "-o")
     info = select_device(args.device)
-    scene = load_scene(args.scene or _bundled_scenes("bench-build", ("cornell_box.toml",))[0])
+    scene = load_scene(args.scene or _bundled_scenes("bench-build") / "cornell_box.toml")
     device = Device.open(info)
 
     def say(msg):
@@ -415,12 +415,11 @@ def cmd_bench(args) -> int:
                      growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
     info = select_device(args.device)
-    if args.stress:
-        names = [f"stress/{p.name}" for p in sorted(
-            (Path(_bundled_scenes("bench --stress", ("stress",))[0])).glob("*.toml"))]
-    else:
-        names = ["cornell_box.toml", "sphere_hall.toml", "lamp_city.toml"]
-    scenes = [load_scene(s) for s in (args.scenes or _bundled_scenes("bench", tuple(names)))]
+    if not args.scenes:
+        folder = _bundled_scenes("bench")
+        args.scenes = (sorted((folder / "stress").glob("*.toml")) if args.stress else
+                       [folder / f for f in ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml")])
+    scenes = [load_scene(s) for s in args.scenes]
     if len({s.name for s in scenes}) < len(scenes):
         raise UserError("bench: two scenes have the same name")
     cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())

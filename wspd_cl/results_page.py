@@ -356,7 +356,7 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
             result, folder.name, names, command,
             kept_block(path, DISCUSSION_START, DISCUSSION_END, NO_DISCUSSION),
             kept_block(path, STABILITY_START, STABILITY_END, NO_STABILITY)))
-    for stale in set(folder.glob("*.png")) - set(paths) - {folder / WORST_CASES}:     # charts of an earlier run's scenes
+    for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
         if stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-"):
             stale.unlink()
     return paths

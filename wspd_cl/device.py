@@ -154,6 +154,16 @@ def _include_dirs() -> list[Path]:
     return [links / str(i) for i in range(len(dirs))]
 
 
+def platform_build_options(device: cl.Device) -> list[str]:
+    """Build options a platform needs to run our kernels at all. Oclgrind (21.10, Debian's) cannot
+    interpret the llvm.experimental.noalias.scope.decl calls that LLVM's inliner leaves behind
+    (Random123's forced inlining at -O0, our own helpers at -O2): build at -O0 without forced
+    inlining there, which also keeps its diagnostics close to the source."""
+    if "oclgrind" in device.platform.name.lower():
+        return ["-cl-opt-disable", "-DR123_FORCE_INLINE(decl)=decl"]
+    return []
+
+
 class Programs:
     """The wspd-cl kernels of one context: each .cl file is built once, its kernels kept.
 
@@ -161,7 +171,8 @@ class Programs:
 
     def __init__(self, context: cl.Context, options: tuple[str, ...] = ()):
         self.context = context
-        self.options = [f"-I{d}" for d in _include_dirs()] + list(options)
+        self.options = ([f"-I{d}" for d in _include_dirs()]
+                        + platform_build_options(context.devices[0]) + list(options))
         self._programs: dict[tuple, cl.Program] = {}
         self._kernels: dict[tuple, cl.Kernel] = {}
 

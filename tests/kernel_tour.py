@@ -1,0 +1,104 @@
+"""Every wspd-cl kernel once, on tiny inputs: the workload of the oclgrind validation test.
+
+`python tests/kernel_tour.py OUT.npz` runs it on the default device and writes the outputs;
+under `oclgrind --data-races --log LOG python tests/kernel_tour.py OUT.npz` the only device is
+oclgrind's simulator, which checks every memory access and reports data races into LOG.
+tests/test_oclgrind.py compares those outputs with the same tour on PoCL."""
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from wspd_cl.bvh import build_bvh, padded4  # noqa: E402
+from wspd_cl.device import Device, select_device  # noqa: E402
+from wspd_cl.device_octree import DeviceOctree, list_clusters  # noqa: E402
+from wspd_cl.device_scene import DeviceScene  # noqa: E402
+from wspd_cl.methods import METHOD_NAMES, make_method  # noqa: E402
+from wspd_cl.methods.lightcuts import light_tree_arrays  # noqa: E402
+from wspd_cl.octree import build_octree  # noqa: E402
+from wspd_cl.rays import RayQueries  # noqa: E402
+from wspd_cl.render import render  # noqa: E402
+from wspd_cl.scene import load_scene  # noqa: E402
+from wspd_cl.vpl import generate_vpls  # noqa: E402
+from wspd_cl.wspd import wspd_pairs  # noqa: E402
+
+# (scene file, VPLs, resolution): the Cornell box in two pixel batches (256 + a partial one of
+# 24: the batch offsets are exercised) and zero-area / needle triangles
+CASES = {"cornell": ("scenes/cornell_box.toml", 48, (20, 14)),
+         "degenerate": ("scenes/stress/degenerate_triangles.toml", 24, (8, 8))}
+QUERIES = 24
+
+
+def tour(device: Device) -> dict[str, np.ndarray]:
+    """Run every kernel; returns its outputs by name (images (h, w, 3) float32, counts, ...) and,
+    under "kernels", the names of the kernels it fetched from device.programs."""
+    out: dict[str, np.ndarray] = {}
+    used: set[str] = set()
+    fetch = device.programs.kernel
+
+    def kernel(filename, name, **defines):
+        used.add(name)
+        return fetch(filename, name, **defines)
+    device.programs.kernel = kernel
+    rng = np.random.default_rng(0)
+    for case, (path, n_vpls, res) in CASES.items():
+        with warnings.catch_warnings():   # the degenerate case's zero-area triangles are dropped
+            warnings.simplefilter("ignore", UserWarning)
+            scene = load_scene(ROOT / path)
+        bvh = build_bvh(scene.triangles)
+        dscene = DeviceScene.upload(device, scene, bvh)
+        vpls, _ = generate_vpls(device, dscene, n_vpls, 2, 0)                      # vpl.cl
+        out[f"{case}/vpl_position"] = vpls.position
+        for name in METHOD_NAMES:                                        # primary.cl, shading
+            method = make_method(name, max_cut=16)
+            r = render(scene, device, method, resolution=res, vpl_count=n_vpls, max_bounces=2,
+                       seed=0, clamp=0.01, vpls=vpls, bvh=bvh)
+            out[f"{case}/{name}/image"], out[f"{case}/{name}/clusters"] = r.image, r.clusters
+
+        lo, hi = scene.bounds
+        points = lo + rng.random((QUERIES, 3)) * (hi - lo)
+        pos = vpls.position[:, :3].astype(np.float64)
+        tree = build_octree(pos, vpls.intensity[:, :3])
+        for cut in (False, True):                                                # wspd_list.cl
+            dtree = DeviceOctree.upload(device, tree, None if cut else wspd_pairs(tree, 0.5), vpls)
+            lists = list_clusters(device, dtree, points, 0.5, cut, capacity=4)   # and regrow
+            table = np.full((QUERIES, max(map(len, lists))), -1, np.int32)
+            for i, c in enumerate(lists):
+                table[i, :len(c)] = np.sort(c)
+            out[f"{case}/clusters_cut{int(cut)}"] = table
+
+        lt = make_method("lightcuts")                                            # node_bounds
+        lt.build(device, vpls)
+        arrays = light_tree_arrays(lt.tree)
+        normals = rng.normal(size=(QUERIES, 3))
+        nodes = rng.integers(0, len(lt.tree), QUERIES).astype(np.int32)
+        bound = device.empty(4 * QUERIES)
+        device.programs.kernel("lightcuts.cl", "node_bounds")(
+            device.queue, (QUERIES,), None, device.to_device(padded4(points)),
+            device.to_device(padded4(normals / np.linalg.norm(normals, axis=1, keepdims=True))),
+            device.to_device(nodes), np.int32(QUERIES),
+            *(device.to_device(arrays[k]) for k in ("lt_lo", "lt_hi", "lt_cone")),
+            np.float32(1e-4 * scene.diagonal ** 2), bound)
+        out[f"{case}/node_bounds"] = device.from_device(bound, np.float32, QUERIES)
+
+        rays = RayQueries(device, dscene, bvh)                                   # trace.cl
+        dirs = rng.normal(size=(QUERIES, 3))
+        hit, t = rays.closest(points, dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
+        out[f"{case}/closest_hit"], out[f"{case}/closest_t"] = hit, t
+        out[f"{case}/occluded"] = rays.occluded(points, pos[rng.integers(0, len(pos), QUERIES)],
+                                              1e-4 * scene.diagonal)[0]
+    out["kernels"] = np.array(sorted(used))
+    return out
+
+
+if __name__ == "__main__":
+    device = Device.open(select_device(None))
+    result = tour(device)
+    result["device"] = np.array(device.name)
+    np.savez(sys.argv[1], **result)

@@ -1,0 +1,85 @@
+"""oclgrind as a validation device: every kernel on tiny inputs (tests/kernel_tour.py) under
+oclgrind's simulator, which checks each memory access and looks for data races. oclgrind exits 0
+even when it finds errors, so its log is read: any diagnostic in it fails the test. The outputs
+must also match the same tour on PoCL (oclgrind ran our kernels, and ran them right).
+
+Needs the `oclgrind` command (Debian: `apt-get install oclgrind`; .ci/run installs it)."""
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kernel_tour import tour
+from wspd_cl.device import KERNEL_DIR, Device, select_device
+
+OCLGRIND = shutil.which("oclgrind")
+pytestmark = pytest.mark.skipif(OCLGRIND is None, reason="device oclgrind absent: no `oclgrind` "
+                                "command (Debian: apt-get install oclgrind)")
+TOUR = Path(__file__).parent / "kernel_tour.py"
+
+BAD_KERNELS = """
+__kernel void past_the_end(__global int *out) { int i = get_global_id(0); out[i + 1] = i; }
+__kernel void racy(__global int *out) { out[0] = get_global_id(0); }
+"""
+BAD_PROGRAM = f"""
+import numpy as np, pyopencl as cl
+ctx = cl.Context([cl.get_platforms()[0].get_devices()[0]])
+q = cl.CommandQueue(ctx)
+prg = cl.Program(ctx, '''{BAD_KERNELS}''').build()
+buf = cl.Buffer(ctx, cl.mem_flags.READ_WRITE, 64)
+prg.past_the_end(q, (16,), None, buf)
+prg.racy(q, (16,), (16,), buf)
+q.finish()
+"""
+
+
+def under_oclgrind(args: list[str], log: Path, timeout: float = 900):
+    """Run `python ARGS` under oclgrind with data-race detection; returns (the process, the
+    headline of every diagnostic in its log)."""
+    env = dict(os.environ, PYOPENCL_NO_CACHE="1")        # source lines in the diagnostics
+    env.pop("OCL_ICD_VENDORS", None)
+    proc = subprocess.run([OCLGRIND, "--data-races", "--log", str(log), sys.executable, *args],
+                          env=env, capture_output=True, text=True, timeout=timeout)
+    text = log.read_text() if log.exists() else ""
+    return proc, [ln for ln in text.splitlines() if ln.strip() and not ln[0].isspace()]
+
+
+def test_oclgrind_reports_bad_kernels(tmp_path):
+    """The check can fail: a write past a buffer's end and a write-write race are reported."""
+    proc, found = under_oclgrind(["-c", BAD_PROGRAM], tmp_path / "log", timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert any(f.startswith("Invalid write of size 4") for f in found), found
+    assert any("data race" in f for f in found), found
+
+
+def test_every_kernel_is_clean_under_oclgrind(tmp_path):
+    log, npz = tmp_path / "oclgrind.log", tmp_path / "tour.npz"
+    proc, found = under_oclgrind([str(TOUR), str(npz)], log)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert not found, "oclgrind reported:\n" + "\n".join(log.read_text().splitlines()[:60])
+    got = dict(np.load(npz))
+    assert "oclgrind" in str(got.pop("device")).lower()
+
+    every = {m for f in KERNEL_DIR.glob("*.cl")
+             for m in re.findall(r"__kernel\s+void\s+(\w+)", f.read_text())}
+    assert set(got.pop("kernels")) == every            # the tour ran every kernel there is
+
+    ref = tour(Device.open(select_device("pocl")))
+    ref.pop("kernels")
+    assert got.keys() == ref.keys()
+    for key, want in ref.items():
+        have = got[key]
+        assert have.shape == want.shape, key
+        if key.endswith(("/image", "/vpl_position", "/node_bounds")):
+            np.testing.assert_allclose(have, want, rtol=1e-3, atol=1e-5 * np.abs(want).max(),
+                                       err_msg=key)
+        elif key.endswith("/closest_t"):
+            np.testing.assert_allclose(have, want, rtol=1e-4, err_msg=key)
+        else:   # counts, cluster lists, hits: a float tie may flip one decision
+            same = (have == want).all(axis=tuple(range(1, have.ndim)))
+            assert same.mean() >= 0.9, (key, have, want)

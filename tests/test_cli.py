@@ -282,3 +282,35 @@ def test_bad_vpl_arrays_are_refused(tmp_path, capsys, case):
     expected = {"empty": "no VPL", "negative": "negative", "normal": "unit length"}
     assert expected.get(case, "NaN or infinite") in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("spec", ["pocl", "all"])
+def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, monkeypatch, capsys,
+                                                                   spec):
+    """A device that runs out of resources when a shading batch is enqueued (simulated: the
+    runtimes here have memory to spare) stops the render with one line naming that device and a
+    hint, exit 2, nothing written; with several devices, the device that failed is named."""
+    import pyopencl as cl
+    from wspd_cl.device import list_devices, select_devices
+    from wspd_cl.methods.brute import BruteForce
+    failing = select_devices(spec)[-1].device
+    real = BruteForce.enqueue
+
+    def enqueue(self, device, inputs, offset, count):
+        if device.context.devices[0] == failing:
+            raise cl.RuntimeError(cl._cl._ErrorRecord("clEnqueueNDRangeKernel failed: "
+                                                      "OUT_OF_RESOURCES",
+                                                      cl.status_code.OUT_OF_RESOURCES,
+                                                      "clEnqueueNDRangeKernel"))
+        return real(self, device, inputs, offset, count)
+    monkeypatch.setattr(BruteForce, "enqueue", enqueue)
+    out = tmp_path / "o.png"
+    assert exit_code(["render", CORNELL, "-o", str(out), "--resolution", "64x64", "--vpls", "8",
+                      "--device", spec, "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "OUT_OF_RESOURCES" in err and "smaller --resolution" in err
+    assert f"on {failing.name.strip()} ({failing.platform.name.strip()})" in err
+    others = [d for d in list_devices() if d.device != failing]
+    assert spec == "pocl" or all(f"on {d.name} (" not in err for d in others)
+    assert not out.exists()

@@ -265,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_render(args) -> int:
-    from .device import Device, select_devices
+    from .device import Device, opencl_error, select_devices
     from .image import atomic_outputs, check_output_path, write_heatmap, write_image
     from .methods import make_method
     from .render import render
@@ -316,8 +316,7 @@ def cmd_render(args) -> int:
                         max_bounces=settings.max_bounces, seed=settings.seed,
                         clamp=settings.clamp, vpls=vpls, progress=not args.quiet)
     except cl.Error as exc:
-        names = ", ".join(i.name for i in infos)
-        raise UserError(f"OpenCL error on {names}: {str(exc).splitlines()[0]}") from None
+        raise opencl_error(", ".join(i.name for i in infos), exc) from None
     if result.stats.get("cut_truncated_pixels"):
         warnings.warn(f"{result.stats['cut_truncated_pixels']} pixels stopped at --max-cut "
                       f"{result.stats['max_cut']} before their error bound was met", stacklevel=1)
@@ -393,7 +392,7 @@ def cmd_bench_build(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import QUICK_PLAN, Bench, BenchPlan, ReferenceCache, plan_with
-    from .device import Device, select_device
+    from .device import Device, opencl_error, select_device
     from .image import check_output_path
     from .results_page import write_results, write_stability
     from .scene import check_resolution, load_scene
@@ -432,7 +431,7 @@ def cmd_bench(args) -> int:
         bench = Bench(Device.open(info), plan, cache, say)
         result = bench.stress(scenes) if args.stress else bench(scenes)
     except cl.Error as exc:
-        raise UserError(f"OpenCL error on {info.name}: {str(exc).splitlines()[0]}") from None
+        raise opencl_error(info.name, exc) from None
     try:
         paths = (write_stability if args.stress else write_results)(
             out, result, _command_line("wspd-cl bench"))

@@ -247,6 +247,18 @@ class Device:
         return out
 
 
+RESOURCE_ERRORS = ("OUT_OF_RESOURCES", "OUT_OF_HOST_MEMORY", "MEM_OBJECT_ALLOCATION_FAILURE")
+
+
+def opencl_error(where: str, exc: Exception) -> UserError:
+    """A pyopencl error as one line naming the device(s) where it happened, with a hint when the
+    device ran out of memory or resources."""
+    text = " ".join(str(exc).split())
+    hint = ("; the device ran out of memory or resources: try a smaller --resolution, fewer "
+            "--vpls or a larger --eps" if any(e in text for e in RESOURCE_ERRORS) else "")
+    return UserError(f"OpenCL error on {where}: {text[:300]}{hint}")
+
+
 def event_seconds(events) -> float:
     """Summed device execution time of profiled events, in seconds."""
     return sum((e.profile.end - e.profile.start) for e in events) * 1e-9

@@ -6,9 +6,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import pyopencl as cl
 
 from .bvh import BVH, build_bvh
-from .device import Device, event_seconds
+from .device import Device, event_seconds, opencl_error
 from .device_scene import DeviceScene
 from .methods import Method, ShadeInputs
 from .scene import Scene
@@ -187,7 +188,9 @@ def _shade_batches(devices, inputs, method, n: int, batch: int, progress: bool):
                     owner[offset:offset + count] = i
                     with lock:
                         bar.update(count)
-            except BaseException as exc:   # re-raised in the calling thread
+            except cl.Error as exc:        # re-raised in the calling thread
+                failures.append(opencl_error(devices[i].name, exc))
+            except BaseException as exc:
                 failures.append(exc)
 
         if len(devices) == 1:

@@ -16,8 +16,8 @@ from wspd_cl.device import Device, select_device
 from wspd_cl.device_scene import DeviceScene
 from wspd_cl.image import read_image
 from wspd_cl.methods import METHOD_NAMES
-from wspd_cl.results_page import (CSV_COLUMNS, DISCUSSION_END, DISCUSSION_START,
-                                  STABILITY_COLUMNS, equal_error_ratios, front, growth_exponents,
+from wspd_cl.results_page import (CSV_COLUMNS, DEVICES_COLUMNS, DISCUSSION_END,
+                                  DISCUSSION_START, STABILITY_COLUMNS, equal_error_ratios, front, growth_exponents,
                                   time_at_error)
 from wspd_cl.vpl import generate_vpls
 
@@ -105,6 +105,43 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     assert "| slat_comb |" in text and "\nwords of a person\n" in text
     assert (assets / "worst-cases.png").is_file()
 
+    # --devices writes the devices section, keeps the rest, and the other benches keep it
+    assert main(["bench", "--devices", str(SCENES / "cornell_box.toml"), "--quick", "--vpls",
+                 "300", "--resolution", "16x12", "--peer-rays", "4096", "-o", str(page)]) == 0
+    text = page.read_text()
+    assert "## Devices" in text and "| slat_comb |" in text and "\nwords of a person\n" in text
+    header, rows = _rows(assets / "devices.csv")
+    assert header == DEVICES_COLUMNS
+    data = json.loads((assets / "devices.json").read_text())
+    devices = [d["device"] for d in data["meta"]["devices"]]
+    assert devices == [d.name for d in [Device.open(i) for i in _infos_default_first()]]
+    sets = devices + ([" + ".join(devices)] if len(devices) > 1 else [])
+    assert sorted((r["method"], r["device"]) for r in rows) == \
+        sorted((m, d) for m in METHOD_NAMES for d in sets)
+    for r in rows:
+        assert float(r["render_s"]) > 0 and r["resolution"] == "16x12" and r["vpls"] == "300"
+        assert float(r["rel_rmse_vs_first_device"]) <= 1e-3        # the same image everywhere
+        shares = [float(x.split(": ")[1]) for x in r["pixel_share"].split("; ")]
+        assert len(shares) == int(r["n_devices"]) and abs(sum(shares) - 1) < 1e-9
+    assert [b["device"] for b in data["builds"]] == devices
+    assert all(b["files"] == 7 and b["cold_build_s"] > 0 for b in data["builds"])
+    assert sorted(r["device"] for r in data["rays"]) == sorted(devices)
+    assert all(r["mrays_per_s"] > 0 and r["rays"] == 4096 for r in data["rays"])
+    assert main(["bench", "--stress", stress[0], "-o", str(page), "--cache", str(cache)]) == 0
+    assert main(["bench", str(SCENES / "cornell_box.toml"), "--quick", "--methods", "wspd",
+                 "--growth-vpls", "0", "--peer-rays", "0", "-o", str(page),
+                 "--cache", str(cache)]) == 0
+    text = page.read_text()
+    assert "All devices together" in text or len(devices) == 1
+    assert text.count("## Devices") == 1 and "## Stability" in text
+
+
+def _infos_default_first():
+    from wspd_cl.device import default_device, list_devices
+    infos = list_devices()
+    first = default_device(infos)
+    return [first] + [i for i in infos if i is not first]
+
 
 @pytest.mark.parametrize("args, message", [
     (["--methods", "brute,fast"], "unknown method 'fast'"),
@@ -114,6 +151,9 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     (["--vpls", "0"], "must be >= 1"),
     (["--eps", "nan"], "must be finite"),
     (["no_such_scene.toml"], "no_such_scene.toml"),
+    (["--devices", "--stress"], "exclude each other"),
+    (["--devices", "--vpls", "10", "20"], "one --vpls count"),
+    (["--devices", "--device", "pocl,nosuchdevice"], "no such OpenCL device"),
 ])
 def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)

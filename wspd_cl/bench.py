@@ -212,21 +212,7 @@ class Bench:
         self.say(f"[{time.perf_counter() - self.t0:6.0f} s] {message}")
 
     def _meta(self, scenes) -> dict:
-        import platform
-        d = self.device.context.devices[0]
-        cpu = platform.processor() or platform.machine()
-        try:
-            with open("/proc/cpuinfo") as f:
-                cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
-        except OSError:
-            pass
-        return {"date": time.strftime("%Y-%m-%d"), "device": self.device.name,
-                "device_version": d.version.strip(), "driver_version": d.driver_version.strip(),
-                "compute_units": int(d.max_compute_units), "cpu": cpu,
-                "logical_cpus": os.cpu_count(), "python": platform.python_version(),
-                "scenes": [{"name": s.name, "triangles": int(len(s.triangles)),
-                            "emitter_triangles": int(s.emitter_mask.sum())} for s in scenes],
-                "plan": {k: v for k, v in vars(self.plan).items()}}
+        return run_meta(self.device, scenes, self.plan)
 
     def _vpl_set(self, scene: Scene, bvh, n: int) -> VPLs:
         dscene = DeviceScene.upload(self.device, scene, bvh)
@@ -324,6 +310,25 @@ class Bench:
                   f"shadow rays), build {build_s:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px, "
                   f"rel. RMSE {rec['rel_rmse']:.4f}, p99 {rec['rel_err_p99']:.4f}")
         return rec, runs[0]
+
+
+def run_meta(device: Device, scenes: list[Scene], plan) -> dict:
+    """What a bench run ran on: date, device, machine, scenes and the plan (a dataclass)."""
+    import platform
+    d = device.context.devices[0]
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"date": time.strftime("%Y-%m-%d"), "device": device.name,
+            "device_version": d.version.strip(), "driver_version": d.driver_version.strip(),
+            "compute_units": int(d.max_compute_units), "cpu": cpu,
+            "logical_cpus": os.cpu_count(), "python": platform.python_version(),
+            "scenes": [{"name": s.name, "triangles": int(len(s.triangles)),
+                        "emitter_triangles": int(s.emitter_mask.sum())} for s in scenes],
+            "plan": dict(vars(plan))}
 
 
 def _image_checks(image: np.ndarray, ref: np.ndarray) -> dict:

@@ -194,6 +194,12 @@ def build_parser() -> argparse.ArgumentParser:
                     "'Stability' section of the results page (the rest of the page is kept), "
                     "worst-case pictures and stability.csv / .json; one run per setting unless "
                     "--repeat")
+    bp.add_argument("--devices", action="store_true", help="the device comparison instead: "
+                    "kernel build times, each method at its default on each device alone and on "
+                    "all of them together (default: every device, or --device LIST), shadow-ray "
+                    "throughput per device; writes the 'Devices' section of the results page (the "
+                    "rest is kept) and devices.csv / .json; 128x128 pixels and each scene's own "
+                    "VPL count unless --resolution / --vpls")
     bp.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
                     "(2000 VPLs, 24x24 pixels, 3 knob values, growth 500-8000 VPLs, one repeat); "
                     "the other options override it")
@@ -218,7 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--growth-resolution", type=_resolution, metavar="WxH",
                     help="resolution of the growth sweep (default: 32x32)")
     bp.add_argument("--peer-rays", type=_nonneg_int, metavar="R",
-                    help="rays of the Embree comparison per scene (default: 2097152; 0: none)")
+                    help="rays of the Embree comparison per scene, with --devices of the "
+                    "throughput runs per device (default: 2097152; 0: none)")
     bp.add_argument("-o", "--output", metavar="F.md", help="results page; charts, CSV and JSON go "
                     "in the folder of the same name beside it (default: docs/results.md, with "
                     "--quick bench-quick.md)")
@@ -226,7 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "(default: $XDG_CACHE_HOME/wspd-cl/references or ~/.cache/wspd-cl/references)")
     bp.add_argument("--no-cache", action="store_true", help="render every reference afresh and "
                     "keep none")
-    bp.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`)")
+    bp.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`); "
+                    "with --devices a comma list or 'all'")
 
     w = sub.add_parser("bench-build", help="measure the build cost of the clustering structures",
                        description="Octree + WSPD build time, peak memory and pairs per VPL against "
@@ -403,6 +411,8 @@ def cmd_bench(args) -> int:
         raise UserError(f"-o {out}: {out.with_suffix('')} (the folder of its charts) is a file")
     if args.cache and args.no_cache:
         raise UserError("--cache and --no-cache exclude each other")
+    if args.stress and args.devices:
+        raise UserError("--stress and --devices exclude each other")
     for option, res in (("--resolution", args.resolution), ("--growth-resolution",
                                                              args.growth_resolution)):
         if res:
@@ -413,7 +423,6 @@ def cmd_bench(args) -> int:
                      errors=_tuple(args.error), max_cut=args.max_cut, repeat=args.repeat,
                      growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
-    info = select_device(args.device)
     if not args.scenes:
         folder = _bundled_scenes("bench")
         args.scenes = (sorted((folder / "stress").glob("*.toml")) if args.stress else
@@ -421,11 +430,14 @@ def cmd_bench(args) -> int:
     scenes = [load_scene(s) for s in args.scenes]
     if len({s.name for s in scenes}) < len(scenes):
         raise UserError("bench: two scenes have the same name")
-    cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
 
     def say(msg):
         print(msg, file=sys.stderr, flush=True)
 
+    if args.devices:
+        return _bench_devices(args, out, plan, scenes, say)
+    info = select_device(args.device)
+    cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
     import pyopencl as cl
     try:
         bench = Bench(Device.open(info), plan, cache, say)
@@ -435,6 +447,34 @@ def cmd_bench(args) -> int:
     try:
         paths = (write_stability if args.stress else write_results)(
             out, result, _command_line("wspd-cl bench"))
+    except OSError as exc:
+        raise UserError(f"cannot write the results: {exc}") from None
+    say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "
+        f"({result.meta['bench_s'] / 60:.1f} minutes)")
+    return 0
+
+
+def _bench_devices(args, out: Path, plan, scenes, say) -> int:
+    import pyopencl as cl
+
+    from .bench_devices import DeviceBench, DevicePlan
+    from .device import Device, default_device, opencl_error, select_devices
+    from .results_page import write_devices
+    if args.vpls and len(args.vpls) > 1:
+        raise UserError("--devices takes one --vpls count")
+    infos = select_devices(args.device or "all")
+    if not args.device:        # the default device first: the others' images are compared with it
+        first = default_device(infos)
+        infos = [first] + [i for i in infos if i is not first]
+    dplan = DevicePlan(methods=plan.methods, vpls=plan.vpls[0] if args.vpls or args.quick else None,
+                       resolution=plan.resolution if args.resolution or args.quick else (128, 128),
+                       repeat=plan.repeat, rays=plan.peer_rays)
+    try:
+        result = DeviceBench([Device.open(i) for i in infos], dplan, say)(scenes)
+    except cl.Error as exc:
+        raise opencl_error(", ".join(i.name for i in infos), exc) from None
+    try:
+        paths = write_devices(out, result, _command_line("wspd-cl bench"))
     except OSError as exc:
         raise UserError(f"cannot write the results: {exc}") from None
     say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "

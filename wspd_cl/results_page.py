@@ -18,6 +18,10 @@ DISCUSSION_START = "<!-- discussion: hand-written, kept when wspd-cl bench regen
 DISCUSSION_END = "<!-- /discussion -->"
 STABILITY_START = "<!-- stability: written by wspd-cl bench --stress, kept by wspd-cl bench -->"
 STABILITY_END = "<!-- /stability -->"
+DEVICES_START = ("<!-- devices: written by wspd-cl bench --devices, kept by wspd-cl bench and "
+                 "bench --stress -->")
+DEVICES_END = "<!-- /devices -->"
+NO_DEVICES = "\n## Devices\n\n(Not measured yet: run `wspd-cl bench --devices`.)\n"
 NO_DISCUSSION = "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
 NO_STABILITY = "\n## Stability\n\n(Not measured yet: run `wspd-cl bench --stress`.)\n"
 CSV_COLUMNS = ["sweep", "scene", "triangles", "method", "knob_name", "knob", "default", "vpls",
@@ -147,7 +151,7 @@ def asset_names(result: BenchResult) -> dict[str, str]:
 
 
 def markdown(result: BenchResult, assets: str, names: dict[str, str], command: str,
-             discussion: str, stability: str) -> str:
+             discussion: str, stability: str, devices: str) -> str:
     meta, recs = result.meta, result.records
     knob = [r for r in recs if r["sweep"] == "knob"]
     plan = meta["plan"]
@@ -213,6 +217,7 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
                       _fmt(r["rel_err_p99"]), f"{100 * r['shadow_ray_share']:.0f}%",
                       r["cut_truncated_pixels"]] for r in knob])
     lines += ["", STABILITY_START + stability + STABILITY_END, "",
+              DEVICES_START + devices + DEVICES_END, "",
               DISCUSSION_START + discussion + DISCUSSION_END]
     return "\n".join(lines) + "\n"
 
@@ -355,7 +360,8 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
         tmps[0].write_text(markdown(
             result, folder.name, names, command,
             kept_block(path, DISCUSSION_START, DISCUSSION_END, NO_DISCUSSION),
-            kept_block(path, STABILITY_START, STABILITY_END, NO_STABILITY)))
+            kept_block(path, STABILITY_START, STABILITY_END, NO_STABILITY),
+            kept_block(path, DEVICES_START, DEVICES_END, NO_DEVICES)))
     for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
         if stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-"):
             stale.unlink()
@@ -408,22 +414,101 @@ def write_stability(path: Path, result: BenchResult, command: str) -> list[Path]
     """The stability section of the results page (path; the page is created when missing, the
     rest of it is kept) and, in its assets folder, the worst-case pictures, CSV and JSON."""
     from .charts import worst_case_grid
+    worst = worst_cases(result)
+    files = {STABILITY_CSV: lambda f: f.write_text(records_csv(result.records, STABILITY_COLUMNS)),
+             STABILITY_JSON: lambda f: f.write_text(json.dumps(
+                 {"meta": result.meta, "records": result.records}, indent=1) + "\n")}
+    if worst:                          # brute force alone: nothing to picture
+        files[WORST_CASES] = lambda f: worst_case_grid(f, worst)
+    return write_section(path, STABILITY_START, STABILITY_END,
+                         stability_block(result, path.with_suffix("").name, command), files)
+
+
+def write_section(path: Path, start: str, end: str, block: str, files: dict) -> list[Path]:
+    """The results page (path) with the section between the markers start and end replaced by
+    block (the page is created when missing, the rest of it is kept), and the files of the
+    assets folder, {name: writer(temporary path)}; all renamed into place together."""
     from .image import atomic_outputs
     folder = path.with_suffix("")
     folder.mkdir(exist_ok=True)
-    paths = [path, folder / STABILITY_CSV, folder / STABILITY_JSON, folder / WORST_CASES]
+    paths = [path] + [folder / name for name in files]
     page = path.read_text() if path.is_file() else (
         "# Results: speed against accuracy\n\n(The main results are not measured yet: run "
         "`wspd-cl bench`.)\n")
-    worst = worst_cases(result)
-    if not worst:                          # brute force alone: nothing to picture
-        paths.pop()
     with atomic_outputs(*paths) as tmps:
-        if worst:
-            worst_case_grid(tmps[3], worst)
-        tmps[1].write_text(records_csv(result.records, STABILITY_COLUMNS))
-        tmps[2].write_text(json.dumps({"meta": result.meta, "records": result.records},
-                                      indent=1) + "\n")
-        tmps[0].write_text(_with_block(page, STABILITY_START, STABILITY_END,
-                                       stability_block(result, folder.name, command)))
+        for writer, tmp in zip(files.values(), tmps[1:]):
+            writer(tmp)
+        tmps[0].write_text(_with_block(page, start, end, block))
     return paths
+
+
+DEVICES_CSV, DEVICES_JSON = "devices.csv", "devices.json"
+DEVICES_COLUMNS = ["scene", "triangles", "method", "knob", "vpls", "resolution", "label", "device",
+                   "n_devices", "repeats", "render_s", "pixels_per_s", "shadow_rays_per_pixel",
+                   "pixel_share", "rel_rmse_vs_first_device"]
+
+
+def devices_block(result, assets: str, command: str) -> str:
+    """The Devices section from a bench_devices.DeviceBenchResult."""
+    meta, renders = result.meta, result.renders
+    singles = [d["label"] for d in meta["devices"]]
+    sets = list(dict.fromkeys(r["label"] for r in renders))
+    methods = list(dict.fromkeys(r["method"] for r in renders))
+    plan = meta["plan"]
+    lines = ["", "## Devices", "",
+             f"Generated by `{command}` on {meta['date']} ({meta['bench_s'] / 60:.1f} minutes); "
+             f"machine: {meta['cpu']}, {meta['logical_cpus']} logical CPUs. Per scene one BVH "
+             "and one VPL set (drawn on the first device) serve every device and method; each "
+             f"method at its default, {plan['resolution'][0]}x{plan['resolution'][1]} pixels, "
+             f"render time = median of {plan['repeat']} runs. Several devices at once share one "
+             "queue of pixel batches (dynamic load balancing). Every run: "
+             f"[{assets}/{DEVICES_CSV}]({assets}/{DEVICES_CSV}), "
+             f"[{assets}/{DEVICES_JSON}]({assets}/{DEVICES_JSON}).", ""]
+    lines += [f"- **{d['label']}**: {d['device']}, {d['version']}, driver {d['driver']}, "
+              f"{d['compute_units']} compute units" for d in meta["devices"]]
+    lines += ["", "Kernel build, every `kernels/*.cl` file in a new context (cold: an unseen "
+              "build option, so no cache answers; cached: pyopencl's and the runtime's caches):", ""]
+    lines += markdown_table(["device", "files", "cold s", "cached s"],
+                            [[b["label"], b["files"], f"{b['cold_build_s']:.2f}",
+                              f"{b['cached_build_s']:.2f}"] for b in result.builds])
+    for scene in dict.fromkeys(r["scene"] for r in renders):
+        recs = [r for r in renders if r["scene"] == scene]
+        rays = {r["label"]: r for r in result.rays if r["scene"] == scene}
+        lines += ["", f"**{scene}** ({recs[0]['triangles']} triangles, {recs[0]['vpls']} VPLs): "
+                  "render seconds" + (f"; shadow-ray throughput of the any-hit kernel on "
+                  f"{next(iter(rays.values()))['rays']} surface-to-VPL rays" if rays else ""), ""]
+        rows = []
+        for dset in sets:
+            by = {r["method"]: r for r in recs if r["label"] == dset}
+            rows.append([dset, *(f"{by[m]['render_s']:.3f}" if m in by else "" for m in methods),
+                         f"{rays[dset]['mrays_per_s']:.2f} M/s" if dset in rays else "—"])
+        lines += markdown_table(["device", *methods, "shadow rays"], rows)
+    if len(singles) > 1:
+        lines += ["", "All devices together against each alone (pixels per second; *gain*: "
+                  "together / the fastest alone; *shares*: the pixels each device took):", ""]
+        rows = []
+        for r in (r for r in renders if r["n_devices"] > 1):
+            alone = {a["label"]: a["pixels_per_s"] for a in renders if a["n_devices"] == 1
+                     and (a["scene"], a["method"]) == (r["scene"], r["method"])}
+            rows.append([r["scene"], r["method"], *(f"{alone[d]:.0f}" for d in singles),
+                         f"{r['pixels_per_s']:.0f}", f"{r['pixels_per_s'] / max(alone.values()):.2f}x",
+                         " / ".join(f"{100 * r['pixel_share'].get(d, 0):.0f}%" for d in singles)])
+        lines += markdown_table(["scene", "method", *(f"{d} alone" for d in singles),
+                                 "together", "gain", "shares"], rows)
+    worst = max(renders, key=lambda r: r["rel_rmse_vs_first_device"])
+    lines += ["", f"Images agree across devices: the largest relative RMSE against "
+              f"{singles[0]}'s image is {worst['rel_rmse_vs_first_device']:.2g} "
+              f"({worst['scene']}, {worst['method']}, {worst['label']})."]
+    return "\n".join(lines) + "\n"
+
+
+def write_devices(path: Path, result, command: str) -> list[Path]:
+    """The Devices section of the results page (the rest is kept) and devices.csv / .json."""
+    rows = [{**r, "pixel_share": "; ".join(f"{d}: {v:.3f}" for d, v in r["pixel_share"].items())}
+            for r in result.renders]
+    files = {DEVICES_CSV: lambda f: f.write_text(records_csv(rows, DEVICES_COLUMNS)),
+             DEVICES_JSON: lambda f: f.write_text(json.dumps(
+                 {"meta": result.meta, "builds": result.builds, "renders": result.renders,
+                  "rays": result.rays}, indent=1) + "\n")}
+    return write_section(path, DEVICES_START, DEVICES_END,
+                         devices_block(result, path.with_suffix("").name, command), files)

@@ -121,6 +121,7 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     for r in rows:
         assert float(r["render_s"]) > 0 and r["resolution"] == "16x12" and r["vpls"] == "300"
         assert float(r["rel_rmse_vs_first_device"]) <= 1e-3        # the same image everywhere
+        assert int(r["pixels_differing"]) * 100 <= 16 * 12
         shares = [float(x.split(": ")[1]) for x in r["pixel_share"].split("; ")]
         assert len(shares) == int(r["n_devices"]) and abs(sum(shares) - 1) < 1e-9
     assert [b["device"] for b in data["builds"]] == devices
@@ -222,3 +223,15 @@ def test_growth_exponents_of_power_laws():
     assert got["wspd"]["render_exponent"] == pytest.approx(0.3)
     assert got["brute"]["build_exponent"] is None
     assert 1.0 < got["wspd"]["build_exponent"] < 1.2          # n log n
+
+
+def test_differing_pixels_counts_pixels_beyond_the_tolerance():
+    from wspd_cl.bench_devices import differing_pixels
+    rng = np.random.default_rng(0)
+    ref = rng.random((6, 5, 3)).astype(np.float32)
+    img = ref.copy()
+    assert differing_pixels(img, ref) == 0
+    img[2, 3, 1] += 2e-3 * ref.max()                       # beyond 1e-3 of the maximum
+    img[4, 0, 2] += 0.5e-3 * ref.max()                     # within it
+    assert differing_pixels(img, ref) == 1
+    assert differing_pixels(np.zeros_like(ref), np.zeros_like(ref)) == 0

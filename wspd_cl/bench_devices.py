@@ -3,7 +3,7 @@
 Per scene one BVH and one VPL set (drawn on the first device) serve every device and method.
 Per device: the cold build time of every kernel file (a build option no cache has seen), the
 render time of each method at its default (median of `repeat` runs, pixels per second), the
-image's relative RMSE against the first device's, and the shadow-ray throughput of the any-hit
+image's relative RMSE against the first device's (and the pixels that differ), and the shadow-ray throughput of the any-hit
 kernel. With several devices, the same renders on all of them at once (pixel batches from one
 shared queue) and the share of the pixels each device took."""
 from __future__ import annotations
@@ -12,6 +12,8 @@ import statistics
 import time
 import uuid
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from .bench import default_knob, run_meta
 from .bvh import build_bvh
@@ -67,6 +69,14 @@ def kernel_build_seconds(device: Device) -> dict:
             programs.program(f)
         out[f"{kind}_build_s"] = time.perf_counter() - t0
     return {"files": len(files), **out}
+
+
+def differing_pixels(image: np.ndarray, ref: np.ndarray, tolerance: float = 1e-3) -> int:
+    """Pixels of (h, w, 3) image whose largest channel differs from ref's by more than tolerance
+    times ref's maximum (a silhouette pixel whose camera ray hits another triangle after float
+    rounding, say)."""
+    peak = float(ref.max())
+    return int((np.abs(image - ref).max(axis=2) > tolerance * peak).sum()) if peak > 0 else 0
 
 
 def device_labels(devices: list[Device]) -> list[str]:
@@ -146,7 +156,8 @@ class DeviceBench:
                        "pixels_per_s": pixels / median if median > 0 else None,
                        "shadow_rays_per_pixel": runs[0].stats["shadow_rays_per_pixel"],
                        "pixel_share": share,
-                       "rel_rmse_vs_first_device": relative_rmse(image, baseline[name])}
+                       "rel_rmse_vs_first_device": relative_rmse(image, baseline[name]),
+                       "pixels_differing": differing_pixels(image, baseline[name])}
                 records.append(rec)
                 self._log(f"{scene.name} {name} on {rec['label']}: {median:.3f} s "
                           f"({rec['pixels_per_s']:.0f} px/s), rel. RMSE against "

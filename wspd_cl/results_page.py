@@ -445,7 +445,8 @@ def write_section(path: Path, start: str, end: str, block: str, files: dict) -> 
 DEVICES_CSV, DEVICES_JSON = "devices.csv", "devices.json"
 DEVICES_COLUMNS = ["scene", "triangles", "method", "knob", "vpls", "resolution", "label", "device",
                    "n_devices", "repeats", "render_s", "pixels_per_s", "shadow_rays_per_pixel",
-                   "pixel_share", "rel_rmse_vs_first_device"]
+                   "pixel_share", "rel_rmse_vs_first_device",
+                   "pixels_differing"]
 
 
 def devices_block(result, assets: str, command: str) -> str:
@@ -495,10 +496,17 @@ def devices_block(result, assets: str, command: str) -> str:
                          " / ".join(f"{100 * r['pixel_share'].get(d, 0):.0f}%" for d in singles)])
         lines += markdown_table(["scene", "method", *(f"{d} alone" for d in singles),
                                  "together", "gain", "shares"], rows)
-    worst = max(renders, key=lambda r: r["rel_rmse_vs_first_device"])
-    lines += ["", f"Images agree across devices: the largest relative RMSE against "
-              f"{singles[0]}'s image is {worst['rel_rmse_vs_first_device']:.2g} "
-              f"({worst['scene']}, {worst['method']}, {worst['label']})."]
+    others = [r for r in renders if r["label"] != singles[0]]
+    if others:
+        worst = max(others, key=lambda r: r["rel_rmse_vs_first_device"])
+        most = max(others, key=lambda r: r["pixels_differing"])
+        w, h = (int(v) for v in renders[0]["resolution"].split("x"))
+        lines += ["", f"Images against {singles[0]}'s (same VPLs, same BVH): the largest relative "
+                  f"RMSE is {worst['rel_rmse_vs_first_device']:.2g} ({worst['scene']}, "
+                  f"{worst['method']}, {worst['label']}, {worst['pixels_differing']} pixels "
+                  "differing by more than 0.1 % of the image's maximum); at most "
+                  f"{most['pixels_differing']} of {w * h} pixels differ that much ({most['scene']}, "
+                  f"{most['method']}, {most['label']}); per run in the CSV."]
     return "\n".join(lines) + "\n"
 
 

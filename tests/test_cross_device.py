@@ -7,7 +7,7 @@ from wspd_cl.bvh import build_bvh
 from wspd_cl.device import Device, list_devices
 from wspd_cl.device_scene import DeviceScene
 from wspd_cl.methods import METHOD_NAMES, make_method
-from wspd_cl.render import render
+from wspd_cl.render import primary_gbuffer, render
 from wspd_cl.scene import load_scene
 from wspd_cl.vpl import generate_vpls
 
@@ -23,19 +23,33 @@ def two_devices():
     return [Device.open(d) for d in DEVICES[:2]]
 
 
+def camera_hits(dev, scene, bvh, res):
+    """(pixels, 4) float32 G-buffer positions (w = 1 on a hit) of the camera rays on dev."""
+    g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, *res)
+    return dev.from_device(g.pos, np.float32, (res[0] * res[1], 4))
+
+
+@pytest.mark.parametrize("scene_name", ["cornell_box", "sphere_hall", "lamp_city"])
 @pytest.mark.parametrize("method", METHOD_NAMES)
-def test_methods_agree_across_devices(two_devices, method):
-    scene = load_scene(SCENES / "cornell_box.toml")
+def test_methods_agree_across_devices(two_devices, method, scene_name):
+    """Within 1e-3 relative RMSE, over every pixel whose camera ray hits the same point on both
+    devices; a silhouette pixel whose ray hits another triangle after the devices' different
+    rounding is excluded, and such pixels must be rare (<= 1 %)."""
+    scene = load_scene(SCENES / f"{scene_name}.toml")
     bvh = build_bvh(scene.triangles)
     a, b = two_devices
     vpls, _ = generate_vpls(a, DeviceScene.upload(a, scene, bvh), 1500, 2, 0)
     vpls_b, _ = generate_vpls(b, DeviceScene.upload(b, scene, bvh), 1500, 2, 0)
     # the same seed draws the same light paths on both devices (up to float rounding)
     np.testing.assert_allclose(vpls_b.position, vpls.position, atol=1e-4 * scene.diagonal)
-    images = [render(scene, dev, make_method(method), resolution=(40, 40), vpl_count=1500,
-                     max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh).image
+    res = (40, 40)
+    images = [render(scene, dev, make_method(method), resolution=res, vpl_count=1500,
+                     max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh).image.reshape(-1, 3)
               for dev in (a, b)]
-    rmse = np.linalg.norm(images[1] - images[0]) / np.linalg.norm(images[0])
+    hits = [camera_hits(dev, scene, bvh, res) for dev in (a, b)]
+    same = np.abs(hits[0] - hits[1]).max(axis=1) <= 1e-5 * scene.diagonal
+    assert same.mean() >= 0.99, (a.name, b.name, int((~same).sum()))
+    rmse = np.linalg.norm(images[1][same] - images[0][same]) / np.linalg.norm(images[0][same])
     assert rmse <= 1e-3, (a.name, b.name, rmse)
 
 

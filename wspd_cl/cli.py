@@ -413,6 +413,8 @@ def cmd_bench(args) -> int:
         raise UserError("--cache and --no-cache exclude each other")
     if args.stress and args.devices:
         raise UserError("--stress and --devices exclude each other")
+    if args.devices and args.vpls and len(args.vpls) > 1:
+        raise UserError("--devices takes one --vpls count")
     for option, res in (("--resolution", args.resolution), ("--growth-resolution",
                                                              args.growth_resolution)):
         if res:
@@ -423,6 +425,7 @@ def cmd_bench(args) -> int:
                      errors=_tuple(args.error), max_cut=args.max_cut, repeat=args.repeat,
                      growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
+    infos = _bench_device_list(args.device) if args.devices else [select_device(args.device)]
     if not args.scenes:
         folder = _bundled_scenes("bench")
         args.scenes = (sorted((folder / "stress").glob("*.toml")) if args.stress else
@@ -435,8 +438,8 @@ def cmd_bench(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     if args.devices:
-        return _bench_devices(args, out, plan, scenes, say)
-    info = select_device(args.device)
+        return _bench_devices(args, out, plan, scenes, infos, say)
+    info = infos[0]
     cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
     import pyopencl as cl
     try:
@@ -454,18 +457,23 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def _bench_devices(args, out: Path, plan, scenes, say) -> int:
+def _bench_device_list(spec: str | None) -> list:
+    """The devices of `bench --devices`: those of spec, else every device, the default first
+    (the others' images are compared with its)."""
+    from .device import default_device, select_devices
+    infos = select_devices(spec or "all")
+    if spec:
+        return infos
+    first = default_device(infos)
+    return [first] + [i for i in infos if i is not first]
+
+
+def _bench_devices(args, out: Path, plan, scenes, infos, say) -> int:
     import pyopencl as cl
 
     from .bench_devices import DeviceBench, DevicePlan
-    from .device import Device, default_device, opencl_error, select_devices
+    from .device import Device, opencl_error
     from .results_page import write_devices
-    if args.vpls and len(args.vpls) > 1:
-        raise UserError("--devices takes one --vpls count")
-    infos = select_devices(args.device or "all")
-    if not args.device:        # the default device first: the others' images are compared with it
-        first = default_device(infos)
-        infos = [first] + [i for i in infos if i is not first]
     dplan = DevicePlan(methods=plan.methods, vpls=plan.vpls[0] if args.vpls or args.quick else None,
                        resolution=plan.resolution if args.resolution or args.quick else (128, 128),
                        repeat=plan.repeat, rays=plan.peer_rays)

@@ -185,7 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "lightcuts), then the cost against the number of VPLs at the defaults and "
                         "the shadow-ray peer (Embree, when installed). Writes the results page with "
                         "charts, and every run as CSV and JSON in the folder beside it. Full run: "
-                        "about 30 minutes on 2 cores; --quick: about a minute.")
+                        "about 17 minutes on 2 cores (without cached references); --quick: about "
+                        "20 seconds; --stress: about 1.5 minutes; --devices: about 5 minutes.")
     bp.add_argument("scenes", nargs="*", metavar="SCENE", help="scenes (default: the bundled "
                     "cornell_box, sphere_hall and lamp_city)")
     bp.add_argument("--stress", action="store_true", help="the stability table instead: every "

@@ -15,6 +15,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import wspd_cl.render as render_module  # noqa: E402
 from wspd_cl.bvh import build_bvh, padded4  # noqa: E402
 from wspd_cl.device import Device, select_device  # noqa: E402
 from wspd_cl.device_octree import DeviceOctree, list_clusters  # noqa: E402
@@ -28,8 +29,8 @@ from wspd_cl.scene import load_scene  # noqa: E402
 from wspd_cl.vpl import generate_vpls  # noqa: E402
 from wspd_cl.wspd import wspd_pairs  # noqa: E402
 
-# (scene file, VPLs, resolution): the Cornell box in two pixel batches (256 + a partial one of
-# 24: the batch offsets are exercised) and zero-area / needle triangles
+# (scene file, VPLs, resolution): the Cornell box in two pixel batches (256, the smallest batch,
+# and a partial one of 24: the batch offsets are exercised) and zero-area / needle triangles
 CASES = {"cornell": ("scenes/cornell_box.toml", 48, (20, 14)),
          "degenerate": ("scenes/stress/degenerate_triangles.toml", 24, (8, 8))}
 QUERIES = 24
@@ -38,6 +39,15 @@ QUERIES = 24
 def tour(device: Device) -> dict[str, np.ndarray]:
     """Run every kernel; returns its outputs by name (images (h, w, 3) float32, counts, ...) and,
     under "kernels", the names of the kernels it fetched from device.programs."""
+    batch_rays = render_module.RAYS_PER_BATCH
+    render_module.RAYS_PER_BATCH = 1            # the smallest batches
+    try:
+        return _tour(device)
+    finally:
+        render_module.RAYS_PER_BATCH = batch_rays
+
+
+def _tour(device: Device) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     used: set[str] = set()
     fetch = device.programs.kernel
@@ -60,6 +70,7 @@ def tour(device: Device) -> dict[str, np.ndarray]:
             r = render(scene, device, method, resolution=res, vpl_count=n_vpls, max_bounces=2,
                        seed=0, clamp=0.01, vpls=vpls, bvh=bvh)
             out[f"{case}/{name}/image"], out[f"{case}/{name}/clusters"] = r.image, r.clusters
+            out[f"{case}/{name}/batches"] = np.array(r.stats["devices"][0]["batches"])
 
         lo, hi = scene.bounds
         points = lo + rng.random((QUERIES, 3)) * (hi - lo)

@@ -109,7 +109,8 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     assert main(["bench", "--devices", str(SCENES / "cornell_box.toml"), "--quick", "--vpls",
                  "300", "--resolution", "16x12", "--peer-rays", "4096", "-o", str(page)]) == 0
     text = page.read_text()
-    assert "## Devices" in text and "| slat_comb |" in text and "\nwords of a person\n" in text
+    assert "Kernel build" in text and "run `wspd-cl bench --devices`" not in text
+    assert "| slat_comb |" in text and "\nwords of a person\n" in text
     header, rows = _rows(assets / "devices.csv")
     assert header == DEVICES_COLUMNS
     data = json.loads((assets / "devices.json").read_text())
@@ -122,7 +123,7 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
         assert float(r["render_s"]) > 0 and r["resolution"] == "16x12" and r["vpls"] == "300"
         assert float(r["rel_rmse_vs_first_device"]) <= 1e-3        # the same image everywhere
         assert int(r["pixels_differing"]) * 100 <= 16 * 12
-        shares = [float(x.split(": ")[1]) for x in r["pixel_share"].split("; ")]
+        shares = [float(x.rsplit("=", 1)[1]) for x in r["pixel_share"].split("; ")]
         assert len(shares) == int(r["n_devices"]) and abs(sum(shares) - 1) < 1e-9
     assert [b["device"] for b in data["builds"]] == devices
     assert all(b["files"] == 7 and b["cold_build_s"] > 0 for b in data["builds"])
@@ -133,7 +134,8 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
                  "--growth-vpls", "0", "--peer-rays", "0", "-o", str(page),
                  "--cache", str(cache)]) == 0
     text = page.read_text()
-    assert "All devices together" in text or len(devices) == 1
+    assert "Kernel build" in text and "run `wspd-cl bench --devices`" not in text
+    assert ("All devices together" in text) == (len(devices) > 1)
     assert text.count("## Devices") == 1 and "## Stability" in text
 
 
@@ -155,6 +157,7 @@ def _infos_default_first():
     (["--devices", "--stress"], "exclude each other"),
     (["--devices", "--vpls", "10", "20"], "one --vpls count"),
     (["--devices", "--device", "pocl,nosuchdevice"], "no such OpenCL device"),
+    (["--devices", "--eps", "0.3", "--no-cache"], "--eps, --no-cache do not apply"),
 ])
 def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
@@ -235,3 +238,17 @@ def test_differing_pixels_counts_pixels_beyond_the_tolerance():
     img[4, 0, 2] += 0.5e-3 * ref.max()                     # within it
     assert differing_pixels(img, ref) == 1
     assert differing_pixels(np.zeros_like(ref), np.zeros_like(ref)) == 0
+    img[0, 0, 0] = np.nan                                  # not finite: differing
+    assert differing_pixels(img, ref) == 2
+
+
+def test_device_labels_are_short_and_distinct():
+    from wspd_cl.bench_devices import device_labels
+    from wspd_cl.device import DeviceInfo
+    infos = [DeviceInfo("0:0", "Portable Computing Language", "cpu", "CPU", None),
+             DeviceInfo("1:0", "NVIDIA CUDA", "H100", "GPU", None),
+             DeviceInfo("1:1", "NVIDIA CUDA", "H100", "GPU", None),
+             DeviceInfo("1:2", "NVIDIA CUDA", "A10", "GPU", None)]
+    assert device_labels(infos) == ["PoCL", "NVIDIA CUDA: H100 (1:0)", "NVIDIA CUDA: H100 (1:1)",
+                                    "NVIDIA CUDA: A10"]
+    assert device_labels(infos[:2]) == ["PoCL", "NVIDIA CUDA"]

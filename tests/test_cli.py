@@ -290,18 +290,23 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
     """A device that runs out of resources when a shading batch is enqueued (simulated: the
     runtimes here have memory to spare) stops the render with one line naming that device and a
     hint, exit 2, nothing written; with several devices, the device that failed is named."""
+    import threading
+
     import pyopencl as cl
     from wspd_cl.device import list_devices, select_devices
     from wspd_cl.methods.brute import BruteForce
     failing = select_devices(spec)[-1].device
     real = BruteForce.enqueue
+    failed = threading.Event()
 
     def enqueue(self, device, inputs, offset, count):
         if device.context.devices[0] == failing:
+            failed.set()
             raise cl.RuntimeError(cl._cl._ErrorRecord("clEnqueueNDRangeKernel failed: "
                                                       "OUT_OF_RESOURCES",
                                                       cl.status_code.OUT_OF_RESOURCES,
                                                       "clEnqueueNDRangeKernel"))
+        failed.wait(30)      # the healthy devices leave the failing one a batch to fail on
         return real(self, device, inputs, offset, count)
     monkeypatch.setattr(BruteForce, "enqueue", enqueue)
     out = tmp_path / "o.png"
@@ -309,7 +314,7 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
                       "--device", spec, "-q"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    assert "OUT_OF_RESOURCES" in err and "smaller --resolution" in err
+    assert "OUT_OF_RESOURCES" in err and "smaller --resolution" in err and failed.is_set()
     assert f"on {failing.name.strip()} ({failing.platform.name.strip()})" in err
     others = [d for d in list_devices() if d.device != failing]
     assert spec == "pocl" or all(f"on {d.name} (" not in err for d in others)

@@ -16,6 +16,7 @@ import pytest
 
 from kernel_tour import tour
 from wspd_cl.device import KERNEL_DIR, Device, select_device
+from wspd_cl.methods import METHOD_NAMES
 
 OCLGRIND = shutil.which("oclgrind")
 pytestmark = pytest.mark.skipif(OCLGRIND is None, reason="device oclgrind absent: no `oclgrind` "
@@ -42,7 +43,8 @@ def under_oclgrind(args: list[str], log: Path, timeout: float = 900):
     """Run `python ARGS` under oclgrind with data-race detection; returns (the process, the
     headline of every diagnostic in its log)."""
     env = dict(os.environ, PYOPENCL_NO_CACHE="1")        # source lines in the diagnostics
-    env.pop("OCL_ICD_VENDORS", None)
+    for name in ("OCL_ICD_VENDORS", "WSPD_CL_DEVICE"):    # oclgrind is the only device there
+        env.pop(name, None)
     proc = subprocess.run([OCLGRIND, "--data-races", "--log", str(log), sys.executable, *args],
                           env=env, capture_output=True, text=True, timeout=timeout)
     text = log.read_text() if log.exists() else ""
@@ -69,6 +71,7 @@ def test_every_kernel_is_clean_under_oclgrind(tmp_path):
              for m in re.findall(r"__kernel\s+void\s+(\w+)", f.read_text())}
     assert set(got.pop("kernels")) == every            # the tour ran every kernel there is
 
+    assert all(got[f"cornell/{m}/batches"] == 2 for m in METHOD_NAMES)    # offsets exercised
     ref = tour(Device.open(select_device("pocl")))
     ref.pop("kernels")
     assert got.keys() == ref.keys()

@@ -1,24 +1,27 @@
 """`wspd-cl bench --devices`: every method on every OpenCL device, alone and all together.
 
 Per scene one BVH and one VPL set (drawn on the first device) serve every device and method.
-Per device: the cold build time of every kernel file (a build option no cache has seen), the
-render time of each method at its default (median of `repeat` runs, pixels per second), the
-image's relative RMSE against the first device's (and the pixels that differ), and the shadow-ray throughput of the any-hit
-kernel. With several devices, the same renders on all of them at once (pixel batches from one
+Per device: the build time of every kernel file (cold and from the caches), the render time of
+each method at its default (median of `repeat` runs, pixels per second), the image's relative
+RMSE against the first device's and the pixels that differ, and the shadow-ray throughput of the
+any-hit kernel. With several devices, the same renders on all of them at once (pixel batches from one
 shared queue) and the share of the pixels each device took."""
 from __future__ import annotations
 
+import os
 import statistics
+import subprocess
+import sys
 import time
-import uuid
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .bench import default_knob, run_meta
 from .bvh import build_bvh
-from .device import KERNEL_DIR, Device, Programs
+from .device import KERNEL_DIR, Device, DeviceInfo, Programs
 from .device_scene import DeviceScene
+from .errors import UserError
 from .methods import make_method
 from .metrics import relative_rmse
 from .raybench import shadow_ray_throughput
@@ -50,49 +53,65 @@ class DeviceBenchResult:
     meta: dict = field(default_factory=dict)
 
 
-def kernel_build_seconds(device: Device) -> dict:
-    """Seconds to build every kernels/*.cl file in a new context: cold (an unseen -D option, so
-    neither pyopencl's binary cache nor the runtime's own cache can answer) and cached (the same
-    sources and options as rendering uses, after a first build)."""
+COLD_BUILD = """
+import sys, time
+from wspd_cl.device import KERNEL_DIR, Device, select_device
+device = Device.open(select_device(sys.argv[1]))
+t0 = time.perf_counter()
+for path in sorted(KERNEL_DIR.glob("*.cl")):
+    device.programs.program(path.name)
+print(time.perf_counter() - t0)
+"""
+
+
+def kernel_build_seconds(info: DeviceInfo) -> dict:
+    """Seconds to build every kernels/*.cl file in a new context: cold, in a fresh process with
+    pyopencl's binary cache and PoCL's kernel cache switched off (PYOPENCL_NO_CACHE=1,
+    POCL_KERNEL_CACHE=0), and cached, as a later run builds them."""
     import pyopencl as cl
+    env = dict(os.environ, PYOPENCL_NO_CACHE="1", POCL_KERNEL_CACHE="0")
+    proc = subprocess.run([sys.executable, "-c", COLD_BUILD, info.spec], env=env,
+                          capture_output=True, text=True, timeout=900)
+    if proc.returncode != 0:
+        raise UserError(f"the cold kernel build on {info.name} failed: "
+                        + (proc.stderr.strip().splitlines() or ["no output"])[-1])
     files = sorted(p.name for p in KERNEL_DIR.glob("*.cl"))
-    out = {}
-    for kind, options in (("cold", (f"-DWSPD_CL_BUILD_NONCE={uuid.uuid4().int % 10**12}",)),
-                          ("cached", ())):
-        programs = Programs(cl.Context(device.context.devices), options)
-        if kind == "cached":
-            for f in files:
-                programs.program(f)
-            programs = Programs(cl.Context(device.context.devices), options)
+    for _ in range(2):                  # the first fills the caches, the second is timed
+        programs = Programs(cl.Context([info.device]))
         t0 = time.perf_counter()
         for f in files:
             programs.program(f)
-        out[f"{kind}_build_s"] = time.perf_counter() - t0
-    return {"files": len(files), **out}
+        cached = time.perf_counter() - t0
+    return {"files": len(files), "cold_build_s": float(proc.stdout.split()[-1]),
+            "cached_build_s": cached}
 
 
 def differing_pixels(image: np.ndarray, ref: np.ndarray, tolerance: float = 1e-3) -> int:
     """Pixels of (h, w, 3) image whose largest channel differs from ref's by more than tolerance
     times ref's maximum (a silhouette pixel whose camera ray hits another triangle after float
-    rounding, say)."""
+    rounding, say), or is not finite."""
     peak = float(ref.max())
-    return int((np.abs(image - ref).max(axis=2) > tolerance * peak).sum()) if peak > 0 else 0
+    close = np.abs(image - ref).max(axis=2) <= tolerance * peak
+    return int((~close).sum())          # NaN / inf pixels count as differing
 
 
-def device_labels(devices: list[Device]) -> list[str]:
-    """Short names for tables: the platform's name (PoCL for the Portable Computing Language),
-    with the device's name where a platform has several."""
-    platforms = [d.context.devices[0].platform.name.strip() for d in devices]
-    short = ["PoCL" if p == "Portable Computing Language" else p for p in platforms]
-    return [f"{s}: {d.context.devices[0].name.strip()}" if short.count(s) > 1 else s
-            for s, d in zip(short, devices)]
+def device_labels(infos: list[DeviceInfo]) -> list[str]:
+    """Short, distinct names for tables: the platform's name (PoCL for the Portable Computing
+    Language), with the device's name where a platform has several, and the P:D spec where even
+    that repeats (two GPUs of one model)."""
+    short = ["PoCL" if i.platform == "Portable Computing Language" else i.platform for i in infos]
+    named = [f"{s}: {i.name}" if short.count(s) > 1 else s for s, i in zip(short, infos)]
+    return [f"{n} ({i.spec})" if named.count(n) > 1 else n for n, i in zip(named, infos)]
 
 
 class DeviceBench:
-    """Runs a DevicePlan on devices (opened Device objects); `bench(scenes) -> DeviceBenchResult`."""
+    """Runs a DevicePlan on devices (DeviceInfo, the first is the reference of the image
+    comparisons); `bench(scenes) -> DeviceBenchResult`."""
 
-    def __init__(self, devices: list[Device], plan: DevicePlan, progress=print):
-        self.devices, self.plan, self.say = devices, plan, progress
+    def __init__(self, infos: list[DeviceInfo], plan: DevicePlan, progress=print):
+        self.infos, self.plan, self.say = infos, plan, progress
+        self.devices = [Device.open(i) for i in infos]
+        self.labels = device_labels(infos)
         self.t0 = time.perf_counter()
 
     def _log(self, message: str) -> None:
@@ -101,32 +120,31 @@ class DeviceBench:
     def __call__(self, scenes: list[Scene]) -> DeviceBenchResult:
         result = DeviceBenchResult()
         meta = run_meta(self.devices[0], scenes, self.plan)
-        self.labels = dict(zip((d.name for d in self.devices), device_labels(self.devices)))
-        meta["devices"] = [{"device": d.name, "label": self.labels[d.name],
-                            "version": d.context.devices[0].version.strip(),
-                            "driver": d.context.devices[0].driver_version.strip(),
-                            "compute_units": int(d.context.devices[0].max_compute_units)}
-                           for d in self.devices]
-        for d in self.devices:
-            rec = {"device": d.name, "label": self.labels[d.name], **kernel_build_seconds(d)}
+        meta["devices"] = [{"device": d.name, "label": label, "spec": info.spec,
+                            "version": info.device.version.strip(),
+                            "driver": info.device.driver_version.strip(),
+                            "compute_units": int(info.device.max_compute_units)}
+                           for d, label, info in zip(self.devices, self.labels, self.infos)]
+        for d, label, info in zip(self.devices, self.labels, self.infos):
+            rec = {"device": d.name, "label": label, **kernel_build_seconds(info)}
             result.builds.append(rec)
-            self._log(f"{self.labels[d.name]}: kernels built in {rec['cold_build_s']:.2f} s cold, "
+            self._log(f"{label}: kernels built in {rec['cold_build_s']:.2f} s cold, "
                       f"{rec['cached_build_s']:.2f} s from the caches")
-        sets = [[d] for d in self.devices] + ([self.devices] if len(self.devices) > 1 else [])
+        every = list(range(len(self.devices)))
+        sets = [[k] for k in every] + ([every] if len(every) > 1 else [])
         for scene in scenes:
             result.renders += self._renders(scene, sets)
-            for d in self.devices if self.plan.rays else ():
+            for d, label in zip(self.devices, self.labels) if self.plan.rays else ():
                 r = shadow_ray_throughput(scene, d, self.plan.rays, repeats=self.plan.repeat,
                                           vpl_count=self.plan.vpls or scene.settings.vpls)
-                result.rays.append({"label": self.labels[d.name], **{k: r[k] for k in (
+                result.rays.append({"label": label, **{k: r[k] for k in (
                     "scene", "device", "rays", "vpls", "kernel_seconds_median", "mrays_per_s")}})
-                self._log(f"{scene.name} on {self.labels[d.name]}: {r['mrays_per_s']:.2f} M shadow "
-                          "rays/s")
+                self._log(f"{scene.name} on {label}: {r['mrays_per_s']:.2f} M shadow rays/s")
         meta["bench_s"] = time.perf_counter() - self.t0
         result.meta = meta
         return result
 
-    def _renders(self, scene: Scene, sets: list[list[Device]]) -> list[dict]:
+    def _renders(self, scene: Scene, sets: list[list[int]]) -> list[dict]:
         s, plan = scene.settings, self.plan
         bvh = build_bvh(scene.triangles)
         first = self.devices[0]
@@ -134,22 +152,24 @@ class DeviceBench:
                                 plan.vpls or s.vpls, s.max_bounces, s.seed)
         common = dict(resolution=plan.resolution, vpl_count=len(vpls), max_bounces=s.max_bounces,
                       seed=s.seed, clamp=s.clamp, vpls=vpls, bvh=bvh)
+        pixels = plan.resolution[0] * plan.resolution[1]
         records, baseline = [], {}
         for name in plan.methods:
             method = make_method(name, seed=s.seed)      # its structure built once, reused
-            for devices in sets:
+            for chosen in sets:
+                devices = [self.devices[k] for k in chosen]
                 runs = [render(scene, devices, method, **common) for _ in range(plan.repeat)]
                 image = runs[0].image
                 baseline.setdefault(name, image)
                 median = statistics.median(r.stats["render_s"] for r in runs)
-                pixels = plan.resolution[0] * plan.resolution[1]
-                share = {self.labels[p["device"]]: p["pixels"] / pixels
-                         for p in runs[0].stats["devices"]}
+                # render's per-device statistics are in the order of the devices given
+                share = {self.labels[k]: p["pixels"] / pixels
+                         for k, p in zip(chosen, runs[0].stats["devices"])}
                 rec = {"scene": scene.name, "triangles": int(len(scene.triangles)),
                        "method": name, "knob": default_knob(name), "vpls": len(vpls),
                        "resolution": "x".join(map(str, plan.resolution)),
                        "device": " + ".join(d.name for d in devices),
-                       "label": " + ".join(self.labels[d.name] for d in devices),
+                       "label": " + ".join(self.labels[k] for k in chosen),
                        "n_devices": len(devices),
                        "repeats": plan.repeat, "render_s": median,
                        "render_s_runs": [r.stats["render_s"] for r in runs],
@@ -161,5 +181,5 @@ class DeviceBench:
                 records.append(rec)
                 self._log(f"{scene.name} {name} on {rec['label']}: {median:.3f} s "
                           f"({rec['pixels_per_s']:.0f} px/s), rel. RMSE against "
-                          f"{self.labels[first.name]}: {rec['rel_rmse_vs_first_device']:.2g}")
+                          f"{self.labels[0]}: {rec['rel_rmse_vs_first_device']:.2g}")
         return records

@@ -414,8 +414,15 @@ def cmd_bench(args) -> int:
         raise UserError("--cache and --no-cache exclude each other")
     if args.stress and args.devices:
         raise UserError("--stress and --devices exclude each other")
-    if args.devices and args.vpls and len(args.vpls) > 1:
-        raise UserError("--devices takes one --vpls count")
+    if args.devices:
+        if args.vpls and len(args.vpls) > 1:
+            raise UserError("--devices takes one --vpls count")
+        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "growth_vpls",
+                                                         "growth_resolution", "cache")
+                  if getattr(args, k) is not None] + (["--no-cache"] if args.no_cache else [])
+        if unused:
+            raise UserError(f"--devices renders each method at its default and caches nothing: "
+                            f"{', '.join(unused)} do not apply")
     for option, res in (("--resolution", args.resolution), ("--growth-resolution",
                                                              args.growth_resolution)):
         if res:
@@ -459,11 +466,11 @@ def cmd_bench(args) -> int:
 
 
 def _bench_device_list(spec: str | None) -> list:
-    """The devices of `bench --devices`: those of spec, else every device, the default first
-    (the others' images are compared with its)."""
+    """The devices of `bench --devices`: those of the comma list spec in its order, else every
+    device with the default one first (the others' images are compared with its)."""
     from .device import default_device, select_devices
     infos = select_devices(spec or "all")
-    if spec:
+    if spec and spec.strip().lower() != "all":
         return infos
     first = default_device(infos)
     return [first] + [i for i in infos if i is not first]
@@ -473,13 +480,13 @@ def _bench_devices(args, out: Path, plan, scenes, infos, say) -> int:
     import pyopencl as cl
 
     from .bench_devices import DeviceBench, DevicePlan
-    from .device import Device, opencl_error
+    from .device import opencl_error
     from .results_page import write_devices
     dplan = DevicePlan(methods=plan.methods, vpls=plan.vpls[0] if args.vpls or args.quick else None,
                        resolution=plan.resolution if args.resolution or args.quick else (128, 128),
                        repeat=plan.repeat, rays=plan.peer_rays)
     try:
-        result = DeviceBench([Device.open(i) for i in infos], dplan, say)(scenes)
+        result = DeviceBench(infos, dplan, say)(scenes)
     except cl.Error as exc:
         raise opencl_error(", ".join(i.name for i in infos), exc) from None
     try:

@@ -254,8 +254,8 @@ def opencl_error(where: str, exc: Exception) -> UserError:
     """A pyopencl error as one line naming the device(s) where it happened, with a hint when the
     device ran out of memory or resources."""
     text = " ".join(str(exc).split())
-    hint = ("; the device ran out of memory or resources: try a smaller --resolution, fewer "
-            "--vpls or a larger --eps" if any(e in text for e in RESOURCE_ERRORS) else "")
+    hint = ("; the device ran out of memory or resources: try a smaller --resolution or fewer "
+            "--vpls" if any(e in text for e in RESOURCE_ERRORS) else "")
     return UserError(f"OpenCL error on {where}: {text[:300]}{hint}")
 
 

@@ -147,7 +147,7 @@ def render(scene: Scene, devices, method: Method, *, resolution: tuple[int, int]
             for key, value in method.finish(device, n, mine).items():
                 stats[key] = stats.get(key, 0) + value
         per_device.append({"device": device.name, "pixels": int(mine.sum()),
-                           "kernel_s": event_seconds(events[i])})
+                           "batches": len(events[i]), "kernel_s": event_seconds(events[i])})
     hit = device.from_device(gbufs[-1].pos, np.float32, (n, 4))[:, 3] > 0.5
     stats["devices"] = per_device
     stats["render_kernel_s"] = sum(d["kernel_s"] for d in per_device)

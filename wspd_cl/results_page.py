@@ -498,7 +498,7 @@ def devices_block(result, assets: str, command: str) -> str:
                                  "together", "gain", "shares"], rows)
     others = [r for r in renders if r["label"] != singles[0]]
     if others:
-        worst = max(others, key=lambda r: r["rel_rmse_vs_first_device"])
+        worst = max(others, key=lambda r: _nan_last(r["rel_rmse_vs_first_device"]))
         most = max(others, key=lambda r: r["pixels_differing"])
         w, h = (int(v) for v in renders[0]["resolution"].split("x"))
         lines += ["", f"Images against {singles[0]}'s (same VPLs, same BVH): the largest relative "
@@ -510,9 +510,14 @@ def devices_block(result, assets: str, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _nan_last(x: float) -> float:
+    """x, with NaN as the largest value (for max over errors)."""
+    return math.inf if math.isnan(x) else x
+
+
 def write_devices(path: Path, result, command: str) -> list[Path]:
     """The Devices section of the results page (the rest is kept) and devices.csv / .json."""
-    rows = [{**r, "pixel_share": "; ".join(f"{d}: {v:.3f}" for d, v in r["pixel_share"].items())}
+    rows = [{**r, "pixel_share": "; ".join(f"{d}={v:.3f}" for d, v in r["pixel_share"].items())}
             for r in result.renders]
     files = {DEVICES_CSV: lambda f: f.write_text(records_csv(rows, DEVICES_COLUMNS)),
              DEVICES_JSON: lambda f: f.write_text(json.dumps(

@@ -467,8 +467,9 @@ def devices_block(result, assets: str, command: str) -> str:
              f"[{assets}/{DEVICES_JSON}]({assets}/{DEVICES_JSON}).", ""]
     lines += [f"- **{d['label']}**: {d['device']}, {d['version']}, driver {d['driver']}, "
               f"{d['compute_units']} compute units" for d in meta["devices"]]
-    lines += ["", "Kernel build, every `kernels/*.cl` file in a new context (cold: an unseen "
-              "build option, so no cache answers; cached: pyopencl's and the runtime's caches):", ""]
+    lines += ["", "Kernel build, every `kernels/*.cl` file in a new context (cold: in a fresh "
+              "process with pyopencl's and PoCL's caches off; cached: as a later run builds "
+              "them):", ""]
     lines += markdown_table(["device", "files", "cold s", "cached s"],
                             [[b["label"], b["files"], f"{b['cold_build_s']:.2f}",
                               f"{b['cached_build_s']:.2f}"] for b in result.builds])

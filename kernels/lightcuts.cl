@@ -105,7 +105,8 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
     if (i >= n_pixels)
         return;
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
-    float3 sum = g_emission[i].xyz;
+    float3 emitted = g_emission[i].xyz;
+    float3 sum = emitted;
     __global CutEntry *heap = heaps + (size_t)get_global_id(0) * (max_cut + 1);
     int n = 0;
     uint traced = 0, cut_truncated = 0;
@@ -147,7 +148,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
                 heap_push(heap, &n, e);
                 sum += estimate;
             }
-            float total = fmax(luminance(sum - g_emission[i].xyz), 0.0f);
+            float total = fmax(luminance(sum - emitted), 0.0f);
             /* a bound of 0 (a leaf, an exact node, or lights that cannot reach p) ends it too */
             if (heap[0].estimate.w <= error * total || heap[0].estimate.w <= 0.0f)
                 break;
@@ -162,7 +163,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
             parent_visible = top.visible;
         }
         /* the sum again from the cut, free of the running additions' rounding */
-        sum = g_emission[i].xyz;
+        sum = emitted;
         for (int k = 0; k < n; ++k) {
             sum += heap[k].estimate.xyz;
             bounds += heap[k].estimate.w;

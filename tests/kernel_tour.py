@@ -52,9 +52,9 @@ def _tour(device: Device) -> dict[str, np.ndarray]:
     used: set[str] = set()
     fetch = device.programs.kernel
 
-    def kernel(filename, name, **defines):
+    def kernel(filename, name):
         used.add(name)
-        return fetch(filename, name, **defines)
+        return fetch(filename, name)
     device.programs.kernel = kernel
     rng = np.random.default_rng(0)
     for case, (path, n_vpls, res) in CASES.items():

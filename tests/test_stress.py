@@ -76,7 +76,6 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     """Octree partition and WSPD separation / coverage on each case's own VPL set."""
     from test_octree import check_octree
     from test_wspd import check_wspd
-    from wspd_cl.device import Device
     from wspd_cl.device_scene import DeviceScene
     from wspd_cl.vpl import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())

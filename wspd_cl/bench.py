@@ -57,14 +57,33 @@ class BenchPlan:
     def knobs(self, method: str) -> list[float | None]:
         if method == "brute":
             return [None]
-        values, default = ((self.errors, DEFAULT_ERROR) if method == "lightcuts"
-                           else (self.eps, DEFAULT_EPS))
-        return sorted(set(values) | {default})
+        values = self.errors if method == "lightcuts" else self.eps
+        return sorted(set(values) | {default_knob(method)})
 
 
 QUICK_PLAN = BenchPlan(vpls=(2000,), resolution=(24, 24), eps=(0.25, 2.0), errors=(0.005, 0.1),
                        repeat=1, growth_vpls=(500, 2000, 8000), growth_resolution=(12, 12),
                        peer_rays=1 << 16)
+
+
+def shared_inputs(device: Device, scene: Scene, bvh, n: int, resolution) -> dict:
+    """The render arguments every method of a comparison shares: one VPL set of n VPLs drawn on
+    device with the scene's bounces and seed, the BVH, the scene's clamp, the resolution."""
+    s = scene.settings
+    vpls, _ = generate_vpls(device, DeviceScene.upload(device, scene, bvh), n, s.max_bounces,
+                            s.seed)
+    return dict(resolution=tuple(resolution), vpl_count=n, max_bounces=s.max_bounces,
+                seed=s.seed, clamp=s.clamp, vpls=vpls, bvh=bvh)
+
+
+class Timed:
+    """Progress lines stamped with the seconds since the run started."""
+
+    def __init__(self, progress=print):
+        self.say, self.t0 = progress, time.perf_counter()
+
+    def _log(self, message: str) -> None:
+        self.say(f"[{time.perf_counter() - self.t0:6.0f} s] {message}")
 
 
 def default_knob(method: str) -> float | None:
@@ -161,16 +180,16 @@ class BenchResult:
     meta: dict = field(default_factory=dict)
 
 
-class Bench:
+class Bench(Timed):
     """Runs a BenchPlan on one device; `bench(scenes) -> BenchResult`."""
 
     def __init__(self, device: Device, plan: BenchPlan, cache: ReferenceCache, progress=print):
-        self.device, self.plan, self.cache, self.say = device, plan, cache, progress
+        super().__init__(progress)
+        self.device, self.plan, self.cache = device, plan, cache
         self.no_rays = Device(device.context, (SKIP_SHADOW_RAYS,))
-        self.t0 = time.perf_counter()
 
     def __call__(self, scenes: list[Scene]) -> BenchResult:
-        result = BenchResult(meta=self._meta(scenes))
+        result = BenchResult(meta=run_meta(self.device, scenes, self.plan))
         for scene in scenes:
             bvh = build_bvh(scene.triangles)
             for n in self.plan.vpls:
@@ -190,10 +209,10 @@ class Bench:
         """The stability table: every method at its default on each scene's own settings (VPLs,
         bounces, seed, resolution) against brute force on the same VPLs; the maps of every case
         are kept, for the pictures of each method's worst case."""
-        result = BenchResult(meta=self._meta(scenes))
+        result = BenchResult(meta=run_meta(self.device, scenes, self.plan))
         for scene in scenes:
             bvh = build_bvh(scene.triangles)
-            common = self._common(scene, bvh, scene.settings.vpls, scene.resolution)
+            common = shared_inputs(self.device, scene, bvh, scene.settings.vpls, scene.resolution)
             ref = self._reference(scene, common)
             result.records.append(self._brute_record("stress", scene, ref, common))
             result.references[scene.name] = ref.image
@@ -202,24 +221,9 @@ class Bench:
                     knob = default_knob(method)
                     rec, first = self._measure("stress", scene, method, knob, common, ref)
                     result.records.append(rec)
-                    result.maps.append(DefaultMaps(
-                        scene.name, len(common["vpls"]), method, knob, first.clusters,
-                        relative_error_map(first.image, ref.image), first.image))
+                    result.maps.append(_maps(scene, common, method, knob, first, ref))
         result.meta["bench_s"] = time.perf_counter() - self.t0
         return result
-
-    def _log(self, message: str) -> None:
-        self.say(f"[{time.perf_counter() - self.t0:6.0f} s] {message}")
-
-    def _meta(self, scenes) -> dict:
-        return run_meta(self.device, scenes, self.plan)
-
-    def _vpl_set(self, scene: Scene, bvh, n: int) -> VPLs:
-        dscene = DeviceScene.upload(self.device, scene, bvh)
-        s = scene.settings
-        vpls, _ = generate_vpls(self.device, dscene, n, s.max_bounces, s.seed)
-        vpls.scene = scene.fingerprint()
-        return vpls
 
     def _reference(self, scene: Scene, common: dict) -> Reference:
         vpls = common["vpls"]
@@ -236,13 +240,8 @@ class Bench:
         self.cache.store(key, r.image, stats)
         return Reference(r.image, stats, False)
 
-    def _common(self, scene: Scene, bvh, n: int, resolution) -> dict:
-        s = scene.settings
-        return dict(resolution=tuple(resolution), vpl_count=n, max_bounces=s.max_bounces,
-                    seed=s.seed, clamp=s.clamp, vpls=self._vpl_set(scene, bvh, n), bvh=bvh)
-
     def _knob_sweep(self, scene: Scene, bvh, n: int):
-        common = self._common(scene, bvh, n, self.plan.resolution)
+        common = shared_inputs(self.device, scene, bvh, n, self.plan.resolution)
         ref = self._reference(scene, common)
         records = [self._brute_record("knob", scene, ref, common)]
         maps = []
@@ -253,14 +252,13 @@ class Bench:
                 rec, first = self._measure("knob", scene, method, knob, common, ref)
                 records.append(rec)
                 if knob == default_knob(method):
-                    maps.append(DefaultMaps(scene.name, n, method, knob, first.clusters,
-                                            relative_error_map(first.image, ref.image), first.image))
+                    maps.append(_maps(scene, common, method, knob, first, ref))
         return records, maps, ref
 
     def _growth(self, scene: Scene, bvh) -> list[dict]:
         records = []
         for n in self.plan.growth_vpls:
-            common = self._common(scene, bvh, n, self.plan.growth_resolution)
+            common = shared_inputs(self.device, scene, bvh, n, self.plan.growth_resolution)
             ref = self._reference(scene, common)
             records.append(self._brute_record("growth", scene, ref, common))
             for method in self.plan.methods:
@@ -310,6 +308,12 @@ class Bench:
                   f"shadow rays), build {build_s:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px, "
                   f"rel. RMSE {rec['rel_rmse']:.4f}, p99 {rec['rel_err_p99']:.4f}")
         return rec, runs[0]
+
+
+def _maps(scene: Scene, common: dict, method: str, knob, first: RenderResult,
+          ref: Reference) -> DefaultMaps:
+    return DefaultMaps(scene.name, len(common["vpls"]), method, knob, first.clusters,
+                       relative_error_map(first.image, ref.image), first.image)
 
 
 def run_meta(device: Device, scenes: list[Scene], plan) -> dict:

@@ -11,6 +11,7 @@ import tracemalloc
 from pathlib import Path
 
 
+from .bench import shared_inputs
 from .bvh import build_bvh
 from .device import Device
 from .device_scene import DeviceScene
@@ -75,12 +76,7 @@ def _peak_bytes(fn, *args) -> int:
 def _reference(scene: Scene, device: Device, n_vpls: int, resolution):
     """The render arguments every method shares (one VPL set, one BVH, the scene's clamp) and
     the brute-force render on them."""
-    bvh = build_bvh(scene.triangles)
-    dscene = DeviceScene.upload(device, scene, bvh)
-    s = scene.settings
-    vpls, _ = generate_vpls(device, dscene, n_vpls, s.max_bounces, s.seed)
-    common = dict(resolution=resolution, vpl_count=n_vpls, max_bounces=s.max_bounces,
-                  seed=s.seed, clamp=s.clamp, vpls=vpls, bvh=bvh)
+    common = shared_inputs(device, scene, build_bvh(scene.triangles), n_vpls, resolution)
     return common, render(scene, device, make_method("brute"), **common)
 
 

@@ -17,17 +17,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .bench import default_knob, run_meta
+from .bench import Timed, default_knob, run_meta, shared_inputs
 from .bvh import build_bvh
 from .device import KERNEL_DIR, Device, DeviceInfo, Programs
-from .device_scene import DeviceScene
 from .errors import UserError
 from .methods import make_method
 from .metrics import relative_rmse
 from .raybench import shadow_ray_throughput
 from .render import render
 from .scene import Scene
-from .vpl import generate_vpls
 
 
 @dataclass(frozen=True)
@@ -104,18 +102,15 @@ def device_labels(infos: list[DeviceInfo]) -> list[str]:
     return [f"{n} ({i.spec})" if named.count(n) > 1 else n for n, i in zip(named, infos)]
 
 
-class DeviceBench:
+class DeviceBench(Timed):
     """Runs a DevicePlan on devices (DeviceInfo, the first is the reference of the image
     comparisons); `bench(scenes) -> DeviceBenchResult`."""
 
     def __init__(self, infos: list[DeviceInfo], plan: DevicePlan, progress=print):
-        self.infos, self.plan, self.say = infos, plan, progress
+        super().__init__(progress)
+        self.infos, self.plan = infos, plan
         self.devices = [Device.open(i) for i in infos]
         self.labels = device_labels(infos)
-        self.t0 = time.perf_counter()
-
-    def _log(self, message: str) -> None:
-        self.say(f"[{time.perf_counter() - self.t0:6.0f} s] {message}")
 
     def __call__(self, scenes: list[Scene]) -> DeviceBenchResult:
         result = DeviceBenchResult()
@@ -133,10 +128,11 @@ class DeviceBench:
         every = list(range(len(self.devices)))
         sets = [[k] for k in every] + ([every] if len(every) > 1 else [])
         for scene in scenes:
-            result.renders += self._renders(scene, sets)
+            bvh = build_bvh(scene.triangles)
+            result.renders += self._renders(scene, bvh, sets)
             for d, label in zip(self.devices, self.labels) if self.plan.rays else ():
                 r = shadow_ray_throughput(scene, d, self.plan.rays, repeats=self.plan.repeat,
-                                          vpl_count=self.plan.vpls or scene.settings.vpls)
+                                          vpl_count=self.plan.vpls or scene.settings.vpls, bvh=bvh)
                 result.rays.append({"label": label, **{k: r[k] for k in (
                     "scene", "device", "rays", "vpls", "kernel_seconds_median", "mrays_per_s")}})
                 self._log(f"{scene.name} on {label}: {r['mrays_per_s']:.2f} M shadow rays/s")
@@ -144,14 +140,10 @@ class DeviceBench:
         result.meta = meta
         return result
 
-    def _renders(self, scene: Scene, sets: list[list[int]]) -> list[dict]:
+    def _renders(self, scene: Scene, bvh, sets: list[list[int]]) -> list[dict]:
         s, plan = scene.settings, self.plan
-        bvh = build_bvh(scene.triangles)
-        first = self.devices[0]
-        vpls, _ = generate_vpls(first, DeviceScene.upload(first, scene, bvh),
-                                plan.vpls or s.vpls, s.max_bounces, s.seed)
-        common = dict(resolution=plan.resolution, vpl_count=len(vpls), max_bounces=s.max_bounces,
-                      seed=s.seed, clamp=s.clamp, vpls=vpls, bvh=bvh)
+        common = shared_inputs(self.devices[0], scene, bvh, plan.vpls or s.vpls, plan.resolution)
+        vpls = common["vpls"]
         pixels = plan.resolution[0] * plan.resolution[1]
         records, baseline = [], {}
         for name in plan.methods:

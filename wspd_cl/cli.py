@@ -387,15 +387,11 @@ def cmd_bench_build(args) -> int:
     info = select_device(args.device)
     scene = load_scene(args.scene or _bundled_scenes("bench-build") / "cornell_box.toml")
     device = Device.open(info)
-
-    def say(msg):
-        print(msg, file=sys.stderr, flush=True)
-
-    build_rows, tree_rows = build_figures(scene, device, sorted(args.sizes), args.eps, say)
-    quality_rows = tree_quality(scene, device, args.quality_vpls, progress=say)
+    build_rows, tree_rows = build_figures(scene, device, sorted(args.sizes), args.eps, _say)
+    quality_rows = tree_quality(scene, device, args.quality_vpls, progress=_say)
     write_report(out, out.with_suffix(".json"), build_rows, tree_rows, quality_rows, device,
                  _command_line("wspd-cl bench-build"))
-    say(f"wrote {out} and {out.with_suffix('.json')}")
+    _say(f"wrote {out} and {out.with_suffix('.json')}")
     return 0
 
 
@@ -442,26 +438,32 @@ def cmd_bench(args) -> int:
     if len({s.name for s in scenes}) < len(scenes):
         raise UserError("bench: two scenes have the same name")
 
-    def say(msg):
-        print(msg, file=sys.stderr, flush=True)
-
     if args.devices:
-        return _bench_devices(args, out, plan, scenes, infos, say)
+        return _bench_devices(args, out, plan, scenes, infos)
     info = infos[0]
     cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
     import pyopencl as cl
     try:
-        bench = Bench(Device.open(info), plan, cache, say)
+        bench = Bench(Device.open(info), plan, cache, _say)
         result = bench.stress(scenes) if args.stress else bench(scenes)
     except cl.Error as exc:
         raise opencl_error(info.name, exc) from None
+    return _write_bench_page(write_stability if args.stress else write_results, out, result)
+
+
+def _say(msg: str) -> None:
+    """A progress line on stderr."""
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _write_bench_page(writer, out: Path, result) -> int:
+    """writer(out, result, command) -> paths: the results page and its files; exit status 0."""
     try:
-        paths = (write_stability if args.stress else write_results)(
-            out, result, _command_line("wspd-cl bench"))
+        paths = writer(out, result, _command_line("wspd-cl bench"))
     except OSError as exc:
         raise UserError(f"cannot write the results: {exc}") from None
-    say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "
-        f"({result.meta['bench_s'] / 60:.1f} minutes)")
+    _say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "
+         f"({result.meta['bench_s'] / 60:.1f} minutes)")
     return 0
 
 
@@ -476,7 +478,7 @@ def _bench_device_list(spec: str | None) -> list:
     return [first] + [i for i in infos if i is not first]
 
 
-def _bench_devices(args, out: Path, plan, scenes, infos, say) -> int:
+def _bench_devices(args, out: Path, plan, scenes, infos) -> int:
     import pyopencl as cl
 
     from .bench_devices import DeviceBench, DevicePlan
@@ -486,16 +488,10 @@ def _bench_devices(args, out: Path, plan, scenes, infos, say) -> int:
                        resolution=plan.resolution if args.resolution or args.quick else (128, 128),
                        repeat=plan.repeat, rays=plan.peer_rays)
     try:
-        result = DeviceBench(infos, dplan, say)(scenes)
+        result = DeviceBench(infos, dplan, _say)(scenes)
     except cl.Error as exc:
         raise opencl_error(", ".join(i.name for i in infos), exc) from None
-    try:
-        paths = write_devices(out, result, _command_line("wspd-cl bench"))
-    except OSError as exc:
-        raise UserError(f"cannot write the results: {exc}") from None
-    say(f"wrote {out} and {len(paths) - 1} files in {out.with_suffix('')}/ "
-        f"({result.meta['bench_s'] / 60:.1f} minutes)")
-    return 0
+    return _write_bench_page(write_devices, out, result)
 
 
 def _tuple(values):
@@ -538,11 +534,9 @@ def cmd_compare(args) -> int:
 def cmd_devices(args) -> int:
     import os
 
-    from .device import default_device, list_devices, select_device
+    from .device import default_device, found_devices, select_device
 
-    devices = list_devices()
-    if not devices:
-        raise UserError("no OpenCL device found (is pocl-binary-distribution installed?)")
+    devices = found_devices()
     default, origin, problem = default_device(devices).spec, "", None
     if os.environ.get("WSPD_CL_DEVICE"):
         try:

@@ -92,15 +92,20 @@ def default_device(devices: list[DeviceInfo]) -> DeviceInfo:
     return devices[0]
 
 
+def found_devices() -> list[DeviceInfo]:
+    """list_devices(), or a UserError when there is none."""
+    devices = list_devices()
+    if not devices:
+        raise UserError("no OpenCL device found (is pocl-binary-distribution installed?)")
+    return devices
+
+
 def select_devices(spec: str | None = None) -> list[DeviceInfo]:
     """Several devices: ``all``, or a comma list of specs; else the one of select_device."""
     if spec is None and os.environ.get("WSPD_CL_DEVICE"):
         spec = os.environ["WSPD_CL_DEVICE"]
     if spec is not None and spec.strip().lower() == "all":
-        devices = list_devices()
-        if not devices:
-            raise UserError("no OpenCL device found (is pocl-binary-distribution installed?)")
-        return devices
+        return found_devices()
     if spec is not None and "," in spec:
         chosen = [select_device(part.strip()) for part in spec.split(",")]
         if len({c.spec for c in chosen}) < len(chosen):
@@ -114,9 +119,7 @@ def select_device(spec: str | None = None) -> DeviceInfo:
     source = "--device"
     if spec is None and os.environ.get("WSPD_CL_DEVICE"):
         spec, source = os.environ["WSPD_CL_DEVICE"], "WSPD_CL_DEVICE="
-    devices = list_devices()
-    if not devices:
-        raise UserError("no OpenCL device found (is pocl-binary-distribution installed?)")
+    devices = found_devices()
     if spec is None:
         return default_device(devices)
     if not spec.strip():
@@ -173,31 +176,30 @@ class Programs:
         self.context = context
         self.options = ([f"-I{d}" for d in _include_dirs()]
                         + platform_build_options(context.devices[0]) + list(options))
-        self._programs: dict[tuple, cl.Program] = {}
+        self._programs: dict[str, cl.Program] = {}
         self._kernels: dict[tuple, cl.Kernel] = {}
 
-    def program(self, filename: str, **defines) -> cl.Program:
-        """The built program of kernels/filename, with -DNAME=VALUE for each of defines."""
-        key = (filename, tuple(sorted(defines.items())))
-        if key not in self._programs:
+    def program(self, filename: str) -> cl.Program:
+        """The built program of kernels/filename."""
+        if filename not in self._programs:
             source = (KERNEL_DIR / filename).read_text()
-            options = self.options + [f"-D{k}={v}" for k, v in sorted(defines.items())]
             try:
                 with warnings.catch_warnings():     # warnings in a build log are not errors
                     warnings.simplefilter("ignore", cl.CompilerWarning)
-                    self._programs[key] = cl.Program(self.context, source).build(options=options)
+                    self._programs[filename] = cl.Program(self.context, source).build(
+                        options=self.options)
             except cl.RuntimeError as exc:
                 lines = [" ".join(ln.split()) for ln in str(exc).splitlines()
                          if "error" in ln.lower()][:3]
                 dev = self.context.devices[0].name.strip()
                 raise UserError(f"kernel build of {filename} failed on {dev}: "
                                 + " | ".join(lines or [" ".join(str(exc).split())[:300]])) from None
-        return self._programs[key]
+        return self._programs[filename]
 
-    def kernel(self, filename: str, name: str, **defines) -> cl.Kernel:
-        key = (filename, name, tuple(sorted(defines.items())))
+    def kernel(self, filename: str, name: str) -> cl.Kernel:
+        key = (filename, name)
         if key not in self._kernels:
-            self._kernels[key] = getattr(self.program(filename, **defines), name)
+            self._kernels[key] = getattr(self.program(filename), name)
         return self._kernels[key]
 
 

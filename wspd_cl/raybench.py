@@ -22,11 +22,13 @@ from .vpl import generate_vpls
 
 def shadow_ray_throughput(scene: Scene, device: Device, n_rays: int = 1 << 21,
                           vpl_count: int = 4096, repeats: int = 5, seed: int = 0,
-                          embree: bool = False) -> dict:
+                          embree: bool = False, bvh=None) -> dict:
     """Median throughput of the any-hit kernel; with embree=True also Embree's on the same rays
-    (wall time of embreex's occlusion query, which uses all cores)."""
+    (wall time of embreex's occlusion query, which uses all cores). bvh: the scene's, when
+    already built (bvh_build_s is then 0)."""
     t0 = time.perf_counter()
-    bvh = build_bvh(scene.triangles)
+    if bvh is None:
+        bvh = build_bvh(scene.triangles)
     bvh_s = time.perf_counter() - t0
     dscene = DeviceScene.upload(device, scene, bvh)
     vpls, _ = generate_vpls(device, dscene, vpl_count, scene.settings.max_bounces, seed)

@@ -83,8 +83,9 @@ def render(scene: Scene, devices, method: Method, *, resolution: tuple[int, int]
                    "device": " + ".join(d.name for d in devices),
                    "resolution": list(resolution), "triangles": int(len(scene.triangles))}
     t0 = time.perf_counter()
-    for device in devices:
-        for filename in ("vpl.cl", "primary.cl", *method.kernel_files):   # not timed below
+    for k, device in enumerate(devices):          # not timed below; VPLs are drawn on the first
+        for filename in (("vpl.cl",) if k == 0 and vpls is None else ()) + ("primary.cl",
+                                                                           *method.kernel_files):
             device.programs.program(filename)
     stats["kernel_build_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bvh import padded4
 from .device import Device, event_seconds
 from .device_scene import DeviceScene
 from .errors import UserError
@@ -33,13 +34,8 @@ class VPLs:
     def from_arrays(cls, position, intensity, normal=None) -> "VPLs":
         """VPLs from (n, 3) positions and RGB intensities (and unit normals, default +z)."""
         n = len(position)
-
-        def pad(a):
-            out = np.zeros((n, 4), np.float32)
-            out[:, :3] = a
-            return out
         normal = np.tile([0.0, 0.0, 1.0], (n, 1)) if normal is None else normal
-        return cls(pad(position), pad(normal), pad(intensity), n, 0, 0)
+        return cls(padded4(position), padded4(normal), padded4(intensity), n, 0, 0)
 
     def save(self, path: str | Path) -> None:
         with open(path, "wb") as f:

@@ -61,14 +61,16 @@ class Lightcuts:
         nbytes = sum(a.nbytes for a in self.arrays.values())
         device.check_fits(nbytes, max(a.nbytes for a in self.arrays.values()), "the light tree")
         self.state[device] = {"buffers": {k: device.to_device(a) for k, a in self.arrays.items()},
-                              "heaps": None, "truncated": None, "bound_sum": None}
+                              "heaps": None, "truncated": None, "bound_sum": None,
+                              "no_cut_nodes": device.empty(4)}
         return {"error": self.error, "max_cut": self.max_cut, "light_tree_build_s": self._build_s,
                 "light_tree_nodes": len(self.tree), "light_tree_bytes": int(nbytes)}
 
     def rays_per_batch(self, n_vpls: int) -> float:
         # batches also hold one heap of max_cut + 1 entries per pixel: keep them in the budget
+        from ..render import RAYS_PER_BATCH
         per_pixel = (min(self.max_cut, n_vpls) + 1) * self.HEAP_ENTRY_BYTES
-        return max(float(min(n_vpls, 500)), (1 << 23) * per_pixel / self.HEAP_BUDGET)
+        return max(float(min(n_vpls, 500)), RAYS_PER_BATCH * per_pixel / self.HEAP_BUDGET)
 
     def enqueue(self, device: Device, inputs: ShadeInputs, offset: int, count: int):
         st = self.state[device]
@@ -79,7 +81,7 @@ class Lightcuts:
         if st["heaps"] is None or st["heaps"].size < heap_bytes:
             device.check_fits(heap_bytes, heap_bytes, f"--max-cut {self.max_cut}")
             st["heaps"] = device.empty(heap_bytes)
-        cut_buf, capacity = self.cut_nodes if self.cut_nodes else (device.empty(4), 0)
+        cut_buf, capacity = self.cut_nodes if self.cut_nodes else (st["no_cut_nodes"], 0)
         b, s = st["buffers"], inputs.scene
         kernel = device.programs.kernel("lightcuts.cl", "shade_lightcuts")
         return kernel(device.queue, (count,), None, np.int32(offset),

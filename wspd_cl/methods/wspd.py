@@ -10,7 +10,7 @@ from ..device import Device
 from ..device_octree import DeviceOctree
 from ..octree import build_octree
 from ..errors import UserError
-from ..wspd import TooManyPairs, wspd_pairs
+from ..wspd import wspd_pairs
 from . import ShadeInputs
 
 DEFAULT_EPS = 0.5
@@ -65,7 +65,7 @@ class OctreeClusters:
             budget = pair_budget(device)
             try:
                 self.wspd = wspd_pairs(self.tree, self.eps, max_pairs=budget)
-            except (TooManyPairs, MemoryError):
+            except MemoryError:          # TooManyPairs is one too
                 raise UserError(f"the WSPD of {len(vpls)} VPLs at --eps {self.eps} needs more than "
                                 f"{budget} pairs (the budget of this machine and device: half the "
                                 f"device memory at 8 bytes a pair, {HOST_BYTES_PER_PAIR} bytes a "

@@ -1,48 +1,11 @@
 /* Lightcuts (Walter et al. 2005): per pixel, an error-bounded cut through the light tree. */
 #include "shading.h"
+#include "bounds.h"
 
 /* Light tree buffers (wspd_cl/lighttree.py), float4 per node:
  *   lt_lo (box lo, as_float(left)), lt_hi (box hi, as_float(right)), left < 0 for a leaf,
- *   lt_cone (normal cone axis, half-angle in radians), lt_power (RGB intensity, as_float(rep)). */
-
-/* B >= max over the node's lights of (1/pi) cos_p cos_x / max(d^2, dmin2), so that
- * rho * I_C * B bounds the node's unoccluded contribution (visibility bound 1). */
-inline float cluster_bound(const ShadingPoint *s, float3 lo, float3 hi, float4 cone, float dmin2)
-{
-    /* cosine at p: the box in p's tangent frame, bounded by an axis-aligned box there */
-    float3 t, b;
-    make_basis(s->normal, &t, &b);
-    float3 mn = (float3)(INFINITY), mx = (float3)(-INFINITY);
-    for (int k = 0; k < 8; ++k) {
-        float3 c = (float3)((k & 1) ? hi.x : lo.x, (k & 2) ? hi.y : lo.y, (k & 4) ? hi.z : lo.z)
-                   - s->pos;
-        float3 l = (float3)(dot(c, t), dot(c, b), dot(c, s->normal));
-        mn = fmin(mn, l);
-        mx = fmax(mx, l);
-    }
-    if (mx.z <= 0.0f)
-        return 0.0f;
-    float x2 = (mn.x <= 0.0f && mx.x >= 0.0f) ? 0.0f : fmin(mn.x * mn.x, mx.x * mx.x);
-    float y2 = (mn.y <= 0.0f && mx.y >= 0.0f) ? 0.0f : fmin(mn.y * mn.y, mx.y * mx.y);
-    float cos_p = mx.z * rsqrt(x2 + y2 + mx.z * mx.z);
-    /* distance to the box, clamped as the shading clamps */
-    float3 gap = fmax(fmax(lo - s->pos, s->pos - hi), (float3)(0.0f));
-    float d2 = fmax(dot(gap, gap), dmin2);
-    /* cosine at the lights: their normals (a cone) against the directions from the box to p */
-    float cos_x = 1.0f;
-    float3 w = s->pos - 0.5f * (lo + hi);
-    float dist = length(w), r = 0.5f * length(hi - lo);
-    if (cone.w < PI_F && dist > r) {
-        float gamma = acos(clamp(dot(cone.xyz, w) / dist, -1.0f, 1.0f));
-        /* 2e-3 rad of margin covers float32 acos / asin rounding near 0 */
-        float angle = gamma - cone.w - asin(fmin(1.0f, r / dist)) - 2e-3f;
-        if (angle >= 0.5f * PI_F)
-            return 0.0f;
-        if (angle > 0.0f)
-            cos_x = cos(angle);
-    }
-    return INV_PI * cos_p * cos_x / d2;
-}
+ *   lt_cone (normal cone axis, cosine of the half-angle: 1 only for a cone of one direction, else
+ *   widened by a margin; -1: none), lt_power (RGB intensity, as_float(rep)). */
 
 /* A cluster of the cut: its estimate (shadow-tested representative) and its error bound. The
  * cut of each work-item is a binary max-heap on the bound, in a global scratch buffer of
@@ -106,6 +69,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
     if (i >= n_pixels)
         return;
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
+    BoundFrame f = bound_frame(&s);
     float3 emitted = g_emission[i].xyz;
     float3 sum = emitted;
     __global CutEntry *heap = heaps + (size_t)get_global_id(0) * (max_cut + 1);
@@ -142,9 +106,13 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
                     estimate = (float3)(0.0f);
                 float4 lo = lt_lo[c], hi = lt_hi[c], cone = lt_cone[c];
                 /* a leaf is exact, and so is a node of lights at one point with one normal */
-                int exact = as_int(lo.w) < 0 || (all(lo.xyz == hi.xyz) && cone.w == 0.0f);
+                int exact = as_int(lo.w) < 0 || (all(lo.xyz == hi.xyz) && cone.w == 1.0f);
                 float bound = exact ? 0.0f : luminance(s.albedo * pw.xyz)
-                                             * cluster_bound(&s, lo.xyz, hi.xyz, cone, dmin2);
+                                             * cluster_bound(&f, lo.xyz, hi.xyz, cone, dmin2);
+                /* a cluster whose box holds p is refined first (INFINITY: its bound is taken
+                 * again below if max_cut leaves it in the cut) */
+                if (!exact && box_contains(lo.xyz, hi.xyz, s.pos))
+                    bound = INFINITY;
                 e.estimate = (float4)(estimate, bound);
                 heap_push(heap, &n, e);
                 sum += estimate;
@@ -166,10 +134,15 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
         /* the sum again from the cut, free of the running additions' rounding */
         sum = emitted;
         for (int k = 0; k < n; ++k) {
+            int c = heap[k].node;
+            float w = heap[k].estimate.w;
+            if (isinf(w))
+                w = luminance(s.albedo * lt_power[c].xyz)
+                    * cluster_bound(&f, lt_lo[c].xyz, lt_hi[c].xyz, lt_cone[c], dmin2);
             sum += heap[k].estimate.xyz;
-            bounds += heap[k].estimate.w;
+            bounds += w;
             if (k < cut_capacity)
-                cut_nodes[(size_t)i * cut_capacity + k] = heap[k].node;
+                cut_nodes[(size_t)i * cut_capacity + k] = c;
         }
     }
     out[i] = (float4)(sum, 0.0f);
@@ -194,5 +167,6 @@ __kernel void node_bounds(__global const float4 *points, __global const float4 *
     s.albedo = (float3)(1.0f);
     s.hit = 1;
     int c = node_ids[i];
-    out[i] = cluster_bound(&s, lt_lo[c].xyz, lt_hi[c].xyz, lt_cone[c], dmin2);
+    BoundFrame f = bound_frame(&s);
+    out[i] = cluster_bound(&f, lt_lo[c].xyz, lt_hi[c].xyz, lt_cone[c], dmin2);
 }

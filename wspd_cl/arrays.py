@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])   # Rec. 709 weights, used throughout
+CONE_MARGIN = 2e-3     # radians a normal cone is widened by for the kernels' float32 bounds
 
 
 def float4(xyz: np.ndarray, w: np.ndarray | float = 0.0) -> np.ndarray:
@@ -27,3 +28,12 @@ def padded4(a: np.ndarray) -> np.ndarray:
 def int_bits(ints: np.ndarray) -> np.ndarray:
     """(n,) integers -> (n,) float32 holding their int32 bit patterns (for a float4's w)."""
     return np.asarray(ints).astype(np.int32).view(np.float32)
+
+
+def cone_cosines(angle: np.ndarray, exact: np.ndarray) -> np.ndarray:
+    """(m,) normal-cone half-angles (radians, >= pi: no bound) -> the cosines the kernels' bounds
+    read (kernels/bounds.h): of the angle widened by CONE_MARGIN, -1 from pi on, and exactly 1
+    where exact (nodes of one position and one normal, which need no bound)."""
+    a = np.asarray(angle, dtype=np.float64)
+    out = np.where(a >= np.pi, -1.0, np.cos(np.minimum(a + CONE_MARGIN, np.pi)))
+    return np.where(exact, 1.0, out)

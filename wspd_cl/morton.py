@@ -15,19 +15,20 @@ def _spread(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def quantise(points: np.ndarray) -> np.ndarray:
-    """(n, 3) points -> (n, 3) uint64 cell coordinates in [0, 2^21) of their bounding cube."""
+def quantise(points: np.ndarray, bits: int = BITS) -> np.ndarray:
+    """(n, 3) points -> (n, 3) uint64 cell coordinates in [0, 2^bits) of their bounding cube."""
     p = np.asarray(points, dtype=np.float64)
     lo = p.min(axis=0)
     size = float((p.max(axis=0) - lo).max())
-    scale = (1 << BITS) / size if size > 0 else 0.0
+    scale = (1 << bits) / size if size > 0 else 0.0
     q = np.floor((p - lo) * scale).astype(np.int64)
-    return np.clip(q, 0, (1 << BITS) - 1).astype(np.uint64)
+    return np.clip(q, 0, (1 << bits) - 1).astype(np.uint64)
 
 
-def morton_codes(points: np.ndarray) -> np.ndarray:
-    """(n,) uint64 codes of (n, 3) points; x takes the highest bit of each octal digit."""
-    q = quantise(points)
+def morton_codes(points: np.ndarray, bits: int = BITS) -> np.ndarray:
+    """(n,) uint64 codes of (n, 3) points at bits (<= 21) per axis; x takes the highest bit of
+    each octal digit."""
+    q = quantise(points, bits)
     return (_spread(q[:, 0]) << np.uint64(2)) | (_spread(q[:, 1]) << np.uint64(1)) | _spread(q[:, 2])
 
 

@@ -72,7 +72,7 @@ class Octree:
         return offsets, kids
 
 
-def _level_reduce(op, values: np.ndarray, start: np.ndarray, end: np.ndarray,
+def reduce_ranges(op, values: np.ndarray, start: np.ndarray, end: np.ndarray,
                   depth: np.ndarray) -> np.ndarray:
     """op.reduceat of values over the slot ranges [start, end) of the nodes; the ranges of one
     depth are disjoint, so one reduceat per depth."""
@@ -148,8 +148,8 @@ def build_octree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarr
 
     start = leaf_start[ra]
     end = np.where(rb < u, leaf_start[np.minimum(rb, u - 1)], n)
-    lo = _level_reduce(np.minimum, sp, start, end, depth)
-    hi = _level_reduce(np.maximum, sp, start, end, depth)
+    lo = reduce_ranges(np.minimum, sp, start, end, depth)
+    hi = reduce_ranges(np.maximum, sp, start, end, depth)
     center = (lo + hi) / 2
     radius = np.linalg.norm(hi - lo, axis=1) / 2
     is_leaf = skip == np.arange(m) + 1
@@ -173,7 +173,7 @@ def build_octree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarr
     axis = nsum[end] - nsum[start]
     norm = np.linalg.norm(axis, axis=1, keepdims=True)
     axis = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-300), 0.0)
-    cos_min = _cone_cos(sn, axis, start, end, depth)
+    cos_min = cone_min_cosines(sn, axis, start, end, depth)
     return Octree(vpl_order=vpl_order, start=start, end=end, parent=parent, skip=skip, depth=depth,
                   lo=lo, hi=hi, center=center, radius=radius, count=count, intensity=node_int,
                   luminance=node_lum, rep=rep, cone_axis=axis, cone_cos=cos_min)
@@ -191,7 +191,7 @@ def _depths(parent: np.ndarray) -> np.ndarray:
     return depth
 
 
-def _cone_cos(slot_normals, axis, start, end, depth) -> np.ndarray:
+def cone_min_cosines(slot_normals, axis, start, end, depth) -> np.ndarray:
     """Per node, min over its VPLs of dot(axis, normal): one pass over the slots per depth."""
     m = len(start)
     out = np.ones(m)
@@ -200,7 +200,7 @@ def _cone_cos(slot_normals, axis, start, end, depth) -> np.ndarray:
     for a, b in zip(bounds[:-1], bounds[1:]):
         nodes = order[a:b]
         owner = np.repeat(nodes, end[nodes] - start[nodes])
-        slots = _ranges(start[nodes], end[nodes])
+        slots = concat_ranges(start[nodes], end[nodes])
         dots = (slot_normals[slots] * axis[owner]).sum(axis=1)
         off = np.r_[0, np.cumsum(end[nodes] - start[nodes])[:-1]]
         out[nodes] = np.minimum.reduceat(dots, off)
@@ -208,7 +208,7 @@ def _cone_cos(slot_normals, axis, start, end, depth) -> np.ndarray:
     return np.clip(out, -1.0, 1.0)
 
 
-def _ranges(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+def concat_ranges(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Concatenation of arange(start[i], end[i]) for all i (all non-empty)."""
     lengths = end - start
     offsets = np.r_[0, np.cumsum(lengths)[:-1]]

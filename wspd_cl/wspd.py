@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .octree import Octree, _ranges
+from .octree import Octree, concat_ranges
 
 
 @dataclass
@@ -45,7 +45,7 @@ def _child_pairs(offsets: np.ndarray, kids: np.ndarray):
     pos = np.arange(len(kids)) - offsets[owner]
     later = nk[owner] - 1 - pos
     first = np.repeat(np.arange(len(kids)), later)
-    second = _ranges(np.arange(len(kids)) + 1, np.arange(len(kids)) + 1 + later)[:len(first)] \
+    second = concat_ranges(np.arange(len(kids)) + 1, np.arange(len(kids)) + 1 + later)[:len(first)] \
         if len(first) else first
     return kids[first], kids[second]
 
@@ -85,7 +85,7 @@ def wspd_pairs(tree: Octree, eps: float, max_pairs: int | None = None) -> WSPD:
         split_u = r[u] >= r[v]            # the larger ball is split (it is internal: r > 0)
         x, y = np.where(split_u, u, v), np.where(split_u, v, u)
         k = nk[x]
-        pending.append((kids[_ranges(offsets[x], offsets[x] + k)], np.repeat(y, k)))
+        pending.append((kids[concat_ranges(offsets[x], offsets[x] + k)], np.repeat(y, k)))
     pu = np.concatenate(out_u) if out_u else np.zeros(0, np.int32)
     pv = np.concatenate(out_v) if out_v else np.zeros(0, np.int32)
     src, dst = np.r_[pu, pv], np.r_[pv, pu]

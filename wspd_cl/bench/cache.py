@@ -15,12 +15,18 @@ from ..scene import Scene
 from ..vpl import VPLs
 
 
+# what a reference image depends on: the primary rays (the G-buffer) and brute force with the
+# headers they include (the VPLs themselves are hashed as arrays)
+REFERENCE_KERNELS = ("primary.cl", "brute.cl", "shading.h", "bvh.h", "common.h")
+
+
 @functools.lru_cache(maxsize=1)
 def kernel_sources_digest() -> str:
-    """A hash of every kernel source: a cached image is stale when the kernels change."""
+    """A hash of the kernel sources a reference is rendered with: a cached image is stale when
+    they change (and only then: a new method's kernels keep the references)."""
     h = hashlib.sha256()
-    for path in sorted(KERNEL_DIR.glob("*.[ch]*")):
-        h.update(path.name.encode() + path.read_bytes())
+    for name in REFERENCE_KERNELS:
+        h.update(name.encode() + (KERNEL_DIR / name).read_bytes())
     return h.hexdigest()
 
 

@@ -118,6 +118,7 @@ def _registry() -> dict[str, MethodSpec]:
     from .brute import BruteForce
     from .lightcuts import DEFAULT_ERROR, Lightcuts
     from .wspd import DEFAULT_EPS, OctreeClusters
+    from .wspd_lit import WspdLit
     specs = [
         MethodSpec("brute", "every VPL with a shadow ray (the reference)", BruteForce,
                    map_label="VPLs per pixel"),
@@ -127,6 +128,9 @@ def _registry() -> dict[str, MethodSpec]:
                    "octree", OctreeClusters.wspd, "eps", DEFAULT_EPS),
         MethodSpec("octree-cut", "the same octree and test, top-down from the root",
                    OctreeClusters.octree_cut, "eps", DEFAULT_EPS),
+        MethodSpec("wspd-lit", "lighting-aware clusters: a normal-separated light tree cut per "
+                   "pixel by an error bound relative to the pixel's estimate", WspdLit,
+                   "error", DEFAULT_ERROR),
     ]
     return {s.name: s for s in specs}
 

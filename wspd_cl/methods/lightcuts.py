@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from ..arrays import float4, int_bits
+from ..arrays import cone_cosines, float4, int_bits
 from ..device import Device
 from ..errors import UserError
 from ..lighttree import LightTree, build_light_tree
@@ -17,10 +17,12 @@ DEFAULT_MAX_CUT = 1000
 
 def light_tree_arrays(tree: LightTree) -> dict[str, np.ndarray]:
     """The kernel's float4 node arrays: lt_lo (lo, left bits), lt_hi (hi, right bits), lt_cone
-    (axis, half-angle), lt_power (RGB intensity, representative VPL bits)."""
+    (axis, arrays.cone_cosines of the half-angle: 1 for a node of one point and one normal),
+    lt_power (RGB intensity, representative VPL bits)."""
+    point_like = (tree.lo == tree.hi).all(axis=1) & (tree.cone_angle == 0)
     return {"lt_lo": float4(tree.lo, int_bits(tree.left)),
             "lt_hi": float4(tree.hi, int_bits(tree.right)),
-            "lt_cone": float4(tree.cone_axis, tree.cone_angle),
+            "lt_cone": float4(tree.cone_axis, cone_cosines(tree.cone_angle, point_like)),
             "lt_power": float4(tree.intensity, int_bits(tree.rep))}
 
 

@@ -1,0 +1,74 @@
+/* Error bounds of a cluster of lights seen from a shading point, shared by the cut methods
+ * (Lightcuts, wspd-lit). */
+#ifndef WSPD_BOUNDS_H
+#define WSPD_BOUNDS_H
+
+#include "shading.h"
+
+/* 1 when p lies in the closed box [lo, hi]: no method accepts such a cluster as a whole. */
+inline int box_contains(float3 lo, float3 hi, float3 p)
+{
+    return all(p >= lo) && all(p <= hi);
+}
+
+/* A shading point with its tangent frame (t, b, n), made once per pixel for the bounds. */
+typedef struct {
+    float3 pos, t, b, n;
+} BoundFrame;
+
+inline BoundFrame bound_frame(const ShadingPoint *s)
+{
+    BoundFrame f;
+    f.pos = s->pos;
+    f.n = s->normal;
+    make_basis(s->normal, &f.t, &f.b);
+    return f;
+}
+
+/* B >= max over the node's lights of (1/pi) cos_p cos_x / max(d^2, dmin2), so that
+ * rho * I_C * B bounds the node's unoccluded contribution (visibility bound 1). [lo, hi]: the
+ * tight box of the lights' positions; cone: the unit axis of their normals and, in w, the cosine
+ * of the half-angle about it, widened by the host by a margin that covers float32 rounding here
+ * (-1: no bound from the normals).
+ *   cos_p: the box in p's tangent frame is within centre +- |frame| half-extent; the cosine is
+ *          at most z_max / |(min |x|, min |y|, z_max)| there, and at most z_max / d_min;
+ *   cos_x: the directions from the box to p lie within asin(r / dist) of the direction from its
+ *          centre (r: its half-diagonal), the normals within the cone's half-angle of its axis:
+ *          cos_x <= cos(max(0, gamma - theta_cone - theta_box)), 0 from 90 degrees on; cosines
+ *          of sums and differences, no inverse trigonometry. */
+inline float cluster_bound(const BoundFrame *f, float3 lo, float3 hi, float4 cone, float dmin2)
+{
+    float3 c = 0.5f * (lo + hi) - f->pos, h = 0.5f * (hi - lo);
+    float z_max = dot(c, f->n) + dot(h, fabs(f->n));
+    if (z_max <= 0.0f)
+        return 0.0f;
+    float ax = fmax(fabs(dot(c, f->t)) - dot(h, fabs(f->t)), 0.0f);
+    float ay = fmax(fabs(dot(c, f->b)) - dot(h, fabs(f->b)), 0.0f);
+    float cos_p = z_max * rsqrt(ax * ax + ay * ay + z_max * z_max);
+    /* distance to the box, clamped as the shading clamps */
+    float3 gap = fmax(fabs(c) - h, (float3)(0.0f));
+    float g2 = dot(gap, gap);
+    if (g2 > 0.0f)
+        cos_p = fmin(cos_p, z_max * rsqrt(g2));
+    float d2 = fmax(g2, dmin2);
+    /* cosine at the lights */
+    float cos_x = 1.0f;
+    float dist2 = dot(c, c), r2 = dot(h, h);
+    if (cone.w > -1.0f && dist2 > r2) {
+        float inv = rsqrt(dist2);
+        float cos_g = -dot(cone.xyz, c) * inv;            /* axis against centre -> p */
+        float sin_g = sqrt(fmax(0.0f, 1.0f - cos_g * cos_g));
+        float sin_b = sqrt(r2) * inv, cos_b = sqrt(fmax(0.0f, 1.0f - sin_b * sin_b));
+        float cos_c = cone.w, sin_c = sqrt(fmax(0.0f, 1.0f - cos_c * cos_c));
+        float cos_f = cos_c * cos_b - sin_c * sin_b;     /* phi = theta_cone + theta_box */
+        float sin_f = sin_c * cos_b + cos_c * sin_b;
+        if (sin_f > 0.0f && cos_g < cos_f) {            /* phi < pi and gamma > phi */
+            cos_x = cos_g * cos_f + sin_g * sin_f;       /* cos(gamma - phi) */
+            if (cos_x <= 0.0f)
+                return 0.0f;
+        }
+    }
+    return INV_PI * cos_p * cos_x / d2;
+}
+
+#endif

@@ -1,0 +1,199 @@
+"""The light tree of wspd-lit: a binary radix tree over (normal bucket, Morton code), numpy-built.
+
+Normals are separated first: every VPL falls into one of six buckets by the dominant axis of its
+normal (+x, -x, +y, -y, +z, -z), and the bucket index is the top of the sort key, above a 60-bit
+Morton code of the position (20 bits per axis). The binary radix tree over the sorted keys
+(each node split at the highest bit in which its first and last keys differ) therefore splits by
+normal in its top three levels and by position below: no node under those levels holds VPLs
+whose normals lie in different buckets, so every such node's normal cone is at most
+arccos(1/sqrt 3) ~ 54.7 degrees wide (the bucket's), and down- and up-facing VPLs never share a
+cluster a pixel can accept for a bound below a half-space. Equal keys are split at the middle
+of their range, so every leaf is one VPL. Nodes are stored in depth-first preorder; the subtree
+of node x is [x, skip[x]), its left child x + 1, its right child skip[x + 1], so kernels walk it
+without a stack. The prototype behind this choice (../shared/DESIGN.md §12): a binary tree per
+normal bucket needs 0.83-0.94x the clusters of the Lightcuts tree at equal error, the 8-way
+octree over positions alone 1.2-2.5x.
+"""
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arrays import LUMINANCE
+from .morton import highest_bit, morton_codes
+from .octree import cone_min_cosines, reduce_ranges
+
+KEY_BITS_PER_AXIS = 20          # 60 bits of Morton code under the 3 bits of the normal bucket
+TOP_CUT = 32                    # nodes of the fixed coarse cut the pixel estimate starts from
+
+
+@dataclass
+class LitTree:
+    """m = 2n - 1 nodes in depth-first preorder (node 0 is the root); n VPLs.
+
+    vpl_order: (n,) int64, the VPL (input index) of each slot; node x covers slots
+               [start[x], end[x]); skip: (m,) int64, the node after x's subtree
+    depth: (m,) int64; lo, hi: (m, 3) float64 tight box of the positions
+    intensity: (m, 3) float64 summed RGB intensity; luminance: (m,)
+    rep: (m,) int64 representative slot, drawn between the two children's representatives in
+         proportion to their luminance (so a VPL represents the node with probability its
+         share of the luminance, and a node's representative is that of a child)
+    cone_axis: (m, 3) unit mean normal; cone_angle: (m,) half-angle in radians about it (pi:
+         no bound)
+    exact: (m,) bool, every VPL of the node at one position with one normal (a leaf, or
+         coincident VPLs): its representative carrying its intensity is its exact contribution
+    bucket: (m,) int64 the normal bucket of the node's VPLs (-1: several)
+    top: (k,) int64 a fixed coarse cut (preorder), refined from the root by the largest
+         luminance x (box diagonal + scene diagonal x (1 - cos cone)), k <= TOP_CUT
+    """
+    vpl_order: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    skip: np.ndarray
+    depth: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    intensity: np.ndarray
+    luminance: np.ndarray
+    rep: np.ndarray
+    cone_axis: np.ndarray
+    cone_angle: np.ndarray
+    exact: np.ndarray
+    bucket: np.ndarray
+    top: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    @property
+    def is_leaf(self) -> np.ndarray:
+        return self.end - self.start == 1
+
+    @property
+    def nbytes(self) -> int:
+        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+
+
+def normal_buckets(normals: np.ndarray) -> np.ndarray:
+    """(n,) int64 in 0..5: 2 x (dominant axis of the normal) + (1 where it is negative)."""
+    nrm = np.asarray(normals, dtype=np.float64)
+    axis = np.argmax(np.abs(nrm), axis=1)
+    negative = nrm[np.arange(len(nrm)), axis] < 0
+    return 2 * axis + negative
+
+
+def lit_keys(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(n,) uint64 sort keys: the normal bucket in bits 60..62, the Morton code of the position
+    at 20 bits per axis below."""
+    code = morton_codes(positions, KEY_BITS_PER_AXIS)
+    return (normal_buckets(normals).astype(np.uint64) << np.uint64(3 * KEY_BITS_PER_AXIS)) | code
+
+
+def _split_ranges(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The binary radix tree over sorted keys, level by level: (start, end, depth) of its nodes
+    in creation order. A range splits where the highest bit that differs between its first and
+    last key turns on; a range of equal keys splits at its middle."""
+    n = len(keys)
+    starts, ends, depths = [np.zeros(1, np.int64)], [np.full(1, n, np.int64)], [np.zeros(1, np.int64)]
+    a, b, level = starts[0], ends[0], 0
+    while True:
+        inner = b - a >= 2
+        a, b = a[inner], b[inner]
+        if len(a) == 0:
+            break
+        first, last = keys[a], keys[b - 1]
+        diff = first ^ last
+        split = (a + b) // 2
+        differ = diff != 0
+        if differ.any():
+            h = highest_bit(diff[differ]).astype(np.uint64)
+            target = ((first[differ] >> h) | np.uint64(1)) << h
+            split[differ] = np.searchsorted(keys, target, side="left")
+        level += 1
+        a, b = np.r_[a, split], np.r_[split, b]
+        starts.append(a), ends.append(b), depths.append(np.full(len(a), level, np.int64))
+    return np.concatenate(starts), np.concatenate(ends), np.concatenate(depths)
+
+
+def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarray,
+                   seed: int = 0, top_cut: int = TOP_CUT) -> LitTree:
+    """LitTree over (n, 3) positions, (n, 3) RGB intensities and (n, 3) unit normals."""
+    pos = np.asarray(positions, dtype=np.float64)
+    inten = np.asarray(intensity, dtype=np.float64)
+    nrm = np.asarray(normals, dtype=np.float64)
+    n = len(pos)
+    if n == 0:
+        raise ValueError("build_lit_tree needs at least one VPL")
+    keys = lit_keys(pos, nrm)
+    # by key, then exact position and normal: coincident VPLs become neighbours
+    vpl_order = np.lexsort((nrm[:, 2], nrm[:, 1], nrm[:, 0], pos[:, 2], pos[:, 1], pos[:, 0], keys))
+    keys = keys[vpl_order]
+    start, end, depth = _split_ranges(keys)
+    order = np.lexsort((-(end - start), start))             # preorder: by start, larger first
+    start, end, depth = start[order], end[order], depth[order]
+    m = len(start)
+    skip = np.arange(m) + 2 * (end - start) - 1               # a full binary tree's subtree size
+
+    sp, sn, si = pos[vpl_order], nrm[vpl_order], inten[vpl_order]
+    lo = reduce_ranges(np.minimum, sp, start, end, depth)
+    hi = reduce_ranges(np.maximum, sp, start, end, depth)
+    nlo = reduce_ranges(np.minimum, sn, start, end, depth)
+    nhi = reduce_ranges(np.maximum, sn, start, end, depth)
+    exact = (lo == hi).all(axis=1) & (nlo == nhi).all(axis=1)
+    csum = np.vstack([np.zeros((1, 3)), np.cumsum(si, axis=0)])
+    node_int = csum[end] - csum[start]
+    lum_slot = np.maximum(si @ LUMINANCE, 0.0)
+    lsum = np.r_[0.0, np.cumsum(lum_slot)]
+    node_lum = lsum[end] - lsum[start]
+    bucket_slot = normal_buckets(sn)
+    bmin = reduce_ranges(np.minimum, bucket_slot, start, end, depth)
+    bmax = reduce_ranges(np.maximum, bucket_slot, start, end, depth)
+    bucket = np.where(bmin == bmax, bmin, -1)
+
+    # representatives bottom-up: the left child's with probability lum(left) / lum(node)
+    rng = np.random.default_rng(seed)
+    u = rng.random(m)
+    rep = start.copy()                                      # leaves: their own slot
+    inner = np.flatnonzero(end - start >= 2)
+    for d in np.unique(depth[inner])[::-1]:
+        x = inner[depth[inner] == d]
+        left, right = x + 1, skip[x + 1]
+        take_left = u[x] * node_lum[x] < node_lum[left]
+        take_left |= node_lum[x] <= 0
+        rep[x] = np.where(take_left, rep[left], rep[right])
+
+    nsum = np.vstack([np.zeros((1, 3)), np.cumsum(sn, axis=0)])
+    axis = nsum[end] - nsum[start]
+    norm = np.linalg.norm(axis, axis=1, keepdims=True)
+    axis = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-300), 0.0)
+    cos_min = cone_min_cosines(sn, axis, start, end, depth)
+    angle = np.where(cos_min <= -1.0, np.pi, np.arccos(cos_min))
+    angle[exact] = np.where(np.linalg.norm(axis[exact], axis=1) > 0, 0.0, np.pi)
+    axis[exact] = np.where(np.linalg.norm(axis[exact], axis=1, keepdims=True) > 0,
+                           sn[start[exact]], 0.0)
+    tree = LitTree(vpl_order=vpl_order, start=start, end=end, skip=skip, depth=depth, lo=lo,
+                   hi=hi, intensity=node_int, luminance=node_lum, rep=rep, cone_axis=axis,
+                   cone_angle=angle, exact=exact, bucket=bucket, top=np.zeros(0, np.int64))
+    tree.top = coarse_cut(tree, top_cut)
+    return tree
+
+
+def coarse_cut(tree: LitTree, size: int) -> np.ndarray:
+    """A cut of at most size nodes (preorder), refined from the root: the node with the largest
+    luminance x (box diagonal + scene diagonal x (1 - cos half-angle)) splits into its children
+    until the cut has size nodes or only exact nodes are left."""
+    scene = float(np.linalg.norm(tree.hi[0] - tree.lo[0]))
+    spread = np.linalg.norm(tree.hi - tree.lo, axis=1) + scene * (1 - np.cos(tree.cone_angle))
+    priority = np.where(tree.exact, 0.0, tree.luminance * spread)
+    heap = [(-priority[0], 0)]
+    done = []
+    while heap and len(heap) + len(done) < size:
+        p, x = heapq.heappop(heap)
+        if p == 0.0 or tree.exact[x]:
+            done.append(x)
+            continue
+        for c in (x + 1, int(tree.skip[x + 1])):
+            heapq.heappush(heap, (-priority[c], c))
+    return np.sort(np.array(done + [x for _, x in heap], dtype=np.int64))

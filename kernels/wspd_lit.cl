@@ -2,13 +2,13 @@
  * error bound relative to the pixel's estimate. Heap-free and stackless: the decision at each
  * node is local once the estimate is known, and the tree is walked in preorder with skips.
  *
- * Lit tree buffers, float4 per node in depth-first preorder (node 0 = root; the subtree of x is
- * [x, skip), its children x + 1 and skip(x + 1)):
- *   lit_lo    box lo.xyz, w = as_float(skip)
- *   lit_hi    box hi.xyz, w = as_float(exact): 1 when the node's VPLs share one position and one
- *             normal (a leaf, or coincident VPLs), so its representative is exact
- *   lit_cone  normal cone: unit axis, cosine of the widened half-angle (-1: none; bounds.h)
- *   lit_power summed RGB intensity, w = as_float(representative slot)
+ * The lit tree, lit_nodes: 4 float4 per node (64 bytes, one cache line), nodes in depth-first
+ * preorder (node 0 = root; the subtree of x is [x, skip), its children x + 1 and skip(x + 1)):
+ *   [0] box lo.xyz, w = as_float(skip)
+ *   [1] box hi.xyz, w = as_float(exact): 1 when the node's VPLs share one position and one
+ *       normal (a leaf, or coincident VPLs), so its representative is exact
+ *   [2] normal cone: unit axis, cosine of the widened half-angle (-1: none; bounds.h)
+ *   [3] summed RGB intensity, w = as_float(representative slot)
  * VPLs in slot order (vpl_pos, vpl_normal); top: a fixed coarse cut of top_size nodes.
  *
  * Per pixel, three steps:
@@ -21,93 +21,129 @@
  *      node whose box holds the point is always refined, an exact node always accepted. An
  *      accepted node whose representative step 1 already shadow-tested reuses that ray (a
  *      node's representative is one of its child's, so the coarse cut's rays are on the final
- *      cut's paths). */
+ *      cut's paths). Where this threshold is at most step 1's, every node step 1 refined is
+ *      refined again, so the walk starts from step 1's cut (its entries, while they fit in
+ *      COARSE_CAPACITY) instead of the root. */
 #include "shading.h"
 #include "bounds.h"
 
 #define COARSE_ERROR 0.1f     /* step 1's error, relative to the unoccluded estimate */
-#define ESTIMATE_FLOOR 0.05f  /* step 2's estimate is at least this fraction of U */
-#define COARSE_CAPACITY 64    /* coarse-cut nodes kept for their rays */
+#define ESTIMATE_FLOOR 0.01f  /* step 2's estimate is at least this fraction of U */
+#define COARSE_CAPACITY 64    /* step 1's cut entries kept for step 2 */
 
 typedef struct {
-    __global const float4 *lo, *hi, *cone, *power, *vpl_pos, *vpl_normal;
+    __global const float4 *node, *vpl_pos, *vpl_normal;
 } LitTree;
 
-/* A shadow-tested cluster: node, skip, representative slot, 1 visible / 2 occluded. */
-typedef int4 Traced;
+#define LIT_LO(t, x) ((t).node[4 * (x)])
+#define LIT_HI(t, x) ((t).node[4 * (x) + 1])
+#define LIT_CONE(t, x) ((t).node[4 * (x) + 2])
+#define LIT_POWER(t, x) ((t).node[4 * (x) + 3])
 
-/* The luminance error bound of node x at s (0: cannot reach s; INFINITY: its box holds s). */
-inline float lit_bound(const ShadingPoint *s, const BoundFrame *f, LitTree t, int x, float dmin2)
+/* A cut entry: node, skip, representative slot (-1: dropped), 1 visible / 2 occluded / 0 no
+ * ray. */
+typedef int4 Entry;
+
+/* One cut being walked: its inputs and what it has gathered. */
+typedef struct {
+    const ShadingPoint *s;
+    const BoundFrame *f;
+    LitTree t;
+    float dmin2, ray_eps;
+    __global const float4 *nodes, *tris;
+    float threshold, grow;        /* accept when bound <= max(threshold, grow * unoccluded) */
+    const Entry *known;           /* rays to reuse, in preorder */
+    int n_known, next_known;
+    Entry *keep;                  /* where the entries go, up to capacity */
+    int capacity, n_kept;
+    __global int *cut_nodes;      /* the first cut_capacity entries: x, or -x - 1 if dropped */
+    int cut_capacity;
+    float3 visible_sum;           /* shadow-tested sum of the accepted clusters */
+    float unoccluded;             /* luminance of their unoccluded sum */
+    float bounds;                 /* sum of their error bounds (luminance; exact nodes 0) */
+    uint rays, clusters, entries;
+} Cut;
+
+inline Cut new_cut(const ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
+                   float ray_eps, __global const float4 *nodes, __global const float4 *tris,
+                   float threshold, float grow, const Entry *known, int n_known)
 {
-    float4 lo = t.lo[x], hi = t.hi[x];
-    if (box_contains(lo.xyz, hi.xyz, s->pos))
-        return INFINITY;
-    return luminance(s->albedo * t.power[x].xyz)
-           * cluster_bound(f, lo.xyz, hi.xyz, t.cone[x], dmin2);
+    Cut c;
+    c.s = s; c.f = f; c.t = t; c.dmin2 = dmin2; c.ray_eps = ray_eps; c.nodes = nodes;
+    c.tris = tris; c.threshold = threshold; c.grow = grow; c.known = known;
+    c.n_known = n_known; c.next_known = 0; c.keep = 0; c.capacity = 0; c.n_kept = 0;
+    c.cut_nodes = 0; c.cut_capacity = 0; c.visible_sum = (float3)(0.0f); c.unoccluded = 0.0f;
+    c.bounds = 0.0f; c.rays = 0; c.clusters = 0; c.entries = 0;
+    return c;
 }
 
-typedef struct {
-    float3 visible_sum;      /* shadow-tested sum of the accepted clusters */
-    float unoccluded;        /* luminance of their unoccluded sum */
-    float bounds;            /* sum of their error bounds (luminance; exact nodes 0) */
-    uint rays, clusters, entries;
-} CutResult;
-
-/* One cut of the tree at threshold (grown by the running unoccluded sum times grow when grow >
- * 0). known[0 .. n_known) (preorder): rays to reuse; keep (capacity > 0): where the accepted
- * clusters go; cut_nodes (cut_capacity > 0): the first entries of the cut, accepted x as x,
- * dropped x as -x - 1. */
-inline CutResult lit_cut(const ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2, float ray_eps,
-                         __global const float4 *nodes, __global const float4 *tris,
-                         float threshold, float grow, const Traced *known, int n_known,
-                         Traced *keep, int capacity, int *n_kept,
-                         __global int *cut_nodes, int cut_capacity)
+/* Adds entry e (e.z < 0: dropped) to the cut's records. */
+inline void record(Cut *c, Entry e)
 {
-    CutResult r = {(float3)(0.0f), 0.0f, 0.0f, 0, 0, 0};
-    int end = as_int(t.lo[0].w), j = 0, x = 0;
+    if (c->n_kept < c->capacity)
+        c->keep[c->n_kept++] = e;
+    else
+        c->capacity = -1;                              /* overflowed: the record is partial */
+    if (c->entries < (uint)c->cut_capacity)
+        c->cut_nodes[c->entries] = e.z < 0 ? -e.x - 1 : e.x;
+    ++c->entries;
+}
+
+/* Shades accepted node x (subtree end skip) with its representative and one shadow ray, or the
+ * ray of a known entry with the same representative (one on x's path: an ancestor or x's
+ * subtree). */
+inline void accept(Cut *c, int x, int skip, float bound)
+{
+    float4 pw = LIT_POWER(c->t, x);
+    int rep = as_int(pw.w);
+    float3 xr = c->t.vpl_pos[rep].xyz, nr = c->t.vpl_normal[rep].xyz;
+    float3 l = unoccluded_contribution(c->s, xr, nr, pw.xyz, c->dmin2);
+    int state = 0;
+    if (l.x + l.y + l.z > 0.0f) {
+        while (c->next_known < c->n_known && c->known[c->next_known].y <= x)
+            ++c->next_known;
+        for (int k = c->next_known; k < c->n_known && c->known[k].x < skip && !state; ++k)
+            if (c->known[k].z == rep)
+                state = c->known[k].w;
+        if (!state) {
+            ++c->rays;
+            state = visible(c->s, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
+        }
+        if (state == 1)
+            c->visible_sum += l;
+        c->unoccluded += luminance(l);
+    }
+    ++c->clusters;
+    c->bounds += bound;
+    record(c, (Entry)(x, skip, rep, state));
+}
+
+/* The luminance error bound of node x at s (0: cannot reach s; INFINITY: its box holds s). */
+inline float lit_bound(const Cut *c, float4 lo, float4 hi, int x)
+{
+    if (box_contains(lo.xyz, hi.xyz, c->s->pos))
+        return INFINITY;
+    return luminance(c->s->albedo * LIT_POWER(c->t, x).xyz)
+           * cluster_bound(c->f, lo.xyz, hi.xyz, LIT_CONE(c->t, x), c->dmin2);
+}
+
+/* The cut of the subtrees in [x, end) (preorder; end: the skip of a node, or of the root). */
+inline void walk(Cut *c, int x, int end)
+{
     while (x < end) {
-        float4 hi = t.hi[x];
-        int skip = as_int(t.lo[x].w), exact = as_int(hi.w);
-        float bound = exact ? 0.0f : lit_bound(s, f, t, x, dmin2);
-        float limit = fmax(threshold, grow * r.unoccluded);
-        if (!exact && bound > limit) {
+        float4 lo = LIT_LO(c->t, x), hi = LIT_HI(c->t, x);
+        int skip = as_int(lo.w), exact = as_int(hi.w);
+        float bound = exact ? 0.0f : lit_bound(c, lo, hi, x);
+        if (!exact && bound > fmax(c->threshold, c->grow * c->unoccluded)) {
             x = x + 1;                                  /* refine: the first child */
             continue;
         }
-        int entry = x;
-        if (exact || bound > 0.0f) {
-            float4 pw = t.power[x];
-            int rep = as_int(pw.w);
-            float3 xr = t.vpl_pos[rep].xyz, nr = t.vpl_normal[rep].xyz;
-            float3 c = unoccluded_contribution(s, xr, nr, pw.xyz, dmin2);
-            int state = 0;
-            if (c.x + c.y + c.z > 0.0f) {
-                while (j < n_known && known[j].y <= x)
-                    ++j;
-                for (int k = j; k < n_known && known[k].x < skip && !state; ++k)
-                    if (known[k].z == rep)
-                        state = known[k].w;
-                if (!state) {
-                    ++r.rays;
-                    state = visible(s, xr, nr, ray_eps, nodes, tris) ? 1 : 2;
-                }
-                if (state == 1)
-                    r.visible_sum += c;
-                r.unoccluded += luminance(c);
-            }
-            if (*n_kept < capacity)
-                keep[(*n_kept)++] = (Traced)(x, skip, rep, state);
-            ++r.clusters;
-            r.bounds += bound;
-        } else {
-            entry = -x - 1;                             /* dropped: it cannot reach s */
-        }
-        if (r.entries < (uint)cut_capacity)
-            cut_nodes[r.entries] = entry;
-        ++r.entries;
+        if (exact || bound > 0.0f)
+            accept(c, x, skip, bound);
+        else
+            record(c, (Entry)(x, skip, -1, 0));         /* dropped: it cannot reach s */
         x = skip;
     }
-    return r;
 }
 
 /* One work-item per pixel of [offset, offset + global size). Writes radiance, shadow rays (both
@@ -118,8 +154,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global const float4 *g_pos, __global const float4 *g_normal,
                              __global const float4 *g_albedo, __global const float4 *g_emission,
                              __global const float4 *vpl_pos, __global const float4 *vpl_normal,
-                             __global const float4 *lit_lo, __global const float4 *lit_hi,
-                             __global const float4 *lit_cone, __global const float4 *lit_power,
+                             __global const float4 *lit_nodes,
                              __global const int *top, int top_size, float error,
                              float dmin2, float ray_eps,
                              __global const float4 *nodes, __global const float4 *tris,
@@ -132,36 +167,45 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
     if (i >= n_pixels)
         return;
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
-    LitTree t = {lit_lo, lit_hi, lit_cone, lit_power, vpl_pos, vpl_normal};
+    LitTree t = {lit_nodes, vpl_pos, vpl_normal};
     BoundFrame f = bound_frame(&s);
-    float3 sum = (float3)(0.0f);
-    CutResult fine = {(float3)(0.0f), 0.0f, 0.0f, 0, 0, 0};
-    uint coarse_rays = 0;
+    Entry coarse_cut[COARSE_CAPACITY];
+    Cut coarse = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, 0.0f, 0.0f, coarse_cut, 0);
+    Cut fine = coarse;
     float pixel_estimate = 0.0f;
     if (s.hit) {
         float u = 0.0f;
         for (int k = 0; k < top_size; ++k) {
-            float4 pw = lit_power[top[k]];
+            float4 pw = LIT_POWER(t, top[k]);
             int rep = as_int(pw.w);
             u += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
                                                    pw.xyz, dmin2));
         }
-        Traced known[COARSE_CAPACITY];
-        int n_known = 0;
-        CutResult coarse = lit_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, COARSE_ERROR * u,
-                                   COARSE_ERROR, known, 0, known, COARSE_CAPACITY, &n_known,
-                                   cut_nodes, 0);
-        coarse_rays = coarse.rays;
+        coarse.threshold = COARSE_ERROR * u;
+        coarse.grow = COARSE_ERROR;
+        coarse.keep = coarse_cut;
+        coarse.capacity = COARSE_CAPACITY;
+        walk(&coarse, 0, as_int(LIT_LO(t, 0).w));
         pixel_estimate = fmax(luminance(coarse.visible_sum),
                               ESTIMATE_FLOOR * fmax(u, coarse.unoccluded));
-        int none = 0;
-        fine = lit_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, error * pixel_estimate, 0.0f,
-                       known, n_known, known, 0, &none,
-                       cut_nodes + (size_t)i * cut_capacity, cut_capacity);
-        sum = fine.visible_sum;
+        fine = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, error * pixel_estimate, 0.0f,
+                       coarse_cut, coarse.n_kept);
+        fine.cut_nodes = cut_nodes + (size_t)i * cut_capacity;
+        fine.cut_capacity = cut_capacity;
+        if (coarse.capacity > 0 && fine.threshold <= coarse.threshold) {
+            for (int k = 0; k < coarse.n_kept; ++k) {      /* from step 1's cut */
+                Entry e = coarse_cut[k];
+                if (e.z < 0)
+                    record(&fine, e);
+                else
+                    walk(&fine, e.x, e.y);
+            }
+        } else {
+            walk(&fine, 0, as_int(LIT_LO(t, 0).w));
+        }
     }
-    out[i] = (float4)(g_emission[i].xyz + sum, 0.0f);
-    rays[i] = coarse_rays + fine.rays;
+    out[i] = (float4)(g_emission[i].xyz + fine.visible_sum, 0.0f);
+    rays[i] = coarse.rays + fine.rays;
     clusters[i] = fine.clusters;
     estimate[i] = pixel_estimate;
     bound_sum[i] = fine.bounds;

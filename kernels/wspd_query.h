@@ -67,25 +67,19 @@ inline void refine_from(Octree t, int root, float3 q, float eps, VisitState *st)
 }
 
 /* The WSPD query (Bus et al.): borrow the clustering of q's approximate nearest VPL p. The
- * partners of the nodes on p's leaf-to-root path, with p's own leaf, partition the VPLs; a
- * partner B farther than |p - q| / eps from p is a cluster as it is, a nearer one is refined
- * against {q}. */
+ * partners of the nodes on p's leaf-to-root path, with p's own leaf, partition the VPLs; each
+ * partner B is a cluster when it is well separated from {q}, and is refined against {q}
+ * otherwise. (The talk accepts B untested when dist(p, B) > |p - q| / eps, its Lemma 1; in
+ * float32 about 0.1 % of the clusters so accepted failed the {q} test, and for eps > 1 one could
+ * hold q. Testing every partner costs one distance each: refine_from tests B first.) */
 inline void wspd_query(Octree t, float3 q, float eps, VisitState *st)
 {
     int leaf = nearest_leaf(t, q);
-    float3 p = t.ball[leaf].xyz;
-    float far = distance(p, q) / eps;
     visit(st, leaf);
     for (int a = leaf; a >= 0; a = t.link[a].x) {
         int end = t.partner_offsets[a + 1];
-        for (int k = t.partner_offsets[a]; k < end; ++k) {
-            int b = t.partners[k];
-            float4 bb = t.ball[b];
-            if (distance(p, bb.xyz) - bb.w > far)
-                visit(st, b);
-            else
-                refine_from(t, b, q, eps, st);
-        }
+        for (int k = t.partner_offsets[a]; k < end; ++k)
+            refine_from(t, t.partners[k], q, eps, st);
     }
 }
 

@@ -135,15 +135,10 @@ def octree_query(arrays, q, eps, cut=False):
                 best, key = c, k
             c = link[c, 1]
         x = best
-    p = ball[x, :3]
-    far = dist(p, q) / eps
     out.append(x)
     a = x
-    while a >= 0:
+    while a >= 0:                        # every partner tested against {q}, refined if need be
         for b in partners[poff[a]:poff[a + 1]]:
-            if dist(p, ball[b, :3]) - ball[b, 3] > far:
-                out.append(int(b))
-            else:
-                refine(b)
+            refine(int(b))
         a = link[a, 0]
     return out

@@ -150,11 +150,18 @@ class _Agglomeration:
                          rep=self.rep, start=start, end=start + size, leaf_order=leaf_order)
 
 
-def build_light_tree(positions, intensity, normals, seed: int = 0, window: int = 8) -> LightTree:
+def build_light_tree(positions, intensity, normals, seed: int = 0, window: int = 8,
+                     groups: np.ndarray | None = None) -> LightTree:
     """Light tree over (n, 3) VPL positions, RGB intensities and unit normals, by parallel
-    locally-ordered clustering with `window` neighbours on each side in Morton order."""
+    locally-ordered clustering with `window` neighbours on each side in Morton order. groups:
+    optional (n,) integers; VPLs of different groups are merged only once each group is one
+    cluster (then the groups' trees are joined pairwise)."""
     g = _Agglomeration(positions, intensity, normals, seed)
-    active = np.argsort(morton_codes(g.lo[:g.n]), kind="stable")   # cluster ids in Morton order
+    codes = morton_codes(g.lo[:g.n])
+    group = np.zeros(g.n, np.int64) if groups is None else np.asarray(groups, np.int64)
+    active = np.lexsort((codes, group))             # cluster ids by group, then Morton order
+    group_of = np.zeros(2 * g.n - 1, np.int64)
+    group_of[:g.n] = group
     while len(active) > 1:
         k = len(active)
         # cost to the neighbours at offsets 1 .. window ahead (and, by symmetry, behind);
@@ -166,19 +173,31 @@ def build_light_tree(positions, intensity, normals, seed: int = 0, window: int =
         pos_i = np.arange(k)
         for off in range(1, min(window, k - 1) + 1):
             cost = g.cost(active[:-off], active[off:])
+            cost[group_of[active[:-off]] != group_of[active[off:]]] = np.inf
             odd = (pos_i[:-off] % 2).astype(bool)
             for mine, other in ((slice(None, -off), pos_i[off:]), (slice(off, None), pos_i[:-off])):
                 better = (cost < best_cost[mine]) | ((cost == best_cost[mine]) & ~odd & best_odd[mine])
                 best_cost[mine] = np.where(better, cost, best_cost[mine])
                 best_odd[mine] = np.where(better, odd, best_odd[mine])
                 best[mine] = np.where(better, other, best[mine])
-        mutual = (best >= 0) & (best[best] == pos_i) & (pos_i < best)
+        mutual = (best >= 0) & (best[best] == pos_i) & (pos_i < best) & np.isfinite(best_cost)
         a, b = pos_i[mutual], best[mutual]
         if len(a) < max(1, k // 64):
             # nearest neighbours that form chains (e.g. an intensity ramp along a line) leave
             # few mutual pairs: merge Morton neighbours pairwise instead, so rounds stay O(log n)
-            a, b = pos_i[0:k - 1:2], pos_i[1:k:2]
+            # (within a group; across groups only once every group is one cluster)
+            g_act = group_of[active]
+            run_start = np.flatnonzero(np.r_[True, g_act[1:] != g_act[:-1]])
+            in_run = pos_i - np.repeat(run_start, np.diff(np.r_[run_start, k]))
+            pair = (in_run[:-1] % 2 == 0) & (g_act[:-1] == g_act[1:])
+            if pair.any():
+                a = pos_i[:-1][pair]
+                b = a + 1
+            else:
+                a, b = pos_i[0:k - 1:2], pos_i[1:k:2]
         new = g.merge(active[a], active[b])
+        group_of[new] = np.where(group_of[active[a]] == group_of[active[b]], group_of[active[a]],
+                                 -1)
         keep = np.ones(k, bool)
         keep[b] = False
         active = active.copy()

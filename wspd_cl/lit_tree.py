@@ -1,18 +1,20 @@
-"""The light tree of wspd-lit: a binary radix tree over (normal bucket, Morton code), numpy-built.
+"""The light tree of wspd-lit: a binary tree over the VPLs that separates their normals first.
 
-Normals are separated first: every VPL falls into one of six buckets by the dominant axis of its
-normal (+x, -x, +y, -y, +z, -z), and the bucket index is the top of the sort key, above a 60-bit
-Morton code of the position (20 bits per axis). The binary radix tree over the sorted keys
-(each node split at the highest bit in which its first and last keys differ) therefore splits by
-normal in its top three levels and by position below: no node under those levels holds VPLs
-whose normals lie in different buckets, so every such node's normal cone is at most
-arccos(1/sqrt 3) ~ 54.7 degrees wide (the bucket's), and down- and up-facing VPLs never share a
-cluster a pixel can accept for a bound below a half-space. Equal keys are split at the middle
-of their range, so every leaf is one VPL. Nodes are stored in depth-first preorder; the subtree
-of node x is [x, skip[x]), its left child x + 1, its right child skip[x + 1], so kernels walk it
-without a stack. The prototype behind this choice (../shared/DESIGN.md §12): a binary tree per
-normal bucket needs 0.83-0.94x the clusters of the Lightcuts tree at equal error, the 8-way
-octree over positions alone 1.2-2.5x.
+Every VPL falls into one of six normal buckets by the dominant axis of its normal (+x, -x, +y,
+-y, +z, -z; a bucket's normals lie within arccos(1/sqrt 3) = 54.7 degrees of its axis). Each
+bucket gets its own agglomerative tree (lighttree.build_light_tree with groups: the Lightcuts
+metric, merging nothing across buckets), and the bucket roots are joined pairwise at the top.
+So no node below those few top nodes holds VPLs of two buckets: a down-facing lamp VPL and an
+up-facing bounce VPL never share a cluster a pixel could accept with a normal bound. Measured
+against a binary radix tree over (bucket, Morton code) on the Cornell box and lamp_city (100k
+VPLs, 128x128): 5-12 % fewer clusters at the same error threshold, p99 0.026 against 0.035 on
+the Cornell box at error 0.02, and slightly faster renders.
+
+The nodes are stored in depth-first preorder: the subtree of node x is [x, skip[x]), its left
+child is x + 1 and its right child skip[x + 1], so kernels walk it without a stack; every leaf
+is one VPL. A node's representative is one of its children's (drawn in proportion to their
+luminance), so a VPL represents a node with probability its share of the node's luminance and
+every node on the path from a node down to its representative's leaf has that representative.
 """
 from __future__ import annotations
 
@@ -22,10 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arrays import LUMINANCE
-from .morton import highest_bit, morton_codes
-from .octree import cone_min_cosines, reduce_ranges
+from .lighttree import build_light_tree
+from .octree import cone_min_cosines, depths_from_parents, reduce_ranges
 
-KEY_BITS_PER_AXIS = 20          # 60 bits of Morton code under the 3 bits of the normal bucket
 TOP_CUT = 32                    # nodes of the fixed coarse cut the pixel estimate starts from
 
 
@@ -84,39 +85,6 @@ def normal_buckets(normals: np.ndarray) -> np.ndarray:
     return 2 * axis + negative
 
 
-def lit_keys(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """(n,) uint64 sort keys: the normal bucket in bits 60..62, the Morton code of the position
-    at 20 bits per axis below."""
-    code = morton_codes(positions, KEY_BITS_PER_AXIS)
-    return (normal_buckets(normals).astype(np.uint64) << np.uint64(3 * KEY_BITS_PER_AXIS)) | code
-
-
-def _split_ranges(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The binary radix tree over sorted keys, level by level: (start, end, depth) of its nodes
-    in creation order. A range splits where the highest bit that differs between its first and
-    last key turns on; a range of equal keys splits at its middle."""
-    n = len(keys)
-    starts, ends, depths = [np.zeros(1, np.int64)], [np.full(1, n, np.int64)], [np.zeros(1, np.int64)]
-    a, b, level = starts[0], ends[0], 0
-    while True:
-        inner = b - a >= 2
-        a, b = a[inner], b[inner]
-        if len(a) == 0:
-            break
-        first, last = keys[a], keys[b - 1]
-        diff = first ^ last
-        split = (a + b) // 2
-        differ = diff != 0
-        if differ.any():
-            h = highest_bit(diff[differ]).astype(np.uint64)
-            target = ((first[differ] >> h) | np.uint64(1)) << h
-            split[differ] = np.searchsorted(keys, target, side="left")
-        level += 1
-        a, b = np.r_[a, split], np.r_[split, b]
-        starts.append(a), ends.append(b), depths.append(np.full(len(a), level, np.int64))
-    return np.concatenate(starts), np.concatenate(ends), np.concatenate(depths)
-
-
 def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarray,
                    seed: int = 0, top_cut: int = TOP_CUT) -> LitTree:
     """LitTree over (n, 3) positions, (n, 3) RGB intensities and (n, 3) unit normals."""
@@ -126,15 +94,17 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
     n = len(pos)
     if n == 0:
         raise ValueError("build_lit_tree needs at least one VPL")
-    keys = lit_keys(pos, nrm)
-    # by key, then exact position and normal: coincident VPLs become neighbours
-    vpl_order = np.lexsort((nrm[:, 2], nrm[:, 1], nrm[:, 0], pos[:, 2], pos[:, 1], pos[:, 0], keys))
-    keys = keys[vpl_order]
-    start, end, depth = _split_ranges(keys)
+    lt = build_light_tree(pos, inten, nrm, seed=seed, groups=normal_buckets(nrm))
+    vpl_order, start, end = lt.leaf_order, lt.start, lt.end
     order = np.lexsort((-(end - start), start))             # preorder: by start, larger first
-    start, end, depth = start[order], end[order], depth[order]
+    start, end = start[order], end[order]
     m = len(start)
     skip = np.arange(m) + 2 * (end - start) - 1               # a full binary tree's subtree size
+    parent = np.full(m, -1, np.int64)
+    inner = np.flatnonzero(end - start >= 2)
+    parent[inner + 1] = inner
+    parent[skip[inner + 1]] = inner
+    depth = depths_from_parents(parent)
 
     sp, sn, si = pos[vpl_order], nrm[vpl_order], inten[vpl_order]
     lo = reduce_ranges(np.minimum, sp, start, end, depth)
@@ -156,7 +126,6 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
     rng = np.random.default_rng(seed)
     u = rng.random(m)
     rep = start.copy()                                      # leaves: their own slot
-    inner = np.flatnonzero(end - start >= 2)
     for d in np.unique(depth[inner])[::-1]:
         x = inner[depth[inner] == d]
         left, right = x + 1, skip[x + 1]

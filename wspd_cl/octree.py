@@ -144,7 +144,7 @@ def build_octree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarr
     key = ra * (u + 1) + rb                               # unique per node
     by_key = np.argsort(key, kind="stable")
     parent[has] = by_key[np.searchsorted(key[by_key], pa * (u + 1) + pb)]
-    depth = _depths(parent)
+    depth = depths_from_parents(parent)
 
     start = leaf_start[ra]
     end = np.where(rb < u, leaf_start[np.minimum(rb, u - 1)], n)
@@ -179,7 +179,7 @@ def build_octree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarr
                   luminance=node_lum, rep=rep, cone_axis=axis, cone_cos=cos_min)
 
 
-def _depths(parent: np.ndarray) -> np.ndarray:
+def depths_from_parents(parent: np.ndarray) -> np.ndarray:
     """Depth of each node from parent pointers (preorder: a parent precedes its children)."""
     depth = np.zeros(len(parent), dtype=np.int64)
     current = parent.copy()

@@ -15,14 +15,13 @@ from .lightcuts import DEFAULT_ERROR       # the same meaning: a fraction of the
 
 
 def lit_tree_arrays(tree: LitTree) -> dict[str, np.ndarray]:
-    """The kernel's arrays: lit_lo (lo, skip bits), lit_hi (hi, exact bits), lit_cone (axis,
-    arrays.cone_cosines of the half-angle), lit_power (RGB intensity, representative slot bits): (m, 4) float32; top (k,)
-    int32 the coarse cut."""
-    return {"lit_lo": float4(tree.lo, int_bits(tree.skip)),
-            "lit_hi": float4(tree.hi, int_bits(tree.exact)),
-            "lit_cone": float4(tree.cone_axis, cone_cosines(tree.cone_angle, tree.exact)),
-            "lit_power": float4(tree.intensity, int_bits(tree.rep)),
-            "top": tree.top.astype(np.int32)}
+    """The kernel's arrays: lit_nodes (m, 4, 4) float32, per node (lo, skip bits), (hi, exact
+    bits), (cone axis, arrays.cone_cosines of the half-angle), (RGB intensity, representative
+    slot bits); top (k,) int32 the coarse cut."""
+    nodes = np.stack([float4(tree.lo, int_bits(tree.skip)), float4(tree.hi, int_bits(tree.exact)),
+                      float4(tree.cone_axis, cone_cosines(tree.cone_angle, tree.exact)),
+                      float4(tree.intensity, int_bits(tree.rep))], axis=1)
+    return {"lit_nodes": nodes, "top": tree.top.astype(np.int32)}
 
 
 class WspdLit(ShadingMethod):

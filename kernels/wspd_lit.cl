@@ -146,31 +146,6 @@ inline void walk(Cut *c, int x, int end)
     }
 }
 
-/* The leaf reached from the root by always taking the child whose box is nearer q. */
-inline int nearest_leaf(LitTree t, float3 q)
-{
-    int x = 0;
-    while (as_int(LIT_LO(t, x).w) != x + 1) {
-        int l = x + 1, r = as_int(LIT_LO(t, l).w);
-        float3 gl = fmax(fmax(LIT_LO(t, l).xyz - q, q - LIT_HI(t, l).xyz), (float3)(0.0f));
-        float3 gr = fmax(fmax(LIT_LO(t, r).xyz - q, q - LIT_HI(t, r).xyz), (float3)(0.0f));
-        x = dot(gl, gl) <= dot(gr, gr) ? l : r;
-    }
-    return x;
-}
-
-/* Insertion sort of entries by node (preorder), for the ray lookup. */
-inline void sort_entries(Entry *e, int n)
-{
-    for (int k = 1; k < n; ++k) {
-        Entry v = e[k];
-        int j = k - 1;
-        for (; j >= 0 && e[j].x > v.x; --j)
-            e[j + 1] = e[j];
-        e[j + 1] = v;
-    }
-}
-
 /* One work-item per pixel of [offset, offset + global size). Writes radiance, shadow rays (both
  * cuts), clusters (the final cut's accepted nodes), estimate (the pixel's L, luminance),
  * bound_sum (the final cut's summed bounds: with visibility 1 they bound the pixel's error),
@@ -181,8 +156,6 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global const float4 *vpl_pos, __global const float4 *vpl_normal,
                              __global const float4 *lit_nodes,
                              __global const int *top, int top_size, float error,
-                             int use_pairs, __global const int *lit_parent,
-                             __global const int *partner_offsets, __global const int *partners,
                              float dmin2, float ray_eps,
                              __global const float4 *nodes, __global const float4 *tris,
                              __global float4 *out, __global uint *rays, __global uint *clusters,
@@ -212,16 +185,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
         coarse.grow = COARSE_ERROR;
         coarse.keep = coarse_cut;
         coarse.capacity = COARSE_CAPACITY;
-        if (use_pairs) {
-            int leaf = nearest_leaf(t, s.pos);
-            walk(&coarse, leaf, leaf + 1);
-            for (int a = leaf; a >= 0; a = lit_parent[a])
-                for (int k = partner_offsets[a]; k < partner_offsets[a + 1]; ++k)
-                    walk(&coarse, partners[k], as_int(LIT_LO(t, partners[k]).w));
-            sort_entries(coarse_cut, coarse.n_kept);
-        } else {
-            walk(&coarse, 0, as_int(LIT_LO(t, 0).w));
-        }
+        walk(&coarse, 0, as_int(LIT_LO(t, 0).w));
         pixel_estimate = fmax(luminance(coarse.visible_sum),
                               ESTIMATE_FLOOR * fmax(u, coarse.unoccluded));
         fine = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, error * pixel_estimate, 0.0f,

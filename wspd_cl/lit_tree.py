@@ -36,7 +36,7 @@ class LitTree:
 
     vpl_order: (n,) int64, the VPL (input index) of each slot; node x covers slots
                [start[x], end[x]); skip: (m,) int64, the node after x's subtree
-    parent: (m,) int64 (-1 at the root); depth: (m,) int64; lo, hi: (m, 3) float64 tight box of the positions
+    depth: (m,) int64; lo, hi: (m, 3) float64 tight box of the positions
     intensity: (m, 3) float64 summed RGB intensity; luminance: (m,)
     rep: (m,) int64 representative slot, drawn between the two children's representatives in
          proportion to their luminance (so a VPL represents the node with probability its
@@ -53,7 +53,6 @@ class LitTree:
     start: np.ndarray
     end: np.ndarray
     skip: np.ndarray
-    parent: np.ndarray
     depth: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
@@ -72,23 +71,6 @@ class LitTree:
     @property
     def is_leaf(self) -> np.ndarray:
         return self.end - self.start == 1
-
-    @property
-    def center(self) -> np.ndarray:
-        return (self.lo + self.hi) / 2
-
-    @property
-    def radius(self) -> np.ndarray:
-        """(m,) half the box diagonal (0 for a leaf)."""
-        return np.linalg.norm(self.hi - self.lo, axis=1) / 2
-
-    def children(self) -> tuple[np.ndarray, np.ndarray]:
-        """CSR children, as Octree.children (for wspd.wspd_pairs)."""
-        inner = ~self.is_leaf
-        offsets = np.zeros(len(self) + 1, dtype=np.int64)
-        offsets[1:] = np.cumsum(2 * inner)
-        x = np.flatnonzero(inner)
-        return offsets, np.stack([x + 1, self.skip[x + 1]], axis=1).ravel()
 
     @property
     def nbytes(self) -> int:
@@ -160,8 +142,8 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
     angle[exact] = np.where(np.linalg.norm(axis[exact], axis=1) > 0, 0.0, np.pi)
     axis[exact] = np.where(np.linalg.norm(axis[exact], axis=1, keepdims=True) > 0,
                            sn[start[exact]], 0.0)
-    tree = LitTree(vpl_order=vpl_order, start=start, end=end, skip=skip, parent=parent,
-                   depth=depth, lo=lo, hi=hi, intensity=node_int, luminance=node_lum, rep=rep, cone_axis=axis,
+    tree = LitTree(vpl_order=vpl_order, start=start, end=end, skip=skip, depth=depth, lo=lo,
+                   hi=hi, intensity=node_int, luminance=node_lum, rep=rep, cone_axis=axis,
                    cone_angle=angle, exact=exact, bucket=bucket, top=np.zeros(0, np.int64))
     tree.top = coarse_cut(tree, top_cut)
     return tree

@@ -11,8 +11,6 @@ from ..device import Device
 from ..errors import UserError
 from ..lit_tree import LitTree, build_lit_tree
 from . import ShadeInputs, ShadingMethod
-from .wspd import EPS_RANGE, pair_budget
-from ..wspd import wspd_pairs
 from .lightcuts import DEFAULT_ERROR       # the same meaning: a fraction of the pixel's estimate
 
 
@@ -37,16 +35,10 @@ class WspdLit(ShadingMethod):
     name = "wspd-lit"
     kernel_files = ("wspd_lit.cl",)
 
-    def __init__(self, error: float = DEFAULT_ERROR, eps: float | None = None, seed: int = 0,
-                 record_cuts: int = 0):
-        """eps: start the coarse cut from the WSPD partners (at separation eps, over the lit
-        tree) of the pixel's approximate nearest VPL instead of the root (None: the root)."""
+    def __init__(self, error: float = DEFAULT_ERROR, seed: int = 0, record_cuts: int = 0):
         if not (np.isfinite(error) and error >= 0):
             raise UserError(f"--error must be a finite number >= 0, got {error}")
-        if eps is not None and not (np.isfinite(eps) and EPS_RANGE[0] <= eps <= EPS_RANGE[1]):
-            raise UserError(f"--eps must lie in [{EPS_RANGE[0]:g}, {EPS_RANGE[1]:g}], got {eps}")
         self.error, self.seed, self.record_cuts = float(error), seed, int(record_cuts)
-        self.eps = None if eps is None else float(eps)
         self.tree = self._vpls = None
         self.state: dict = {}          # per device
         self._diagnostics: dict[str, np.ndarray] = {}
@@ -61,26 +53,15 @@ class WspdLit(ShadingMethod):
             self._build_s, self._vpls = time.perf_counter() - t0, vpls
             o = self.tree.vpl_order
             self.arrays = {**lit_tree_arrays(self.tree), "vpl_pos": vpls.position[o],
-                           "vpl_normal": vpls.normal[o],
-                           "lit_parent": self.tree.parent.astype(np.int32)}
-            if self.eps is None:
-                offsets, partners = np.zeros(len(self.tree) + 1, np.int32), np.zeros(1, np.int32)
-            else:
-                w = wspd_pairs(self.tree, self.eps, max_pairs=pair_budget(device))
-                offsets, partners = w.partner_offsets.astype(np.int32), w.partners.astype(np.int32)
-                self._pairs = len(w.pairs)
-            self.arrays.update(partner_offsets=offsets, partners=partners)
+                           "vpl_normal": vpls.normal[o]}
         nbytes = sum(a.nbytes for a in self.arrays.values())
         device.check_fits(nbytes, max(a.nbytes for a in self.arrays.values()), "the lit tree")
         self.state[device] = {"buffers": {k: device.to_device(a) for k, a in self.arrays.items()},
                               "outputs": None}
         self._diagnostics = {}
         t = self.tree
-        stats = {"error": self.error, "lit_tree_build_s": self._build_s, "lit_tree_nodes": len(t),
-                 "lit_tree_bytes": int(nbytes), "top_cut": len(t.top)}
-        if self.eps is not None:
-            stats.update(eps=self.eps, wspd_pairs=self._pairs)
-        return stats
+        return {"error": self.error, "lit_tree_build_s": self._build_s, "lit_tree_nodes": len(t),
+                "lit_tree_bytes": int(nbytes), "top_cut": len(t.top)}
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         return float(min(n_vpls, 500))
@@ -97,8 +78,7 @@ class WspdLit(ShadingMethod):
         kernel = device.programs.kernel("wspd_lit.cl", "shade_wspd_lit")
         return kernel(device.queue, (count,), **inputs.kernel_args(offset),
                       **self.state[device]["buffers"], top_size=len(self.tree.top),
-                      error=self.error, use_pairs=int(self.eps is not None),
-                      **self._outputs(device, inputs.n_pixels),
+                      error=self.error, **self._outputs(device, inputs.n_pixels),
                       cut_capacity=self.record_cuts)
 
     def finish(self, device: Device, n_pixels: int, owned: np.ndarray) -> dict:

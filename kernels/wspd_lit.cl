@@ -29,7 +29,9 @@
 
 #define COARSE_ERROR 0.1f     /* step 1's error, relative to the unoccluded estimate */
 #define ESTIMATE_FLOOR 0.01f  /* step 2's estimate is at least this fraction of U */
-#define COARSE_CAPACITY 64    /* step 1's cut entries kept for step 2 */
+/* step 1's cut entries kept for step 2, in a scratch buffer of COARSE_CAPACITY entries per
+ * work-item (wspd_cl/methods/wspd_lit.py) */
+#define COARSE_CAPACITY 256
 
 typedef struct {
     __global const float4 *node, *vpl_pos, *vpl_normal;
@@ -52,9 +54,9 @@ typedef struct {
     float dmin2, ray_eps;
     __global const float4 *nodes, *tris;
     float threshold, grow;        /* accept when bound <= max(threshold, grow * unoccluded) */
-    const Entry *known;           /* rays to reuse, in preorder */
+    __global const Entry *known;  /* rays to reuse, in preorder */
     int n_known, next_known;
-    Entry *keep;                  /* where the entries go, up to capacity */
+    __global Entry *keep;         /* where the entries go, up to capacity */
     int capacity, n_kept;
     __global int *cut_nodes;      /* the first cut_capacity entries: x, or -x - 1 if dropped */
     int cut_capacity;
@@ -66,7 +68,7 @@ typedef struct {
 
 inline Cut new_cut(const ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
                    float ray_eps, __global const float4 *nodes, __global const float4 *tris,
-                   float threshold, float grow, const Entry *known, int n_known)
+                   float threshold, float grow, __global const Entry *known, int n_known)
 {
     Cut c;
     c.s = s; c.f = f; c.t = t; c.dmin2 = dmin2; c.ray_eps = ray_eps; c.nodes = nodes;
@@ -161,7 +163,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global float4 *out, __global uint *rays, __global uint *clusters,
                              __global float *estimate, __global float *bound_sum,
                              __global int *cut_nodes, __global uint *cut_entries,
-                             int cut_capacity)
+                             int cut_capacity, __global Entry *scratch)
 {
     int i = offset + get_global_id(0);
     if (i >= n_pixels)
@@ -169,7 +171,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
     LitTree t = {lit_nodes, vpl_pos, vpl_normal};
     BoundFrame f = bound_frame(&s);
-    Entry coarse_cut[COARSE_CAPACITY];
+    __global Entry *coarse_cut = scratch + (size_t)get_global_id(0) * COARSE_CAPACITY;
     Cut coarse = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, 0.0f, 0.0f, coarse_cut, 0);
     Cut fine = coarse;
     float pixel_estimate = 0.0f;

@@ -13,6 +13,9 @@ from ..lit_tree import LitTree, build_lit_tree
 from . import ShadeInputs, ShadingMethod
 from .lightcuts import DEFAULT_ERROR       # the same meaning: a fraction of the pixel's estimate
 
+COARSE_CAPACITY = 256     # coarse-cut entries per work-item (kernels/wspd_lit.cl)
+ENTRY_BYTES = 16          # an Entry (int4)
+
 
 def lit_tree_arrays(tree: LitTree) -> dict[str, np.ndarray]:
     """The kernel's arrays: lit_nodes (m, 4, 4) float32, per node (lo, skip bits), (hi, exact
@@ -57,7 +60,7 @@ class WspdLit(ShadingMethod):
         nbytes = sum(a.nbytes for a in self.arrays.values())
         device.check_fits(nbytes, max(a.nbytes for a in self.arrays.values()), "the lit tree")
         self.state[device] = {"buffers": {k: device.to_device(a) for k, a in self.arrays.items()},
-                              "outputs": None}
+                              "outputs": None, "scratch": None}
         self._diagnostics = {}
         t = self.tree
         return {"error": self.error, "lit_tree_build_s": self._build_s, "lit_tree_nodes": len(t),
@@ -75,11 +78,15 @@ class WspdLit(ShadingMethod):
         return st["outputs"]
 
     def enqueue(self, device: Device, inputs: ShadeInputs, offset: int, count: int):
+        st = self.state[device]
+        need = count * COARSE_CAPACITY * ENTRY_BYTES
+        if st["scratch"] is None or st["scratch"].size < need:
+            st["scratch"] = device.empty(need)
         kernel = device.programs.kernel("wspd_lit.cl", "shade_wspd_lit")
         return kernel(device.queue, (count,), **inputs.kernel_args(offset),
                       **self.state[device]["buffers"], top_size=len(self.tree.top),
                       error=self.error, **self._outputs(device, inputs.n_pixels),
-                      cut_capacity=self.record_cuts)
+                      cut_capacity=self.record_cuts, scratch=st["scratch"])
 
     def finish(self, device: Device, n_pixels: int, owned: np.ndarray) -> dict:
         out, d = self._outputs(device, n_pixels), self._diagnostics

@@ -94,7 +94,7 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
     n = len(pos)
     if n == 0:
         raise ValueError("build_lit_tree needs at least one VPL")
-    lt = build_light_tree(pos, inten, nrm, seed=seed, groups=None if __import__("os").environ.get("NOGROUP") else normal_buckets(nrm))
+    lt = build_light_tree(pos, inten, nrm, seed=seed, groups=normal_buckets(nrm))
     vpl_order, start, end = lt.leaf_order, lt.start, lt.end
     order = np.lexsort((-(end - start), start))             # preorder: by start, larger first
     start, end = start[order], end[order]

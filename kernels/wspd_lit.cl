@@ -214,3 +214,24 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
     if (cut_capacity > 0)
         cut_entries[i] = fine.entries;
 }
+
+/* lit_bound for (point, normal, albedo, node) quadruples, for the tests: the luminance bound of
+ * the node's unoccluded contribution (INFINITY where its box holds the point). */
+__kernel void node_bounds(__global const float4 *points, __global const float4 *normals,
+                          __global const float4 *albedos, __global const int *node_ids, int n,
+                          __global const float4 *lit_nodes, float dmin2, __global float *out)
+{
+    int i = get_global_id(0);
+    if (i >= n)
+        return;
+    ShadingPoint s;
+    s.pos = points[i].xyz;
+    s.normal = normals[i].xyz;
+    s.albedo = albedos[i].xyz;
+    s.hit = 1;
+    BoundFrame f = bound_frame(&s);
+    LitTree t = {lit_nodes, 0, 0};
+    Cut c = new_cut(&s, &f, t, dmin2, 0.0f, 0, 0, 0.0f, 0.0f, 0, 0);
+    int x = node_ids[i];
+    out[i] = lit_bound(&c, LIT_LO(t, x), LIT_HI(t, x), x);
+}

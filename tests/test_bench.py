@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SCENES, exit_code
+from conftest import ROOT, SCENES, exit_code
 from scenes_util import occluder_scene
 from wspd_cl.bench.analysis import equal_error_ratios, front, growth_exponents, time_at_error
 from wspd_cl.bench.cache import ReferenceCache
@@ -128,7 +128,8 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
         shares = [float(x.rsplit("=", 1)[1]) for x in r["pixel_share"].split("; ")]
         assert len(shares) == int(r["n_devices"]) and abs(sum(shares) - 1) < 1e-9
     assert [b["device"] for b in data["builds"]] == devices
-    assert all(b["files"] == 7 and b["cold_build_s"] > 0 for b in data["builds"])
+    kernel_files = len(list((ROOT / "kernels").glob("*.cl")))
+    assert all(b["files"] == kernel_files and b["cold_build_s"] > 0 for b in data["builds"])
     assert sorted(r["device"] for r in data["rays"]) == sorted(devices)
     assert all(r["mrays_per_s"] > 0 and r["rays"] == 4096 for r in data["rays"])
     assert main(["bench", "--stress", stress[0], "-o", str(page), "--cache", str(cache)]) == 0

@@ -142,3 +142,22 @@ def test_identical_vpls_are_one_exact_cluster(dev):
     r = _render(dev, scene, bvh, vpls, make_method("lightcuts", error=0.0))
     np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
     assert r.stats["clusters_per_pixel"]["max"] == 1
+
+
+def test_no_cluster_of_a_cut_holds_its_point(dev):
+    """A cluster whose box holds the shading point is always refined (its bound, clamped at the
+    clamp distance, could be small), whatever the error."""
+    from wspd_cl.render import primary_gbuffer
+    scene, bvh, vpls = cornell_vpls(dev, 2000)
+    for error in (0.02, 0.5):
+        method = Lightcuts(error=error, max_cut=2000, record_cuts=2000)
+        result = _render(dev, scene, bvh, vpls, method, (20, 20))
+        g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, 20, 20)
+        tree = method.tree
+        for i in np.flatnonzero(g.hit):
+            c = result.diagnostics["cut_nodes"][i, :result.clusters.ravel()[i]]
+            c = c[tree.left[c] >= 0]                 # inner nodes
+            p = g.pos[i, :3]
+            inside = ((tree.lo[c] <= p) & (p <= tree.hi[c])).all(axis=1)
+            point_like = (tree.lo[c] == tree.hi[c]).all(axis=1) & (tree.cone_angle[c] == 0)
+            assert not (inside & ~point_like).any()

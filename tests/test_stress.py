@@ -66,7 +66,8 @@ def test_limits_reproduce_brute_force(dev, cases, case):
     ref = render(scene, dev, make_method("brute"), **kw)
     kw["vpls"] = ref.vpls
     for method in (make_method("wspd", eps=1e-9), make_method("octree-cut", eps=1e-9),
-                   make_method("lightcuts", error=0.0, max_cut=n)):
+                   make_method("lightcuts", error=0.0, max_cut=n),
+                   make_method("wspd-lit", error=0.0)):
         img = render(scene, dev, method, **kw).image
         assert relative_rmse(img, ref.image) <= 1e-4, method.name
 

@@ -119,3 +119,30 @@ def test_uploaded_normal_cones_bound_the_vpl_normals(dev):
         members = slot_normals[tree.start[node]:tree.end[node]]
         assert (members @ cone[node, :3] >= cone[node, 3] - 1e-5).all()
     assert (cone[:, 3] > 0).mean() > 0.5          # not vacuous: most cones are narrower than 90°
+
+
+@pytest.mark.parametrize("cut", [False, True])
+@pytest.mark.parametrize("eps", [0.5, 2.0, 4.0])
+def test_no_cluster_holds_or_fails_to_separate_the_point(dev, cut, eps):
+    """Every cluster of the answer other than a leaf is well separated from {q} as the kernel
+    tests it (float32), so q lies outside its ball and box, for eps above 1 too (the talk's
+    untested acceptance of far partners let ~0.1 % through, and for eps > 1 clusters holding q)."""
+    rng = np.random.default_rng(11)
+    pos = rng.random((3000, 3))
+    face = rng.integers(0, 6, 3000)
+    pos[np.arange(3000), face % 3] = face // 3
+    vpls = make_vpls(pos, rng)
+    tree = build_octree(pos, vpls.intensity[:, :3])
+    wspd = None if cut else wspd_pairs(tree, eps)
+    dtree = DeviceOctree.upload(dev, tree, wspd, vpls)
+    q = np.r_[pos[rng.integers(0, 3000, 1000)] + rng.normal(size=(1000, 3)) * 1e-2,
+              rng.random((1000, 3))]
+    arrays = octree_arrays(tree, wspd)
+    ball = arrays["ball"]
+    for p, clusters in zip(q.astype(np.float32), list_clusters(dev, dtree, q, eps, cut)):
+        inner = clusters[~tree.is_leaf[clusters]]
+        c, r = ball[inner, :3], ball[inner, 3]
+        d = np.sqrt(((c - p) ** 2).sum(1, dtype=np.float32))
+        assert (np.float32(2) * r < np.float32(eps) * (d - r)).all()
+        inside = ((tree.lo[inner] <= p) & (p <= tree.hi[inner])).all(axis=1)
+        assert not inside.any()

@@ -46,8 +46,8 @@ def add_render_parser(sub) -> None:
                    help="how each pixel gathers the VPLs: " + "; ".join(
                        f"{s.name}: {s.summary}" for s in METHODS.values()) + "; default: brute")
     r.add_argument("--error", type=cli_types.nonneg_float, metavar="X",
-                   help=f"lightcuts: refine until every cluster's error bound is below X times the "
-                   f"pixel's estimate (default: {DEFAULT_ERROR})")
+                   help=f"lightcuts / wspd-lit: refine until every cluster's error bound is below X "
+                   f"times the pixel's estimate (default: {DEFAULT_ERROR})")
     r.add_argument("--max-cut", type=cli_types.positive_int, metavar="K",
                    help=f"lightcuts: at most K clusters per pixel (default: {DEFAULT_MAX_CUT})")
     r.add_argument("--eps", type=cli_types.positive_float, metavar="E",

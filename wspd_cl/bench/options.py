@@ -76,11 +76,13 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--vpls", type=positive_int, nargs="+", metavar="N",
                    help="VPL counts of the knob sweeps (default: 100000)")
     p.add_argument("--resolution", type=resolution, metavar="WxH",
-                   help="resolution of the knob sweeps (default: 64x64; brute force is slow)")
+                   help="resolution of the knob sweeps (default: 128x128, so that the methods' ratios stand "
+                   "above the timing noise; brute force is slow)")
     p.add_argument("--eps", type=positive_float, nargs="+", metavar="E",
                    help="eps values of wspd and octree-cut (default: 0.2 0.35 0.5 1 2 4)")
     p.add_argument("--error", type=nonneg_float, nargs="+", metavar="X",
-                   help="error values of lightcuts (default: 0.002 0.005 0.01 0.02 0.05 0.1 0.2)")
+                   help="error values of lightcuts and wspd-lit (default: 0.002 0.005 0.01 0.02 0.05 0.1 "
+                   "0.2)")
     p.add_argument("--max-cut", type=positive_int, metavar="K",
                    help=f"lightcuts max cut (default: {DEFAULT_MAX_CUT})")
     p.add_argument("--repeat", type=positive_int, metavar="K",

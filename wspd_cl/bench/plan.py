@@ -27,7 +27,7 @@ class BenchPlan:
     comparison (0: none)."""
     methods: tuple[str, ...] = METHOD_NAMES
     vpls: tuple[int, ...] = (100_000,)
-    resolution: tuple[int, int] = (64, 64)
+    resolution: tuple[int, int] = (128, 128)
     eps: tuple[float, ...] = (0.2, 0.35, 0.5, 1.0, 2.0, 4.0)
     errors: tuple[float, ...] = (0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
     max_cut: int = DEFAULT_MAX_CUT

@@ -24,8 +24,8 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
     """The block's markdown from runs.json's content ({"meta", "records", ...}): per scene, at
     the largest VPL count of the knob sweep, every method at its default (render seconds of the
     shading phase, speed-up over brute force, rays per pixel, relative RMSE, p99 per-pixel
-    error, shadow-ray share), then the verdicts of WSPD against Lightcuts and its ablation at
-    equal error; page: the results page the block links to."""
+    error, shadow-ray share), then the verdicts of WSPD against Lightcuts and its ablation, and of
+    wspd-lit against Lightcuts, at equal error; page: the results page the block links to."""
     meta, recs = runs["meta"], [r for r in runs["records"] if r["sweep"] == "knob"]
     if not recs:
         return "\n(Not measured yet: run `wspd-cl bench`.)\n"
@@ -51,7 +51,9 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
     for a, b, question, target in (("lightcuts", "wspd", "WSPD against Lightcuts (the talk "
                                     "claims ≥ 4x at comparable quality)", 4.0),
                                    ("octree-cut", "wspd", "WSPD against its octree-cut ablation",
-                                    None)):
+                                    None),
+                                   ("lightcuts", "wspd-lit", "The lighting-aware wspd-lit against "
+                                    "Lightcuts (its aim: ≥ 1.5x)", 1.5)):
         verdicts = [line for metric, label in (("rel_rmse", "relative RMSE"),
                                                ("rel_err_p99", "p99 per-pixel error"))
                     for line in verdict_lines(recs, a, b, metric, label, target)]

@@ -159,13 +159,17 @@ def verdict_lines(recs, a: str, b: str, metric: str, label: str,
 
 
 def _answers(result: BenchResult) -> list[str]:
-    """The questions section: WSPD against Lightcuts and its ablation, and the growth exponents."""
+    """The questions section: WSPD against Lightcuts and its ablation, wspd-lit against
+    Lightcuts, and the growth exponents."""
     recs = result.records
     lines = ["## The questions, answered from these measurements", ""]
     lines += _ratio_lines(recs, "lightcuts", "wspd", "Is WSPD ≥ 4× faster than Lightcuts at "
                           "equal error (the talk's claim)?", "(lightcuts or wspd was not run)", target=4.0)
     lines += _ratio_lines(recs, "octree-cut", "wspd", "Does WSPD beat its octree-cut ablation?",
                           "(octree-cut or wspd was not run)")
+    lines += _ratio_lines(recs, "lightcuts", "wspd-lit", "Is the lighting-aware wspd-lit ≥ 1.5× "
+                          "faster than Lightcuts at equal error (its aim)?",
+                          "(lightcuts or wspd-lit was not run)", target=1.5)
     exps = growth_exponents(recs)
     if exps:
         lines += ["### How does each method's cost grow with the number of VPLs?", "",

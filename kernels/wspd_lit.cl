@@ -14,9 +14,11 @@
  * Per pixel, three steps:
  *   0. U = the unoccluded estimate of the top cut (representatives, no rays);
  *   1. a coarse cut at threshold COARSE_ERROR * max(U, running unoccluded sum), shadow-tested:
- *      its visible sum is the pixel's estimate L (its nodes, representatives and visibility are
- *      kept, up to COARSE_CAPACITY of them);
- *   2. the cut at threshold error * max(L, ESTIMATE_FLOOR * U): node x is accepted when its
+ *      its visible sum is the pixel's estimate L, at least ESTIMATE_FLOOR times the larger of U
+ *      and the coarse cut's unoccluded sum (given_estimate = 1: L is read from estimate[pixel]
+ *      instead, for measuring what the estimate's error costs); its nodes, representatives and
+ *      visibility are kept, up to COARSE_CAPACITY of them;
+ *   2. the cut at threshold error * L: node x is accepted when its
  *      bound E_ub(x) <= threshold, dropped without a ray when E_ub(x) = 0, refined otherwise; a
  *      node whose box holds the point is always refined, an exact node always accepted. An
  *      accepted node whose representative step 1 already shadow-tested reuses that ray (a
@@ -28,7 +30,7 @@
 #include "bounds.h"
 
 #define COARSE_ERROR 0.1f     /* step 1's error, relative to the unoccluded estimate */
-#define ESTIMATE_FLOOR 0.01f  /* step 2's estimate is at least this fraction of U */
+#define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
 /* step 1's cut entries kept for step 2, in a scratch buffer of COARSE_CAPACITY entries per
  * work-item (wspd_cl/methods/wspd_lit.py) */
 #define COARSE_CAPACITY 256
@@ -158,7 +160,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global const float4 *vpl_pos, __global const float4 *vpl_normal,
                              __global const float4 *lit_nodes,
                              __global const int *top, int top_size, float error,
-                             float dmin2, float ray_eps,
+                             int given_estimate, float dmin2, float ray_eps,
                              __global const float4 *nodes, __global const float4 *tris,
                              __global float4 *out, __global uint *rays, __global uint *clusters,
                              __global float *estimate, __global float *bound_sum,
@@ -188,8 +190,9 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
         coarse.keep = coarse_cut;
         coarse.capacity = COARSE_CAPACITY;
         walk(&coarse, 0, as_int(LIT_LO(t, 0).w));
-        pixel_estimate = fmax(luminance(coarse.visible_sum),
-                              ESTIMATE_FLOOR * fmax(u, coarse.unoccluded));
+        pixel_estimate = given_estimate ? estimate[i]
+                         : fmax(luminance(coarse.visible_sum),
+                                ESTIMATE_FLOOR * fmax(u, coarse.unoccluded));
         fine = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, error * pixel_estimate, 0.0f,
                        coarse_cut, coarse.n_kept);
         fine.cut_nodes = cut_nodes + (size_t)i * cut_capacity;

@@ -284,3 +284,19 @@ def test_degenerate_vpl_sets_are_exact(dev, case):
     np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
     assert r.stats["clusters_per_pixel"]["max"] <= (1 if case != "opposite normals at one point" else 2)
     assert ref.image.max() > 0
+
+
+def test_a_given_estimate_replaces_the_coarse_cut(dev):
+    """given_estimate (e.g. brute force's) is every pixel's estimate: a larger one accepts
+    coarser clusters, and the kernel reports the estimate it used."""
+    scene, bvh, vpls = scene_vpls(dev, "cornell_box", 2000)
+    ref = _render(dev, scene, bvh, vpls, make_method("brute"), (16, 16))
+    lum = (ref.image @ LUMINANCE).ravel().astype(np.float32)
+    exact = _render(dev, scene, bvh, vpls, WspdLit(given_estimate=lum), (16, 16))
+    np.testing.assert_array_equal(exact.diagnostics["estimate"], lum)
+    double = _render(dev, scene, bvh, vpls, WspdLit(given_estimate=2 * lum), (16, 16))
+    assert (double.clusters <= exact.clusters).all() and double.clusters.sum() < exact.clusters.sum()
+    coarse = _render(dev, scene, bvh, vpls, WspdLit(), (16, 16))
+    hit = lum > 0
+    ratio = coarse.diagnostics["estimate"][hit] / lum[hit]
+    assert 0.7 < np.median(ratio) < 1.3         # the coarse cut estimates the pixel

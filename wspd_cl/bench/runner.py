@@ -133,7 +133,7 @@ class Bench(Timed):
         runs = [render(scene, self.device, method, **common) for _ in range(self.plan.repeat)]
         bare = [render(scene, self.no_rays, method, **common) for _ in range(self.plan.repeat)]
         st = runs[0].stats
-        build_s = sum(st.get(k, 0.0) for k in ("octree_build_s", "wspd_build_s", "light_tree_build_s"))
+        build_s = st["host_build_s"]
         rec = setting_record(sweep, scene, method_name, knob, common, st,
                              [r.stats["render_s"] for r in runs],
                              [r.stats["render_kernel_s"] for r in runs],

@@ -73,7 +73,8 @@ class ShadingMethod:
 
     def build(self, device: Device, vpls) -> dict:
         """Build the structures of the VPL set for device (host structures once per VPL set,
-        buffers per device); returns build statistics (JSON-ready)."""
+        buffers per device); returns build statistics (JSON-ready), among them "host_build_s":
+        the seconds of the host (numpy) build of the structure, 0 when there is none."""
         raise NotImplementedError
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:

@@ -13,7 +13,7 @@ class BruteForce(ShadingMethod):
         """seed: unused (brute force draws nothing), taken like every method's."""
 
     def build(self, device: Device, vpls) -> dict:
-        return {}
+        return {"host_build_s": 0.0}
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         return float(n_vpls)

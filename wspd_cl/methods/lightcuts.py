@@ -65,7 +65,8 @@ class Lightcuts(ShadingMethod):
                               "heaps": None, "truncated": None, "bound_sum": None,
                               "cut_nodes": None}
         self._diagnostics = {}
-        return {"error": self.error, "max_cut": self.max_cut, "light_tree_build_s": self._build_s,
+        return {"error": self.error, "max_cut": self.max_cut, "host_build_s": self._build_s,
+                "light_tree_build_s": self._build_s,
                 "light_tree_nodes": len(self.tree), "light_tree_bytes": int(nbytes)}
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:

@@ -81,7 +81,8 @@ class OctreeClusters(ShadingMethod):
                                 "use a larger --eps or fewer VPLs") from None
         t2 = time.perf_counter()
         self._vpls = vpls
-        self.host_stats = {"eps": self.eps, "octree_build_s": t1 - t0, "octree_nodes": len(self.tree),
+        self.host_stats = {"eps": self.eps, "host_build_s": t2 - t0, "octree_build_s": t1 - t0,
+                           "octree_nodes": len(self.tree),
                            "octree_bytes": int(self.tree.nbytes)}
         if not self.cut:
             self.host_stats.update(wspd_build_s=t2 - t1, wspd_pairs=int(len(self.wspd.pairs)),

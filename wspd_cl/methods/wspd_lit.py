@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pyopencl as cl
 
 from ..arrays import cone_cosines, float4, int_bits
 from ..device import Device
@@ -38,10 +39,16 @@ class WspdLit(ShadingMethod):
     name = "wspd-lit"
     kernel_files = ("wspd_lit.cl",)
 
-    def __init__(self, error: float = DEFAULT_ERROR, seed: int = 0, record_cuts: int = 0):
+    def __init__(self, error: float = DEFAULT_ERROR, seed: int = 0, record_cuts: int = 0,
+                 given_estimate: np.ndarray | None = None):
+        """record_cuts: entries of each pixel's cut kept for diagnostics(); given_estimate:
+        (n_pixels,) luminance used as every pixel's estimate instead of the coarse cut's (e.g.
+        brute force's, to measure what the estimate's error costs)."""
         if not (np.isfinite(error) and error >= 0):
             raise UserError(f"--error must be a finite number >= 0, got {error}")
         self.error, self.seed, self.record_cuts = float(error), seed, int(record_cuts)
+        self.given_estimate = (None if given_estimate is None
+                               else np.ascontiguousarray(given_estimate, np.float32).ravel())
         self.tree = self._vpls = None
         self.state: dict = {}          # per device
         self._diagnostics: dict[str, np.ndarray] = {}
@@ -63,7 +70,8 @@ class WspdLit(ShadingMethod):
                               "outputs": None, "scratch": None}
         self._diagnostics = {}
         t = self.tree
-        return {"error": self.error, "lit_tree_build_s": self._build_s, "lit_tree_nodes": len(t),
+        return {"error": self.error, "host_build_s": self._build_s,
+                "lit_tree_build_s": self._build_s, "lit_tree_nodes": len(t),
                 "lit_tree_bytes": int(nbytes), "top_cut": len(t.top)}
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
@@ -72,9 +80,14 @@ class WspdLit(ShadingMethod):
     def _outputs(self, device: Device, n: int) -> dict:
         st = self.state[device]
         if st["outputs"] is None:
+            given = self.given_estimate
+            if given is not None and len(given) != n:
+                raise ValueError(f"given_estimate has {len(given)} pixels, the image {n}")
             st["outputs"] = {"estimate": device.empty(n * 4), "bound_sum": device.empty(n * 4),
                              "cut_nodes": device.empty(n * 4 * self.record_cuts),
                              "cut_entries": device.empty(n * 4)}
+            if given is not None:
+                cl.enqueue_copy(device.queue, st["outputs"]["estimate"], given)
         return st["outputs"]
 
     def enqueue(self, device: Device, inputs: ShadeInputs, offset: int, count: int):
@@ -85,7 +98,8 @@ class WspdLit(ShadingMethod):
         kernel = device.programs.kernel("wspd_lit.cl", "shade_wspd_lit")
         return kernel(device.queue, (count,), **inputs.kernel_args(offset),
                       **self.state[device]["buffers"], top_size=len(self.tree.top),
-                      error=self.error, **self._outputs(device, inputs.n_pixels),
+                      error=self.error, given_estimate=int(self.given_estimate is not None),
+                      **self._outputs(device, inputs.n_pixels),
                       cut_capacity=self.record_cuts, scratch=st["scratch"])
 
     def finish(self, device: Device, n_pixels: int, owned: np.ndarray) -> dict:

@@ -11,6 +11,17 @@ inline int box_contains(float3 lo, float3 hi, float3 p)
     return all(p >= lo) && all(p <= hi);
 }
 
+/* A lit shading point at pos (normal, albedo), for the test kernels of the bounds. */
+inline ShadingPoint shading_point_at(float3 pos, float3 normal, float3 albedo)
+{
+    ShadingPoint s;
+    s.pos = pos;
+    s.normal = normal;
+    s.albedo = albedo;
+    s.hit = 1;
+    return s;
+}
+
 /* A shading point with its tangent frame (t, b, n), made once per pixel for the bounds. */
 typedef struct {
     float3 pos, t, b, n;

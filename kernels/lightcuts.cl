@@ -161,11 +161,7 @@ __kernel void node_bounds(__global const float4 *points, __global const float4 *
     int i = get_global_id(0);
     if (i >= n)
         return;
-    ShadingPoint s;
-    s.pos = points[i].xyz;
-    s.normal = normals[i].xyz;
-    s.albedo = (float3)(1.0f);
-    s.hit = 1;
+    ShadingPoint s = shading_point_at(points[i].xyz, normals[i].xyz, (float3)(1.0f));
     int c = node_ids[i];
     BoundFrame f = bound_frame(&s);
     out[i] = cluster_bound(&f, lt_lo[c].xyz, lt_hi[c].xyz, lt_cone[c], dmin2);

@@ -227,11 +227,7 @@ __kernel void node_bounds(__global const float4 *points, __global const float4 *
     int i = get_global_id(0);
     if (i >= n)
         return;
-    ShadingPoint s;
-    s.pos = points[i].xyz;
-    s.normal = normals[i].xyz;
-    s.albedo = albedos[i].xyz;
-    s.hit = 1;
+    ShadingPoint s = shading_point_at(points[i].xyz, normals[i].xyz, albedos[i].xyz);
     BoundFrame f = bound_frame(&s);
     LitTree t = {lit_nodes, 0, 0};
     Cut c = new_cut(&s, &f, t, dmin2, 0.0f, 0, 0, 0.0f, 0.0f, 0, 0);

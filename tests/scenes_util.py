@@ -39,3 +39,19 @@ def closed_box_scene(albedo=0.5):
     light = quad([0, 0.95, 0], [0.3, 0, 0], [0, 0, 0.3])           # normal -y
     return make_scene([(room, (albedo,) * 3, (0, 0, 0)), (light, (albedo,) * 3, (5, 5, 5))],
                       Camera((0, 0, 0.9), (0, 0, 0)))
+
+
+def open_floor_with_vpls(n=3000, seed=2):
+    """A floor (normal +y) seen from above with nothing to occlude it, and n VPLs above it facing
+    mostly down, of intensities spread over three decades: (scene, VPLs) for the error-bound
+    tests (with visibility 1 everywhere, a pixel's error is at most its cut's bounds)."""
+    from wspd_cl.vpl import VPLs
+    rng = np.random.default_rng(seed)
+    floor = quad([0, 0, 0], [1, 0, 0], [0, 0, 1], flip=True)                  # normal +y
+    lamp = quad([0, -1, 0], [0.01, 0, 0], [0, 0, 0.01])                       # below, unseen
+    scene = make_scene([(floor, (0.7, 0.6, 0.5), (0, 0, 0)), (lamp, (0, 0, 0), (1, 1, 1))],
+                       Camera((0, 1.5, 0.01), (0, 0, 0)), resolution=(32, 32))
+    pos = np.c_[rng.uniform(-1.5, 1.5, n), rng.uniform(0.05, 1.0, n), rng.uniform(-1.5, 1.5, n)]
+    nrm = rng.normal(size=(n, 3)) + [0, -1.0, 0]
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return scene, VPLs.from_arrays(pos, rng.random((n, 3)) ** 3 + 0.01, nrm)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from scenes_util import make_scene, quad
+from scenes_util import open_floor_with_vpls
 from wspd_cl.arrays import padded4
 from wspd_cl.bvh import build_bvh
 from wspd_cl.device_scene import DeviceScene
@@ -11,7 +11,7 @@ from wspd_cl.lighttree import build_light_tree
 from wspd_cl.methods import make_method
 from wspd_cl.methods.lightcuts import Lightcuts, light_tree_arrays
 from wspd_cl.render import render
-from wspd_cl.scene import Camera, load_scene
+from wspd_cl.scene import load_scene
 from wspd_cl.vpl import VPLs, generate_vpls
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
@@ -94,16 +94,8 @@ def test_cuts_partition_the_vpls(dev):
 def test_error_is_bounded_without_occluders(dev):
     """With visibility 1 everywhere, a pixel's error is at most the sum of its cut's bounds, and
     the cut stops once each bound is below `error` of the estimate."""
-    rng = np.random.default_rng(2)
-    floor = quad([0, 0, 0], [1, 0, 0], [0, 0, 1], flip=True)                  # normal +y
-    lamp = quad([0, -1, 0], [0.01, 0, 0], [0, 0, 0.01])                       # below, unseen
-    scene = make_scene([(floor, (0.7, 0.6, 0.5), (0, 0, 0)), (lamp, (0, 0, 0), (1, 1, 1))],
-                       Camera((0, 1.5, 0.01), (0, 0, 0)), resolution=(32, 32))
-    n = 3000
-    pos = np.c_[rng.uniform(-1.5, 1.5, n), rng.uniform(0.05, 1.0, n), rng.uniform(-1.5, 1.5, n)]
-    nrm = rng.normal(size=(n, 3)) + [0, -1.0, 0]
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    vpls = VPLs.from_arrays(pos, rng.random((n, 3)) ** 3 + 0.01, nrm)
+    scene, vpls = open_floor_with_vpls()
+    n = len(vpls)
     bvh = build_bvh(scene.triangles)
     ref = _render(dev, scene, bvh, vpls, make_method("brute"), (32, 32))
     error = 0.02

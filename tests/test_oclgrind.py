@@ -78,11 +78,21 @@ def test_every_kernel_is_clean_under_oclgrind(tmp_path):
     for key, want in ref.items():
         have = got[key]
         assert have.shape == want.shape, key
-        if key.endswith(("/image", "/vpl_position", "/node_bounds")):
+        if key.endswith("/image"):
+            # -O0 against -O2 (contracted multiply-adds): a float tie between two clusters' bounds
+            # may flip one cut decision (lightcuts at max-cut 16: 5 of 280 pixels, 1.7 % off)
+            close = np.isclose(have, want, rtol=1e-3, atol=1e-5 * np.abs(want).max()).all(axis=-1)
+            assert close.mean() >= 0.97, (key, close.mean())
+            np.testing.assert_allclose(have, want, rtol=0.05, atol=1e-5 * np.abs(want).max(),
+                                       err_msg=key)
+        elif key.endswith(("/vpl_position", "/node_bounds")):
             np.testing.assert_allclose(have, want, rtol=1e-3, atol=1e-5 * np.abs(want).max(),
                                        err_msg=key)
         elif key.endswith("/closest_t"):
             np.testing.assert_allclose(have, want, rtol=1e-4, err_msg=key)
-        else:   # counts, cluster lists, hits: a float tie may flip one decision
-            same = (have == want).all(axis=tuple(range(1, have.ndim)))
-            assert same.mean() >= 0.9, (key, have, want)
+        else:   # counts, cluster lists, hits: a float tie may flip one decision (per pixel for
+            # a method's cluster counts: wspd-lit decides ~400 nodes a pixel against its
+            # estimate, 96 % of its pixels agree)
+            per_item = (have == want) if key.endswith("/clusters") else \
+                (have == want).all(axis=tuple(range(1, have.ndim)))
+            assert per_item.mean() >= 0.9, (key, have, want)

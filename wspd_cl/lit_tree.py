@@ -7,7 +7,7 @@ metric, merging nothing across buckets), and the bucket roots are joined pairwis
 So no node below those few top nodes holds VPLs of two buckets: a down-facing lamp VPL and an
 up-facing bounce VPL never share a cluster a pixel could accept with a normal bound. Measured
 against a binary radix tree over (bucket, Morton code) on the Cornell box and lamp_city (100k
-VPLs, 128x128): 5-12 % fewer clusters at the same error threshold, p99 0.026 against 0.035 on
+VPLs, 128x128): 4-10 % fewer clusters at the same error threshold, p99 0.026 against 0.035 on
 the Cornell box at error 0.02, and slightly faster renders.
 
 The nodes are stored in depth-first preorder: the subtree of node x is [x, skip[x]), its left

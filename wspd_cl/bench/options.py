@@ -48,11 +48,12 @@ def add_bench_parser(sub) -> None:
                        "-> docs/results.md", description="Per scene: one VPL set for every method, "
                        "a brute-force reference (cached on disk), each method's knob swept from "
                        "almost brute force to very coarse (eps of wspd / octree-cut, error of "
-                       "lightcuts), then the cost against the number of VPLs at the defaults and "
-                       "the shadow-ray peer (Embree, when installed). Writes the results page with "
-                       "charts, and every run as CSV and JSON in the folder beside it. Full run: "
-                       "about 17 minutes on 2 cores (without cached references); --quick: about "
-                       "20 seconds; --stress: about 1.5 minutes; --devices: about 5 minutes.")
+                       "lightcuts / wspd-lit), then the cost against the number of VPLs at the "
+                       "defaults and the shadow-ray peer (Embree, when installed). Writes the "
+                       "results page with charts, and every run as CSV and JSON in the folder "
+                       "beside it. Full run: about 26 minutes on 2 cores with the references "
+                       "cached, about 40 without; --quick: about 20 seconds; --stress: about 1.5 "
+                       "minutes; --devices: about 5 minutes.")
     p.add_argument("scenes", nargs="*", metavar="SCENE", help="scenes (default: the bundled "
                    "cornell_box, sphere_hall and lamp_city)")
     p.add_argument("--stress", action="store_true", help="the stability table instead: every "

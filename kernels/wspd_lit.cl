@@ -17,7 +17,7 @@
  *      its visible sum is the pixel's estimate L, at least ESTIMATE_FLOOR times the larger of U
  *      and the coarse cut's unoccluded sum (given_estimate = 1: L is read from estimate[pixel]
  *      instead, for measuring what the estimate's error costs); its nodes, representatives and
- *      visibility are kept, up to COARSE_CAPACITY of them;
+ *      visibility are kept, up to coarse_capacity of them;
  *   2. the cut at threshold error * L: node x is accepted when its
  *      bound E_ub(x) <= threshold, dropped without a ray when E_ub(x) = 0, refined otherwise; a
  *      node whose box holds the point is always refined, an exact node always accepted. An
@@ -25,15 +25,12 @@
  *      node's representative is one of its child's, so the coarse cut's rays are on the final
  *      cut's paths). Where this threshold is at most step 1's, every node step 1 refined is
  *      refined again, so the walk starts from step 1's cut (its entries, while they fit in
- *      COARSE_CAPACITY) instead of the root. */
+ *      coarse_capacity) instead of the root. */
 #include "shading.h"
 #include "bounds.h"
 
 #define COARSE_ERROR 0.1f     /* step 1's error, relative to the unoccluded estimate */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
-/* step 1's cut entries kept for step 2, in a scratch buffer of COARSE_CAPACITY entries per
- * work-item (wspd_cl/methods/wspd_lit.py) */
-#define COARSE_CAPACITY 256
 
 typedef struct {
     __global const float4 *node, *vpl_pos, *vpl_normal;
@@ -153,7 +150,8 @@ inline void walk(Cut *c, int x, int end)
 /* One work-item per pixel of [offset, offset + global size). Writes radiance, shadow rays (both
  * cuts), clusters (the final cut's accepted nodes), estimate (the pixel's L, luminance),
  * bound_sum (the final cut's summed bounds: with visibility 1 they bound the pixel's error),
- * and with cut_capacity > 0 the final cut's first entries and their count. */
+ * and with cut_capacity > 0 the final cut's first entries and their count. scratch: coarse_capacity
+ * entries per work-item, for step 1's cut. */
 __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global const float4 *g_pos, __global const float4 *g_normal,
                              __global const float4 *g_albedo, __global const float4 *g_emission,
@@ -165,7 +163,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global float4 *out, __global uint *rays, __global uint *clusters,
                              __global float *estimate, __global float *bound_sum,
                              __global int *cut_nodes, __global uint *cut_entries,
-                             int cut_capacity, __global Entry *scratch)
+                             int cut_capacity, __global Entry *scratch, int coarse_capacity)
 {
     int i = offset + get_global_id(0);
     if (i >= n_pixels)
@@ -173,7 +171,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
     LitTree t = {lit_nodes, vpl_pos, vpl_normal};
     BoundFrame f = bound_frame(&s);
-    __global Entry *coarse_cut = scratch + (size_t)get_global_id(0) * COARSE_CAPACITY;
+    __global Entry *coarse_cut = scratch + (size_t)get_global_id(0) * coarse_capacity;
     Cut coarse = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, 0.0f, 0.0f, coarse_cut, 0);
     Cut fine = coarse;
     float pixel_estimate = 0.0f;
@@ -188,7 +186,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
         coarse.threshold = COARSE_ERROR * u;
         coarse.grow = COARSE_ERROR;
         coarse.keep = coarse_cut;
-        coarse.capacity = COARSE_CAPACITY;
+        coarse.capacity = coarse_capacity;
         walk(&coarse, 0, as_int(LIT_LO(t, 0).w));
         pixel_estimate = given_estimate ? estimate[i]
                          : fmax(luminance(coarse.visible_sum),

@@ -14,7 +14,7 @@ from ..lit_tree import LitTree, build_lit_tree
 from . import ShadeInputs, ShadingMethod
 from .lightcuts import DEFAULT_ERROR       # the same meaning: a fraction of the pixel's estimate
 
-COARSE_CAPACITY = 256     # coarse-cut entries per work-item (kernels/wspd_lit.cl)
+COARSE_CAPACITY = 256     # coarse-cut entries kept per pixel, in a scratch buffer
 ENTRY_BYTES = 16          # an Entry (int4)
 
 
@@ -100,7 +100,8 @@ class WspdLit(ShadingMethod):
                       **self.state[device]["buffers"], top_size=len(self.tree.top),
                       error=self.error, given_estimate=int(self.given_estimate is not None),
                       **self._outputs(device, inputs.n_pixels),
-                      cut_capacity=self.record_cuts, scratch=st["scratch"])
+                      cut_capacity=self.record_cuts, scratch=st["scratch"],
+                      coarse_capacity=COARSE_CAPACITY)
 
     def finish(self, device: Device, n_pixels: int, owned: np.ndarray) -> dict:
         out, d = self._outputs(device, n_pixels), self._diagnostics

@@ -13,11 +13,11 @@
  *
  * Per pixel, three steps:
  *   0. U = the unoccluded estimate of the top cut (representatives, no rays);
- *   1. a coarse cut at threshold COARSE_ERROR * max(U, running unoccluded sum), shadow-tested:
- *      its visible sum is the pixel's estimate L, at least ESTIMATE_FLOOR times the larger of U
- *      and the coarse cut's unoccluded sum (given_estimate = 1: L is read from estimate[pixel]
- *      instead, for measuring what the estimate's error costs); its nodes, representatives and
- *      visibility are kept, up to coarse_capacity of them;
+ *   1. a coarse cut at threshold max(COARSE_ERROR, error) * max(U, running unoccluded sum),
+ *      shadow-tested: its visible sum is the pixel's estimate L, at least ESTIMATE_FLOOR times
+ *      the larger of U and the coarse cut's unoccluded sum (given_estimate = 1: L is read from
+ *      estimate[pixel] instead, for measuring what the estimate's error costs); its nodes,
+ *      representatives and visibility are kept, up to coarse_capacity of them;
  *   2. the cut at threshold error * L: node x is accepted when its
  *      bound E_ub(x) <= threshold, dropped without a ray when E_ub(x) = 0, refined otherwise; a
  *      node whose box holds the point is always refined, an exact node always accepted. An
@@ -29,7 +29,7 @@
 #include "shading.h"
 #include "bounds.h"
 
-#define COARSE_ERROR 0.1f     /* step 1's error, relative to the unoccluded estimate */
+#define COARSE_ERROR 0.1f     /* step 1's error (at least the final one), relative to U */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
 
 typedef struct {
@@ -183,8 +183,8 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
             u += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
                                                    pw.xyz, dmin2));
         }
-        coarse.threshold = COARSE_ERROR * u;
-        coarse.grow = COARSE_ERROR;
+        coarse.threshold = fmax(COARSE_ERROR, error) * u;
+        coarse.grow = fmax(COARSE_ERROR, error);
         coarse.keep = coarse_cut;
         coarse.capacity = coarse_capacity;
         walk(&coarse, 0, as_int(LIT_LO(t, 0).w));

@@ -55,3 +55,12 @@ def open_floor_with_vpls(n=3000, seed=2):
     nrm = rng.normal(size=(n, 3)) + [0, -1.0, 0]
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     return scene, VPLs.from_arrays(pos, rng.random((n, 3)) ** 3 + 0.01, nrm)
+
+
+def random_shading_points(scene, k, rng):
+    """k random points inside the scene's bounding box with random unit normals: (k, 3) each,
+    for testing bounds at arbitrary receivers."""
+    lo, hi = scene.bounds
+    points = lo + rng.random((k, 3)) * (hi - lo)
+    normals = rng.normal(size=(k, 3))
+    return points, normals / np.linalg.norm(normals, axis=1, keepdims=True)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from scenes_util import open_floor_with_vpls
+from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.arrays import padded4
 from wspd_cl.bvh import build_bvh
 from wspd_cl.device_scene import DeviceScene
@@ -33,11 +33,8 @@ def test_bounds_are_upper_bounds(dev, vpl_set):
     pos, nrm, inten = (a[:, :3].astype(np.float64) for a in (vpls.position, vpls.normal, vpls.intensity))
     tree = build_light_tree(pos, inten, nrm)
     rng = np.random.default_rng(1)
-    lo, hi = scene.bounds
     k = 4000
-    points = lo + rng.random((k, 3)) * (hi - lo)
-    normals = rng.normal(size=(k, 3))
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    points, normals = random_shading_points(scene, k, rng)
     size = tree.end - tree.start
     candidates = np.flatnonzero((tree.left >= 0) & (size <= 600))
     nodes = rng.choice(candidates, k)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from scenes_util import open_floor_with_vpls
+from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.arrays import CONE_MARGIN, LUMINANCE, padded4
 from wspd_cl.bvh import build_bvh
 from wspd_cl.device_scene import DeviceScene
@@ -145,11 +145,8 @@ def test_bound_is_a_bound_and_matches_the_formula(dev, kind):
     pos, nrm, inten = arrays64(vpls)
     tree = build_lit_tree(pos, inten, nrm)
     rng = np.random.default_rng(7)
-    lo, hi = scene.bounds
     k = 2000
-    points = lo + rng.random((k, 3)) * (hi - lo)
-    normals = rng.normal(size=(k, 3))
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    points, normals = random_shading_points(scene, k, rng)
     albedo = rng.random((k, 3))
     size = tree.end - tree.start
     nodes = rng.choice(np.flatnonzero(~tree.exact & (size <= 400)), k)

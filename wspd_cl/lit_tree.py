@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arrays import LUMINANCE
 from .lighttree import build_light_tree
 from .octree import cone_min_cosines, depths_from_parents, reduce_ranges
 
@@ -106,17 +105,12 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
     parent[skip[inner + 1]] = inner
     depth = depths_from_parents(parent)
 
-    sp, sn, si = pos[vpl_order], nrm[vpl_order], inten[vpl_order]
-    lo = reduce_ranges(np.minimum, sp, start, end, depth)
-    hi = reduce_ranges(np.maximum, sp, start, end, depth)
+    # boxes and sums as the agglomeration made them; the normals' bounds from the VPLs
+    lo, hi, node_int, node_lum = lt.lo[order], lt.hi[order], lt.intensity[order], lt.luminance[order]
+    sn = nrm[vpl_order]
     nlo = reduce_ranges(np.minimum, sn, start, end, depth)
     nhi = reduce_ranges(np.maximum, sn, start, end, depth)
     exact = (lo == hi).all(axis=1) & (nlo == nhi).all(axis=1)
-    csum = np.vstack([np.zeros((1, 3)), np.cumsum(si, axis=0)])
-    node_int = csum[end] - csum[start]
-    lum_slot = np.maximum(si @ LUMINANCE, 0.0)
-    lsum = np.r_[0.0, np.cumsum(lum_slot)]
-    node_lum = lsum[end] - lsum[start]
     bucket_slot = normal_buckets(sn)
     bmin = reduce_ranges(np.minimum, bucket_slot, start, end, depth)
     bmax = reduce_ranges(np.maximum, bucket_slot, start, end, depth)

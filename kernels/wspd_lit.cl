@@ -2,14 +2,7 @@
  * error bound relative to the pixel's estimate. Heap-free and stackless: the decision at each
  * node is local once the estimate is known, and the tree is walked in preorder with skips.
  *
- * The lit tree, lit_nodes: 4 float4 per node (64 bytes, one cache line), nodes in depth-first
- * preorder (node 0 = root; the subtree of x is [x, skip), its children x + 1 and skip(x + 1)):
- *   [0] box lo.xyz, w = as_float(skip)
- *   [1] box hi.xyz, w = as_float(exact): 1 when the node's VPLs share one position and one
- *       normal (a leaf, or coincident VPLs), so its representative is exact
- *   [2] normal cone: unit axis, cosine of the widened half-angle (-1: none; bounds.h)
- *   [3] summed RGB intensity, w = as_float(representative slot)
- * VPLs in slot order (vpl_pos, vpl_normal); top: a fixed coarse cut of top_size nodes.
+ * The lit tree's layout: lit_tree.h; top: a fixed coarse cut of top_size nodes.
  *
  * Per pixel, three steps:
  *   0. U = the unoccluded estimate of the top cut (representatives, no rays);
@@ -28,18 +21,10 @@
  *      coarse_capacity) instead of the root. */
 #include "shading.h"
 #include "bounds.h"
+#include "lit_tree.h"
 
 #define COARSE_ERROR 0.1f     /* step 1's error (at least the final one), relative to U */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
-
-typedef struct {
-    __global const float4 *node, *vpl_pos, *vpl_normal;
-} LitTree;
-
-#define LIT_LO(t, x) ((t).node[4 * (x)])
-#define LIT_HI(t, x) ((t).node[4 * (x) + 1])
-#define LIT_CONE(t, x) ((t).node[4 * (x) + 2])
-#define LIT_POWER(t, x) ((t).node[4 * (x) + 3])
 
 /* A cut entry: node, skip, representative slot (-1: dropped), 1 visible / 2 occluded / 0 no
  * ray. */

@@ -34,6 +34,7 @@ def add_render_parser(sub) -> None:
     from .methods import METHOD_NAMES, METHODS
     from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
     from .methods.wspd import DEFAULT_EPS
+    from .pixel_tree import TILE
 
     r = sub.add_parser("render", help="render a scene to an image",
                        description="Render a scene (.toml, or a bare mesh file: OBJ+MTL, PLY, "
@@ -46,13 +47,19 @@ def add_render_parser(sub) -> None:
                    help="how each pixel gathers the VPLs: " + "; ".join(
                        f"{s.name}: {s.summary}" for s in METHODS.values()) + "; default: brute")
     r.add_argument("--error", type=cli_types.nonneg_float, metavar="X",
-                   help=f"lightcuts / wspd-lit: refine until every cluster's error bound is below X "
+                   help=f"lightcuts / wspd-lit / wspd-tiles: refine until every cluster's error bound is below X "
                    f"times the pixel's estimate (default: {DEFAULT_ERROR})")
     r.add_argument("--max-cut", type=cli_types.positive_int, metavar="K",
                    help=f"lightcuts: at most K clusters per pixel (default: {DEFAULT_MAX_CUT})")
     r.add_argument("--eps", type=cli_types.positive_float, metavar="E",
                    help=f"wspd / octree-cut: separation epsilon, larger is coarser and faster "
                    f"(default: {DEFAULT_EPS})")
+    r.add_argument("--tile", type=cli_types.positive_int, metavar="T",
+                   help=f"wspd-tiles: pixels along the side of an image tile, 1 to 16 (default: "
+                   f"{TILE})")
+    r.add_argument("--no-shared-visibility", dest="shared_visibility", action="store_const",
+                   const=False, help="wspd-tiles: every pixel traces its own shadow ray for "
+                   "every light cluster it receives, instead of sharing a few rays per pixel node")
     r.add_argument("--cluster-map", metavar="F.png",
                    help="write a heat map of the lights or clusters evaluated per pixel")
     r.add_argument("--vpls", type=cli_types.positive_int, metavar="N",
@@ -121,7 +128,8 @@ def cmd_render(args) -> int:
     if len({p.resolve() for p in outputs}) < len(outputs):
         raise UserError("two outputs name the same file")
     method_with = functools.partial(make_method, args.method, eps=args.eps, error=args.error,
-                                    max_cut=args.max_cut)
+                                    max_cut=args.max_cut, tile=args.tile,
+                                    shared_visibility=args.shared_visibility)
     method_with(seed=0)     # an option the method does not take fails before the devices
     infos = select_devices(args.device)
 

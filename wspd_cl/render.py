@@ -144,16 +144,20 @@ def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[in
     stats["gbuffer_kernel_s"] = gbuf.seconds
 
     t0 = time.perf_counter()
+    groups = method.pixel_groups(gbuf)
     for device in devices:
         stats.update(method.build(device, vpls))
     stats["method_build_s"] = time.perf_counter() - t0
 
+    order, bounds = groups if groups is not None else (np.arange(n), np.arange(n + 1))
+    k = len(bounds) - 1
     per_pixel = max(1.0, method.rays_per_pixel(len(vpls), ray_budget))
     batch = int(min(n, max(256, ray_budget // per_pixel)))
     if len(devices) > 1:      # enough batches in the queue for the devices to balance the load
         batch = max(64, min(batch, n // (8 * len(devices))))
+    batch = max(1, min(k, round(batch * k / n)))                     # in groups
     t0 = time.perf_counter()
-    owner, events = _shade_batches(devices, inputs, method, n, batch, progress)
+    owner, events = _shade_batches(devices, inputs, method, order, bounds, batch, progress)
     stats["render_s"] = time.perf_counter() - t0
 
     image = np.zeros((n, 3), np.float32)
@@ -182,13 +186,15 @@ def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[in
                         clusters.reshape(height, width), vpls, stats, method.diagnostics())
 
 
-def _shade_batches(devices, inputs, method, n: int, batch: int, progress: bool):
-    """Shade pixel batches [offset, offset + batch) from one queue, one thread per device.
-    Returns (owner: (n,) int8 index of the device that shaded each pixel, events per device)."""
+def _shade_batches(devices, inputs, method, order, bounds, batch: int, progress: bool):
+    """Shade batches of pixel groups [offset, offset + batch) (group g: the pixels
+    order[bounds[g]:bounds[g + 1]]) from one queue, one thread per device. Returns (owner: (n,)
+    int8 index of the device that shaded each pixel, events per device)."""
     import threading
 
     from tqdm import tqdm
-    todo = list(range(0, n, batch))[::-1]
+    n, k = len(order), len(bounds) - 1
+    todo = list(range(0, k, batch))[::-1]
     lock = threading.Lock()
     owner = np.full(n, -1, np.int8)
     events: list[list] = [[] for _ in devices]
@@ -202,13 +208,14 @@ def _shade_batches(devices, inputs, method, n: int, batch: int, progress: bool):
                         if not todo:
                             return
                         offset = todo.pop()
-                    count = min(batch, n - offset)
+                    count = min(batch, k - offset)
                     ev = method.enqueue(devices[i], inputs[i], offset, count)
                     ev.wait()
                     events[i].append(ev)
-                    owner[offset:offset + count] = i
+                    a, b = bounds[offset], bounds[offset + count]
+                    owner[order[a:b]] = i
                     with lock:
-                        bar.update(count)
+                        bar.update(b - a)
             except cl.Error as exc:        # re-raised in the calling thread
                 failures.append(opencl_error(devices[i].name, exc))
             except BaseException as exc:

@@ -83,8 +83,17 @@ class ShadingMethod:
         one launch traces about ray_budget rays."""
         raise NotImplementedError
 
+    def pixel_groups(self, gbuf) -> tuple[np.ndarray, np.ndarray] | None:
+        """Called once the G-buffer (render.GBuffer) is traced, before `build`. None (the
+        default): the method shades pixel by pixel and enqueue's offset and count are pixels.
+        Otherwise (order, bounds): (n,) int64 pixel ids and (k + 1,) int64 boundaries, group g
+        being the pixels order[bounds[g]:bounds[g + 1]]; then enqueue's offset and count are
+        groups, and every group is shaded whole by one device."""
+        return None
+
     def enqueue(self, device: Device, inputs: ShadeInputs, offset: int, count: int) -> cl.Event:
-        """Shade pixels [offset, offset + count) into inputs.out, .rays and .clusters."""
+        """Shade pixels [offset, offset + count) (or those groups, see pixel_groups) into
+        inputs.out, .rays and .clusters."""
         raise NotImplementedError
 
     def finish(self, device: Device, n_pixels: int, owned: np.ndarray) -> dict:
@@ -120,6 +129,7 @@ def _registry() -> dict[str, MethodSpec]:
     from .lightcuts import DEFAULT_ERROR, Lightcuts
     from .wspd import DEFAULT_EPS, OctreeClusters
     from .wspd_lit import WspdLit
+    from .wspd_tiles import WspdTiles
     specs = [
         MethodSpec("brute", "every VPL with a shadow ray (the reference)", BruteForce,
                    map_label="VPLs per pixel"),
@@ -132,6 +142,9 @@ def _registry() -> dict[str, MethodSpec]:
         MethodSpec("wspd-lit", "lighting-aware clusters: a normal-separated light tree cut per "
                    "pixel by an error bound relative to the pixel's estimate", WspdLit,
                    "error", DEFAULT_ERROR),
+        MethodSpec("wspd-tiles", "pairs of pixel nodes (image tiles) and lit-tree nodes: one "
+                   "error-bounded decision and shared shadow rays for a whole pixel node",
+                   WspdTiles, "error", DEFAULT_ERROR, "light clusters per pixel"),
     ]
     return {s.name: s for s in specs}
 

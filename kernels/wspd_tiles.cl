@@ -1,0 +1,286 @@
+/* wspd-tiles: pairs (pixel node P, light node L) of two trees, the pixel tree of an image tile
+ * (wspd_cl/pixel_tree.py) and the lit tree (lit_tree.h); one decision serves every pixel of P,
+ * and the pixels of P share shadow rays.
+ *
+ * pix_nodes: 4 float4 per pixel node, tile by tile in depth-first preorder (the subtree of x is
+ * [x, skip), its children x + 1 and skip(x + 1)):
+ *   [0] box lo.xyz of the positions, w = as_float(skip)
+ *   [1] box hi.xyz, w = as_float(start)
+ *   [2] normal cone: unit axis, cosine of the widened half-angle (1: one pixel)
+ *   [3] largest albedo per channel, w = as_float(end)
+ * The node covers the pixels order[start .. end). tiles: int4 per tile (root node or -1, first
+ * slot, hit pixels, pixels): its hit pixels are order[first .. first + hits), the others follow.
+ *
+ * Per tile (one work-item), two dual traversals from (tile root, lit root), each with a
+ * threshold tau(P) per pixel node, the least over P's pixels of a per-pixel threshold:
+ *   1. the estimate: tau = COARSE_ERROR x U (U: the unoccluded sum of the lit tree's top cut,
+ *      no rays); its shadow-tested sum per pixel, at least ESTIMATE_FLOOR x U, is the pixel's
+ *      estimate L;
+ *   2. the image: tau = error x L.
+ * A pair is accepted when its bound (bounds.h pair_bound, times the luminance of P's largest
+ * albedo times L's intensity) is at most tau(P), dropped without a ray when it is 0, and
+ * otherwise split on the side with the larger box (the light side when P is one pixel); a pair
+ * whose light node is exact is always accepted. Every pixel of an accepted pair evaluates L's
+ * representative exactly (cosines, distance, its own albedo); with shared visibility the
+ * representative's shadow ray is traced from SAMPLES pixels spread over P: all visible, every
+ * pixel of P counts as visible; all occluded, none; else (or when no sample receives light)
+ * P's children are sampled in turn, down to per-pixel rays for nodes of at most SAMPLES
+ * pixels. Without shared visibility every pixel that receives light traces its own ray.
+ *
+ * The traversal's stack holds at most (pixel tree depth + lit tree depth + 1) pairs; the host
+ * sizes it from the two trees, so it cannot overflow. */
+#include "shading.h"
+#include "bounds.h"
+#include "lit_tree.h"
+
+#define COARSE_ERROR 0.1f     /* pass 1's threshold, relative to U */
+#define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
+#define SAMPLES 4             /* shadow rays that decide a pixel node's visibility */
+#define VSTACK 32             /* pixel nodes pending in one visibility decision (> tree depth) */
+
+#define PIX_LO(x) (pix_nodes[4 * (x)])
+#define PIX_HI(x) (pix_nodes[4 * (x) + 1])
+#define PIX_CONE(x) (pix_nodes[4 * (x) + 2])
+#define PIX_ALBEDO(x) (pix_nodes[4 * (x) + 3])
+#define PIX_SKIP(x) as_int(PIX_LO(x).w)
+#define PIX_START(x) as_int(PIX_HI(x).w)
+#define PIX_END(x) as_int(PIX_ALBEDO(x).w)
+
+/* One tile's traversal: its inputs, and where it writes. */
+typedef struct {
+    LitTree t;
+    __global const float4 *pix_nodes;
+    __global const int *order;
+    __global const float4 *g_pos, *g_normal, *g_albedo;
+    float dmin2, ray_eps;
+    __global const float4 *nodes, *tris;
+    __global const float *tau;    /* per pixel node: this pass's threshold */
+    int shared_visibility, final_pass;
+    __global float4 *out;         /* pass 2 adds radiance to xyz */
+    __global float *estimate;     /* pass 1 adds luminance */
+    __global uint *rays, *clusters;
+    __global int4 *record;        /* pass 2's pairs: (P, L, 1 accepted / 0 dropped, bound bits) */
+    int record_capacity;
+    uint n_pairs;
+} Tile;
+
+inline void add_light(Tile *c, int pixel, float3 l)
+{
+    if (c->final_pass)
+        c->out[pixel].xyz += l;
+    else
+        c->estimate[pixel] += luminance(l);
+}
+
+/* The representative's unoccluded contribution to the pixel in slot j, and its pixel id. */
+inline float3 rep_light(const Tile *c, int j, float3 xr, float3 nr, float3 power, int *pixel,
+                        ShadingPoint *s)
+{
+    *pixel = c->order[j];
+    *s = load_shading_point(c->g_pos, c->g_normal, c->g_albedo, *pixel);
+    return unoccluded_contribution(s, xr, nr, power, c->dmin2);
+}
+
+/* Shades the pixels of node p with the representative (xr, nr) carrying power. */
+inline void shade_pair(Tile *c, int p, float3 xr, float3 nr, float3 power)
+{
+    __global const float4 *pix_nodes = c->pix_nodes;
+    int pending[VSTACK];
+    int n = 0;
+    pending[n++] = p;
+    while (n) {
+        int q = pending[--n];
+        int a = PIX_START(q), b = PIX_END(q), m = b - a, pixel;
+        ShadingPoint s;
+        if (!c->shared_visibility || m <= SAMPLES) {
+            for (int j = a; j < b; ++j) {
+                float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
+                if (l.x + l.y + l.z <= 0.0f)
+                    continue;
+                ++c->rays[pixel];
+                if (visible(&s, xr, nr, c->ray_eps, c->nodes, c->tris))
+                    add_light(c, pixel, l);
+            }
+            continue;
+        }
+        int seen = 0, hidden = 0;
+        for (int k = 0; k < SAMPLES; ++k) {
+            float3 l = rep_light(c, a + k * (m - 1) / (SAMPLES - 1), xr, nr, power, &pixel, &s);
+            if (l.x + l.y + l.z <= 0.0f)
+                continue;
+            ++c->rays[pixel];
+            if (visible(&s, xr, nr, c->ray_eps, c->nodes, c->tris))
+                ++seen;
+            else
+                ++hidden;
+        }
+        if (seen && !hidden) {
+            for (int j = a; j < b; ++j) {
+                float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
+                if (l.x + l.y + l.z > 0.0f)
+                    add_light(c, pixel, l);
+            }
+        } else if (seen || !hidden) {                   /* mixed, or no sample receives light */
+            pending[n++] = q + 1;
+            pending[n++] = PIX_SKIP(q + 1);
+        }
+    }
+}
+
+inline void record_pair(Tile *c, int p, int l, int accepted, float bound)
+{
+    if (c->final_pass && c->n_pairs < (uint)c->record_capacity)
+        c->record[c->n_pairs] = (int4)(p, l, accepted, as_int(bound));
+    c->n_pairs += c->final_pass;
+}
+
+inline void accept_pair(Tile *c, int p, int l, float bound)
+{
+    __global const float4 *pix_nodes = c->pix_nodes;
+    float4 pw = LIT_POWER(c->t, l);
+    int rep = as_int(pw.w);
+    shade_pair(c, p, c->t.vpl_pos[rep].xyz, c->t.vpl_normal[rep].xyz, pw.xyz);
+    if (c->final_pass)
+        for (int j = PIX_START(p); j < PIX_END(p); ++j)
+            ++c->clusters[c->order[j]];
+    record_pair(c, p, l, 1, bound);
+}
+
+/* The bound of pair (p, l) in luminance (0: no pixel of p receives light from l; INFINITY: the
+ * boxes touch). */
+inline float tile_pair_bound(__global const float4 *pix_nodes, LitTree t, int p, int l,
+                             float dmin2)
+{
+    float4 plo = PIX_LO(p), phi = PIX_HI(p), llo = LIT_LO(t, l), lhi = LIT_HI(t, l);
+    float b = pair_bound(plo.xyz, phi.xyz, PIX_CONE(p), llo.xyz, lhi.xyz, LIT_CONE(t, l), dmin2);
+    return b > 0.0f ? luminance(PIX_ALBEDO(p).xyz * LIT_POWER(t, l).xyz) * b : 0.0f;
+}
+
+/* The dual traversal from (root, lit root); stack: room for the pairs pending. */
+inline void traverse(Tile *c, int root, __global int2 *stack)
+{
+    __global const float4 *pix_nodes = c->pix_nodes;
+    int n = 0;
+    stack[n++] = (int2)(root, 0);
+    while (n) {
+        int2 pair = stack[--n];
+        int p = pair.x, l = pair.y;
+        float4 llo = LIT_LO(c->t, l), lhi = LIT_HI(c->t, l);
+        if (as_int(lhi.w)) {                            /* exact: always accepted */
+            accept_pair(c, p, l, 0.0f);
+            continue;
+        }
+        float bound = tile_pair_bound(pix_nodes, c->t, p, l, c->dmin2);
+        if (bound <= 0.0f) {
+            record_pair(c, p, l, 0, 0.0f);
+            continue;
+        }
+        if (bound <= c->tau[p]) {
+            accept_pair(c, p, l, bound);
+            continue;
+        }
+        float4 plo = PIX_LO(p), phi = PIX_HI(p);
+        float3 ph = phi.xyz - plo.xyz, lh = lhi.xyz - llo.xyz;
+        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= dot(ph, ph)) {
+            stack[n++] = (int2)(p, as_int(LIT_LO(c->t, l + 1).w));
+            stack[n++] = (int2)(p, l + 1);
+        } else {
+            stack[n++] = (int2)(PIX_SKIP(p + 1), l);
+            stack[n++] = (int2)(p + 1, l);
+        }
+    }
+}
+
+/* tau[x] = scale x the least value[stride x pixel] over the pixels of each node of the tile's
+ * subtree [root, end). */
+inline void set_thresholds(__global const float4 *pix_nodes, __global const int *order,
+                           int root, int end, __global const float *value, int stride,
+                           float scale, __global float *tau)
+{
+    for (int x = root; x < end; ++x) {
+        float least = INFINITY;
+        for (int j = PIX_START(x); j < PIX_END(x); ++j)
+            least = fmin(least, value[stride * order[j]]);
+        tau[x] = scale * least;
+    }
+}
+
+/* One work-item per tile of [offset, offset + global size). Writes radiance, shadow rays per
+ * pixel (traced from it, both passes), clusters (the light nodes of pass 2's accepted pairs that
+ * cover it), estimate (the pixel's L, luminance); with record_capacity > 0, each tile's first
+ * pass-2 pairs and their number in pair_count. tau: one float per pixel node; stack:
+ * stack_size int2 per work-item. */
+__kernel void shade_wspd_tiles(int offset, int n_tiles,
+                               __global const float4 *g_pos, __global const float4 *g_normal,
+                               __global const float4 *g_albedo,
+                               __global const float4 *g_emission,
+                               __global const float4 *vpl_pos, __global const float4 *vpl_normal,
+                               __global const float4 *lit_nodes, __global const int *top,
+                               int top_size, __global const float4 *pix_nodes,
+                               __global const int4 *tiles, __global const int *order,
+                               float error, int shared_visibility, float dmin2, float ray_eps,
+                               __global const float4 *nodes, __global const float4 *tris,
+                               __global float4 *out, __global uint *rays,
+                               __global uint *clusters, __global float *estimate,
+                               __global float *tau, __global int2 *stack, int stack_size,
+                               __global int4 *record, __global uint *pair_count,
+                               int record_capacity)
+{
+    int tile = offset + get_global_id(0);
+    if (tile >= n_tiles)
+        return;
+    int4 info = tiles[tile];
+    LitTree t = {lit_nodes, vpl_pos, vpl_normal};
+    for (int j = info.y; j < info.y + info.w; ++j) {
+        int pixel = order[j];
+        ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, pixel);
+        float u = 0.0f;
+        for (int k = 0; s.hit && k < top_size; ++k) {
+            float4 pw = LIT_POWER(t, top[k]);
+            int rep = as_int(pw.w);
+            u += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
+                                                   pw.xyz, dmin2));
+        }
+        out[pixel] = (float4)(g_emission[pixel].xyz, u);     /* U rides in w until the end */
+        rays[pixel] = 0;
+        clusters[pixel] = 0;
+        estimate[pixel] = 0.0f;
+    }
+    uint n_pairs = 0;
+    if (info.x >= 0) {
+        int root = info.x, end = PIX_SKIP(root);
+        __global int2 *mine = stack + (size_t)get_global_id(0) * stack_size;
+        Tile c = {t, pix_nodes, order, g_pos, g_normal, g_albedo, dmin2, ray_eps, nodes, tris,
+                  tau, shared_visibility, 0, out, estimate, rays, clusters,
+                  record + (size_t)tile * record_capacity, record_capacity, 0};
+        set_thresholds(pix_nodes, order, root, end, (__global const float *)out + 3, 4,
+                       COARSE_ERROR, tau);
+        traverse(&c, root, mine);
+        for (int j = info.y; j < info.y + info.z; ++j) {
+            int pixel = order[j];
+            estimate[pixel] = fmax(estimate[pixel], ESTIMATE_FLOOR * out[pixel].w);
+        }
+        set_thresholds(pix_nodes, order, root, end, estimate, 1, error, tau);
+        c.final_pass = 1;
+        traverse(&c, root, mine);
+        n_pairs = c.n_pairs;
+    }
+    for (int j = info.y; j < info.y + info.w; ++j)
+        out[order[j]].w = 0.0f;
+    if (record_capacity > 0)
+        pair_count[tile] = n_pairs;
+}
+
+/* pair_bound (in luminance, as the traversal uses it) for (pixel node, light node) pairs, for
+ * the tests. */
+__kernel void tile_pair_bounds(__global const int2 *pairs, int n,
+                               __global const float4 *pix_nodes,
+                               __global const float4 *lit_nodes, float dmin2,
+                               __global float *out)
+{
+    int i = get_global_id(0);
+    if (i >= n)
+        return;
+    LitTree t = {lit_nodes, 0, 0};
+    out[i] = tile_pair_bound(pix_nodes, t, pairs[i].x, pairs[i].y, dmin2);
+}

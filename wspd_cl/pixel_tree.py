@@ -1,0 +1,139 @@
+"""The pixel tree of wspd-tiles: per image tile, a binary tree over the tile's shading points.
+
+The image is cut into square tiles (TILE x TILE pixels); a tile's pixels that see a surface are
+split first by normal bucket (the dominant axis of the normal, as lit_tree.normal_buckets), then
+k-d style at the median of the node box's longest axis, down to single pixels. So a node never
+mixes a wall and a floor, and a depth jump inside a tile (the box's longest axis then runs along
+the view) separates the near and far pixels at the first split below the buckets.
+
+Pixels are stored in `order`: tile by tile, each tile's hit pixels first (in leaf order), then
+its pixels that miss every surface. Nodes are stored tile by tile in depth-first preorder: the
+subtree of node x is [x, skip[x]), its left child is x + 1 and its right child skip[x + 1], and
+node x covers the pixels order[start[x]:end[x]].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .lit_tree import normal_buckets
+from .octree import cone_min_cosines, reduce_ranges
+
+TILE = 8                      # pixels along a tile's side
+
+
+@dataclass
+class PixelTree:
+    """k tiles, m nodes over n pixels.
+
+    order: (n,) int64 the pixel (row-major id) of each slot; tile_start: (k + 1,) int64, tile t
+           holds slots [tile_start[t], tile_start[t + 1]), its tile_hits[t] hit pixels first
+    tile_hits: (k,) int64; tile_root: (k,) int64 the root node of the tile (-1: no hit pixel)
+    start, end: (m,) int64 the slots of each node; skip: (m,) int64 the node after x's subtree;
+           depth: (m,) int64 (0 at a tile's root)
+    lo, hi: (m, 3) float64 box of the positions; albedo: (m, 3) float64 largest albedo per
+           channel; cone_axis: (m, 3) unit mean normal; cone_angle: (m,) half-angle (radians)
+           about it of the normals
+    """
+    order: np.ndarray
+    tile_start: np.ndarray
+    tile_hits: np.ndarray
+    tile_root: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    skip: np.ndarray
+    depth: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    albedo: np.ndarray
+    cone_axis: np.ndarray
+    cone_angle: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    @property
+    def n_tiles(self) -> int:
+        return len(self.tile_hits)
+
+    @property
+    def is_leaf(self) -> np.ndarray:
+        return self.end - self.start == 1
+
+
+def build_pixel_tree(pos: np.ndarray, normal: np.ndarray, albedo: np.ndarray, width: int,
+                     height: int, tile: int = TILE) -> PixelTree:
+    """PixelTree over a G-buffer: (n, 4) float32 position (w = 1 on a hit), normal and albedo per
+    pixel, row-major, n = width x height."""
+    n = width * height
+    if len(pos) != n or tile < 1:
+        raise ValueError(f"a G-buffer of {width}x{height} pixels and tile >= 1 expected")
+    p = np.asarray(pos[:, :3], np.float64)
+    nrm = np.asarray(normal[:, :3], np.float64)
+    hit = pos[:, 3] > 0.5
+    ids = np.arange(n)
+    tiles_x = -(-width // tile)
+    tile_of = (ids // width // tile) * tiles_x + (ids % width) // tile
+    k = tiles_x * -(-height // tile)
+    # sorted by (tile, bucket), misses last in their tile (bucket 7): the key stays sorted
+    key = tile_of * 8 + np.where(hit, normal_buckets(nrm), 7)
+    order = np.argsort(key, kind="stable")
+    key_sorted = key[order]
+    tile_start = np.searchsorted(key_sorted, np.arange(k + 1) * 8)
+    tile_hits = np.bincount(tile_of[hit], minlength=k)
+
+    # the nodes level by level: (a, b) slot ranges, their preorder index and depth
+    has = tile_hits > 0
+    sizes = np.where(has, 2 * tile_hits - 1, 0)
+    tile_root = np.where(has, np.cumsum(sizes) - sizes, -1)
+    a, b = tile_start[:-1][has], (tile_start[:-1] + tile_hits)[has]
+    pre = tile_root[has]
+    levels = []
+    depth = 0
+    while len(a):
+        levels.append((a, b, pre, np.full(len(a), depth)))
+        inner = b - a >= 2
+        a, b, pre = a[inner], b[inner], pre[inner]
+        split = np.searchsorted(key_sorted, key_sorted[a], side="right")
+        one_bucket = split >= b
+        if one_bucket.any():
+            _sort_by_longest_axis(order, p, a[one_bucket], b[one_bucket])
+            split[one_bucket] = (a[one_bucket] + b[one_bucket]) // 2
+        pre = np.r_[pre + 1, pre + 2 * (split - a)]      # the left child has 2 m_left - 1 nodes
+        a, b = np.r_[a, split], np.r_[split, b]
+        depth += 1
+    start, end, pre_idx, dep = (np.concatenate(c) for c in zip(*levels))
+    at = np.argsort(pre_idx)
+    start, end, dep = start[at], end[at], dep[at]
+    skip = np.arange(len(start)) + 2 * (end - start) - 1
+
+    sp, sn = p[order], nrm[order]
+    lo = reduce_ranges(np.minimum, sp, start, end, dep)
+    hi = reduce_ranges(np.maximum, sp, start, end, dep)
+    alb = reduce_ranges(np.maximum, np.asarray(albedo[:, :3], np.float64)[order], start, end, dep)
+    nsum = np.vstack([np.zeros((1, 3)), np.cumsum(sn, axis=0)])
+    axis = nsum[end] - nsum[start]
+    norm = np.linalg.norm(axis, axis=1, keepdims=True)
+    axis = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-300), 0.0)
+    cos_min = cone_min_cosines(sn, axis, start, end, dep)
+    angle = np.where(cos_min <= -1.0, np.pi, np.arccos(cos_min))
+    leaf = end - start == 1
+    axis[leaf], angle[leaf] = sn[start[leaf]], 0.0
+    return PixelTree(order=order, tile_start=tile_start, tile_hits=tile_hits,
+                     tile_root=tile_root, start=start, end=end, skip=skip, depth=dep, lo=lo,
+                     hi=hi, albedo=alb, cone_axis=axis, cone_angle=angle)
+
+
+def _sort_by_longest_axis(order: np.ndarray, p: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Sorts each slot range [a, b) of order (in place) by the pixels' coordinate along the
+    longest axis of the range's box."""
+    lengths = b - a
+    node = np.repeat(np.arange(len(a)), lengths)
+    slots = np.repeat(a - np.r_[0, np.cumsum(lengths)[:-1]], lengths) + np.arange(lengths.sum())
+    pts = p[order[slots]]
+    idx = np.r_[0, np.cumsum(lengths)[:-1]]
+    extent = np.maximum.reduceat(pts, idx, axis=0) - np.minimum.reduceat(pts, idx, axis=0)
+    coord = pts[np.arange(len(slots)), np.argmax(extent, axis=1)[node]]
+    arranged = np.lexsort((coord, node))
+    order[slots] = order[slots[arranged]]

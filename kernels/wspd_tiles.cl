@@ -8,7 +8,8 @@
  *   [1] box hi.xyz, w = as_float(start)
  *   [2] normal cone: unit axis, cosine of the widened half-angle (1: one pixel)
  *   [3] largest albedo per channel, w = as_float(end)
- * The node covers the pixels order[start .. end). tiles: int4 per tile (root node or -1, first
+ * The node covers the pixels order[start .. end); pix_corners: 8 ints per node, the slots of its
+ * pixels of least and greatest x, y, x + y and x - y in the image (a rectangle's corners). tiles: int4 per tile (root node or -1, first
  * slot, hit pixels, pixels): its hit pixels are order[first .. first + hits), the others follow.
  *
  * Per tile (one work-item), two dual traversals from (tile root, lit root), each with a
@@ -22,10 +23,12 @@
  * otherwise split on the side with the larger box (the light side when P is one pixel); a pair
  * whose light node is exact is always accepted. Every pixel of an accepted pair evaluates L's
  * representative exactly (cosines, distance, its own albedo); with shared visibility the
- * representative's shadow ray is traced from SAMPLES pixels spread over P: all visible, every
- * pixel of P counts as visible; all occluded, none; else (or when no sample receives light)
- * P's children are sampled in turn, down to per-pixel rays for nodes of at most SAMPLES
- * pixels. Without shared visibility every pixel that receives light traces its own ray.
+ * representative's shadow ray is traced from P's extreme pixels (a straight shadow edge across
+ * P separates two vertices of their convex hull, and these are its vertices extreme in 8
+ * directions): all visible, every pixel of P counts as visible; all
+ * occluded, none; else (or when no corner receives light) P's children are sampled in turn,
+ * down to per-pixel rays for nodes of two pixels. A ray is traced once per pixel and accepted
+ * pair. Without shared visibility every pixel that receives light traces its own ray.
  *
  * The traversal's stack holds at most (pixel tree depth + lit tree depth + 1) pairs; the host
  * sizes it from the two trees, so it cannot overflow. */
@@ -35,7 +38,7 @@
 
 #define COARSE_ERROR 0.1f     /* pass 1's threshold, relative to U */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
-#define SAMPLES 4             /* shadow rays that decide a pixel node's visibility */
+#define TILE_PIXELS 256       /* pixels of the largest tile (16 x 16) */
 #define VSTACK 32             /* pixel nodes pending in one visibility decision (> tree depth) */
 
 #define PIX_LO(x) (pix_nodes[4 * (x)])
@@ -50,7 +53,9 @@
 typedef struct {
     LitTree t;
     __global const float4 *pix_nodes;
+    __global const int *corners;  /* 8 slots per pixel node */
     __global const int *order;
+    int first;                    /* the tile's first slot */
     __global const float4 *g_pos, *g_normal, *g_albedo;
     float dmin2, ray_eps;
     __global const float4 *nodes, *tris;
@@ -81,10 +86,26 @@ inline float3 rep_light(const Tile *c, int j, float3 xr, float3 nr, float3 power
     return unoccluded_contribution(s, xr, nr, power, c->dmin2);
 }
 
+/* The visibility of the representative (xr, nr) from the pixel in slot j, traced once per
+ * accepted pair (known: per slot of the tile, 0 unknown, 1 visible, 2 occluded). */
+inline int slot_visible(Tile *c, uchar *known, int j, int pixel, const ShadingPoint *s,
+                        float3 xr, float3 nr)
+{
+    uchar *k = known + (j - c->first);
+    if (!*k) {
+        ++c->rays[pixel];
+        *k = visible(s, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
+    }
+    return *k == 1;
+}
+
 /* Shades the pixels of node p with the representative (xr, nr) carrying power. */
 inline void shade_pair(Tile *c, int p, float3 xr, float3 nr, float3 power)
 {
     __global const float4 *pix_nodes = c->pix_nodes;
+    uchar known[TILE_PIXELS];
+    for (int j = PIX_START(p); j < PIX_END(p); ++j)
+        known[j - c->first] = 0;
     int pending[VSTACK];
     int n = 0;
     pending[n++] = p;
@@ -92,24 +113,21 @@ inline void shade_pair(Tile *c, int p, float3 xr, float3 nr, float3 power)
         int q = pending[--n];
         int a = PIX_START(q), b = PIX_END(q), m = b - a, pixel;
         ShadingPoint s;
-        if (!c->shared_visibility || m <= SAMPLES) {
+        if (!c->shared_visibility || m <= 2) {
             for (int j = a; j < b; ++j) {
                 float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
-                if (l.x + l.y + l.z <= 0.0f)
-                    continue;
-                ++c->rays[pixel];
-                if (visible(&s, xr, nr, c->ray_eps, c->nodes, c->tris))
+                if (l.x + l.y + l.z > 0.0f && slot_visible(c, known, j, pixel, &s, xr, nr))
                     add_light(c, pixel, l);
             }
             continue;
         }
         int seen = 0, hidden = 0;
-        for (int k = 0; k < SAMPLES; ++k) {
-            float3 l = rep_light(c, a + k * (m - 1) / (SAMPLES - 1), xr, nr, power, &pixel, &s);
+        for (int k = 0; k < 8; ++k) {
+            int j = c->corners[8 * q + k];
+            float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
             if (l.x + l.y + l.z <= 0.0f)
                 continue;
-            ++c->rays[pixel];
-            if (visible(&s, xr, nr, c->ray_eps, c->nodes, c->tris))
+            if (slot_visible(c, known, j, pixel, &s, xr, nr))
                 ++seen;
             else
                 ++hidden;
@@ -217,6 +235,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles,
                                __global const float4 *vpl_pos, __global const float4 *vpl_normal,
                                __global const float4 *lit_nodes, __global const int *top,
                                int top_size, __global const float4 *pix_nodes,
+                               __global const int *pix_corners,
                                __global const int4 *tiles, __global const int *order,
                                float error, int shared_visibility, float dmin2, float ray_eps,
                                __global const float4 *nodes, __global const float4 *tris,
@@ -250,7 +269,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles,
     if (info.x >= 0) {
         int root = info.x, end = PIX_SKIP(root);
         __global int2 *mine = stack + (size_t)get_global_id(0) * stack_size;
-        Tile c = {t, pix_nodes, order, g_pos, g_normal, g_albedo, dmin2, ray_eps, nodes, tris,
+        Tile c = {t, pix_nodes, pix_corners, order, info.y, g_pos, g_normal, g_albedo, dmin2, ray_eps, nodes, tris,
                   tau, shared_visibility, 0, out, estimate, rays, clusters,
                   record + (size_t)tile * record_capacity, record_capacity, 0};
         set_thresholds(pix_nodes, order, root, end, (__global const float *)out + 3, 4,

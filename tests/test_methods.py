@@ -17,7 +17,8 @@ from wspd_cl.vpl import generate_vpls
 # the largest relative RMSE against brute force allowed at each method's defaults on the occluder
 # scene (600 VPLs); measured on PoCL and Intel: 0 (brute), 0.0014 (lightcuts), 0.023 (wspd),
 # 0.023 (octree-cut)
-DEFAULT_RMSE = {"brute": 0.0, "lightcuts": 0.005, "wspd": 0.05, "octree-cut": 0.05, "wspd-lit": 0.005}
+DEFAULT_RMSE = {"brute": 0.0, "lightcuts": 0.005, "wspd": 0.05, "octree-cut": 0.05, "wspd-lit": 0.005,
+                "wspd-tiles": 0.005}
 
 
 def test_registry_names_every_method_once():

@@ -35,6 +35,10 @@ class PixelTree:
     lo, hi: (m, 3) float64 box of the positions; albedo: (m, 3) float64 largest albedo per
            channel; cone_axis: (m, 3) unit mean normal; cone_angle: (m,) half-angle (radians)
            about it of the normals
+    corners: (m, 8) int64 the slots of the node's pixels of least and greatest x, y, x + y and
+           x - y (image coordinates): for a rectangle of pixels its four corners; a straight
+           line across the node separates two vertices of the pixels' convex hull, and these are
+           the hull's vertices extreme in 8 directions
     """
     order: np.ndarray
     tile_start: np.ndarray
@@ -49,6 +53,7 @@ class PixelTree:
     albedo: np.ndarray
     cone_axis: np.ndarray
     cone_angle: np.ndarray
+    corners: np.ndarray
 
     def __len__(self) -> int:
         return len(self.start)
@@ -120,9 +125,16 @@ def build_pixel_tree(pos: np.ndarray, normal: np.ndarray, albedo: np.ndarray, wi
     angle = np.where(cos_min <= -1.0, np.pi, np.arccos(cos_min))
     leaf = end - start == 1
     axis[leaf], angle[leaf] = sn[start[leaf]], 0.0
+    # the extreme pixels along the image diagonals: (value, slot) as one key, least value first
+    x, y = order % width, order // width
+    slot = np.arange(n)
+    values = (x, width - x, y, height - y, x + y, width + height - x - y, x - y + height,
+              width - x + y)
+    corners = np.stack([reduce_ranges(np.minimum, v * n + slot, start, end, dep) % n
+                        for v in values], axis=1)
     return PixelTree(order=order, tile_start=tile_start, tile_hits=tile_hits,
                      tile_root=tile_root, start=start, end=end, skip=skip, depth=dep, lo=lo,
-                     hi=hi, albedo=alb, cone_axis=axis, cone_angle=angle)
+                     hi=hi, albedo=alb, cone_axis=axis, cone_angle=angle, corners=corners)
 
 
 def _sort_by_longest_axis(order: np.ndarray, p: np.ndarray, a: np.ndarray, b: np.ndarray):

@@ -22,14 +22,16 @@ VSTACK = 32               # kernels/wspd_tiles.cl: pixel nodes pending in a visi
 def pixel_tree_arrays(tree: PixelTree) -> dict[str, np.ndarray]:
     """The kernel's arrays: pix_nodes (m, 4, 4) float32 per node (lo, skip bits), (hi, start
     bits), (cone axis, arrays.cone_cosines of the half-angle; 1 for one pixel), (largest albedo,
-    end bits); tiles (k, 4) int32 (root, first slot, hit pixels, pixels); order (n,) int32."""
+    end bits); pix_corners (m, 8) int32 the extreme slots; tiles (k, 4) int32 (root, first slot,
+    hit pixels, pixels); order (n,) int32."""
     leaf = tree.is_leaf
     nodes = np.stack([float4(tree.lo, int_bits(tree.skip)), float4(tree.hi, int_bits(tree.start)),
                       float4(tree.cone_axis, cone_cosines(tree.cone_angle, leaf)),
                       float4(tree.albedo, int_bits(tree.end))], axis=1)
     tiles = np.stack([tree.tile_root, tree.tile_start[:-1], tree.tile_hits,
                       np.diff(tree.tile_start)], axis=1).astype(np.int32)
-    return {"pix_nodes": nodes, "tiles": tiles, "order": tree.order.astype(np.int32)}
+    return {"pix_nodes": nodes, "pix_corners": tree.corners.astype(np.int32), "tiles": tiles,
+            "order": tree.order.astype(np.int32)}
 
 
 class WspdTiles(ShadingMethod):

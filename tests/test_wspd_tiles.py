@@ -1,0 +1,231 @@
+"""wspd-tiles: the pixel tree's invariants, the pair bound as a bound for every pixel of a node,
+final pairs that partition the VPLs for every pixel, limits (error 0 is brute force), shared
+visibility on a shadow edge, and several devices sharing the tiles."""
+import numpy as np
+import pytest
+
+from scenes_util import make_scene, open_floor_with_vpls, quad
+from test_wspd_lit import _render, arrays64, scene_vpls
+from wspd_cl.arrays import CONE_MARGIN, LUMINANCE
+from wspd_cl.device_scene import DeviceScene
+from wspd_cl.lit_tree import normal_buckets
+from wspd_cl.methods import make_method
+from wspd_cl.methods.wspd_lit import lit_tree_arrays
+from wspd_cl.methods.wspd_tiles import WspdTiles, pixel_tree_arrays
+from wspd_cl.pixel_tree import build_pixel_tree
+from wspd_cl.render import primary_gbuffer
+from wspd_cl.scene import Camera
+from wspd_cl.vpl import VPLs
+
+
+def gbuffer(dev, scene, bvh, res):
+    return primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, *res)
+
+
+@pytest.mark.parametrize("tile", [1, 5, 8, 16])
+def test_pixel_tree_invariants(dev, tile):
+    scene, bvh, _ = scene_vpls(dev, "cornell_box", 10)
+    w, h = 37, 29                                  # tiles cut by the image's edges
+    g = gbuffer(dev, scene, bvh, (w, h))
+    t = build_pixel_tree(g.pos, g.normal, g.albedo, w, h, tile)
+    n = w * h
+    assert np.array_equal(np.sort(t.order), np.arange(n))
+    tiles_x = -(-w // tile)
+    for k in range(t.n_tiles):                     # a tile's pixels: hits first, then misses
+        px = t.order[t.tile_start[k]:t.tile_start[k + 1]]
+        assert ((px // w // tile) * tiles_x + (px % w) // tile == k).all()
+        hits = g.hit[px]
+        assert hits.sum() == t.tile_hits[k] and hits[:t.tile_hits[k]].all()
+        if t.tile_hits[k]:
+            r = t.tile_root[k]
+            assert t.start[r] == t.tile_start[k] and t.end[r] == t.tile_start[k] + t.tile_hits[k]
+            assert t.skip[r] == r + 2 * t.tile_hits[k] - 1
+    leaf = t.is_leaf
+    assert leaf.sum() == g.hit.sum() and (t.skip[leaf] == np.flatnonzero(leaf) + 1).all()
+    x = np.flatnonzero(~leaf)
+    left, right = x + 1, t.skip[x + 1]
+    assert (t.start[left] == t.start[x]).all() and (t.end[left] == t.start[right]).all()
+    assert (t.end[right] == t.end[x]).all() and (t.skip[right] == t.skip[x]).all()
+    p, nrm, alb = (a[t.order, :3].astype(np.float64) for a in (g.pos, g.normal, g.albedo))
+    bucket = normal_buckets(nrm)
+    for k in range(len(t)):
+        s, e = t.start[k], t.end[k]
+        np.testing.assert_array_equal(t.lo[k], p[s:e].min(0))
+        np.testing.assert_array_equal(t.hi[k], p[s:e].max(0))
+        np.testing.assert_array_equal(t.albedo[k], alb[s:e].max(0))
+        unit = nrm[s:e] / np.linalg.norm(nrm[s:e], axis=1, keepdims=True)
+        cos = np.clip(unit @ t.cone_axis[k], -1, 1)
+        assert (np.arccos(cos) <= t.cone_angle[k] + CONE_MARGIN / 4).all(), k
+        if k in x and len(np.unique(bucket[s:e])) > 1:       # buckets split first
+            assert bucket[t.start[k + 1]:t.end[k + 1]].max() < bucket[t.start[t.skip[k + 1]]]
+
+
+def exact_unoccluded(q, n, albedo, vpl_pos, vpl_nrm, vpl_int, dmin2):
+    """(k,) luminance of the unoccluded sum of the given VPLs at k receivers (numpy, float64)."""
+    w = vpl_pos[None, :, :] - q[:, None, :]
+    d2 = (w ** 2).sum(-1)
+    d = np.sqrt(d2)
+    cos_p = np.maximum((w * n[:, None, :]).sum(-1) / d, 0)
+    cos_x = np.maximum(-(w * vpl_nrm[None]).sum(-1) / d, 0)
+    g = cos_p * cos_x / np.maximum(d2, dmin2) / np.pi
+    return (albedo * (g @ vpl_int)) @ LUMINANCE
+
+
+def lit_and_pixel_trees(dev, kind):
+    """(scene, bvh, vpls, G-buffer, method built on them) for the bound and partition tests."""
+    if kind == "open floor":
+        scene, vpls = open_floor_with_vpls(2000)
+        from wspd_cl.bvh import build_bvh
+        bvh = build_bvh(scene.triangles)
+    else:
+        scene, bvh, vpls = scene_vpls(dev, kind, 3000)
+    return scene, bvh, vpls
+
+
+@pytest.mark.parametrize("kind", ["cornell_box", "lamp_city", "open floor"])
+def test_pair_bound_holds_for_every_pixel_of_the_node(dev, kind):
+    scene, bvh, vpls = lit_and_pixel_trees(dev, kind)
+    res = (24, 24)
+    g = gbuffer(dev, scene, bvh, res)
+    method = WspdTiles()
+    method.pixel_groups(g)
+    method.build(dev, vpls)
+    pt, lt = method.pixel_tree, method.tree
+    rng = np.random.default_rng(3)
+    k = 3000
+    pairs = np.c_[rng.integers(0, len(pt), k), rng.integers(0, len(lt), k)].astype(np.int32)
+    dmin2 = (0.01 * float(np.linalg.norm(scene.bounds[1] - scene.bounds[0]))) ** 2
+    out = np.empty(k, np.float32)
+    kernel = dev.programs.kernel("wspd_tiles.cl", "tile_pair_bounds")
+    pix = dev.to_device(pixel_tree_arrays(pt)["pix_nodes"])
+    lit = dev.to_device(lit_tree_arrays(lt)["lit_nodes"])
+    buf = dev.empty(4 * k)
+    kernel(dev.queue, (k,), pairs=dev.to_device(pairs), n=k, pix_nodes=pix, lit_nodes=lit,
+           dmin2=dmin2, out=buf).wait()
+    out = dev.from_device(buf, np.float32, k).astype(np.float64)
+    pos, nrm, inten = arrays64(vpls)
+    sp, sn, si = (a[lt.vpl_order] for a in (pos, nrm, inten))
+    q, qn, qa = (a[pt.order, :3].astype(np.float64) for a in (g.pos, g.normal, g.albedo))
+    zero = finite = 0
+    for (p, x), bound in zip(pairs, out):
+        s, e = pt.start[p], pt.end[p]
+        exact = exact_unoccluded(q[s:e], qn[s:e], qa[s:e], sp[lt.start[x]:lt.end[x]],
+                                 sn[lt.start[x]:lt.end[x]], si[lt.start[x]:lt.end[x]], dmin2)
+        assert (exact <= bound * (1 + 1e-4) + 1e-30).all(), (p, x, exact.max(), bound)
+        zero += bound == 0
+        finite += np.isfinite(bound)
+    assert zero > 0.05 * k and finite > 0.5 * k        # both kinds of decision are exercised
+
+
+@pytest.mark.parametrize("kind", ["cornell_box", "open floor"])
+def test_final_pairs_partition_the_vpls_for_every_pixel(dev, kind):
+    scene, bvh, vpls = lit_and_pixel_trees(dev, kind)
+    res = (24, 24)
+    method = WspdTiles(error=0.02, record_pairs=20000)
+    r = _render(dev, scene, bvh, vpls, method, res)
+    pt, lt, d = method.pixel_tree, method.tree, r.diagnostics
+    assert (d["pair_count"] <= 20000).all() and d["pair_count"].sum() > 0
+    estimate = d["estimate"].astype(np.float64)
+    g = gbuffer(dev, scene, bvh, res)
+    pos, nrm, inten = arrays64(vpls)
+    sp, sn, si = (a[lt.vpl_order] for a in (pos, nrm, inten))
+    q, qn, qa = (a[:, :3].astype(np.float64) for a in (g.pos, g.normal, g.albedo))
+    dmin2 = (0.01 * float(np.linalg.norm(scene.bounds[1] - scene.bounds[0]))) ** 2
+    covered = {i: [] for i in np.flatnonzero(g.hit)}
+    received = np.zeros(len(q), np.int64)
+    for tile in range(pt.n_tiles):
+        for p, x, accepted, bits in d["pairs"][tile][:d["pair_count"][tile]]:
+            px = pt.order[pt.start[p]:pt.end[p]]
+            for i in px:
+                covered[i].append(x)
+            received[px] += accepted
+            if accepted and not lt.exact[x]:          # the bound holds, and is within tau(P)
+                bound = np.float32(np.int32(bits).view(np.float32))
+                exact = exact_unoccluded(q[px], qn[px], qa[px], sp[lt.start[x]:lt.end[x]],
+                                         sn[lt.start[x]:lt.end[x]], si[lt.start[x]:lt.end[x]],
+                                         dmin2)
+                assert (exact <= bound * (1 + 1e-4)).all()
+                assert bound <= 0.02 * estimate[px].min() * (1 + 1e-5)
+            elif not accepted:                        # dropped: no pixel can receive its light
+                assert bits == 0
+    for i, nodes in covered.items():
+        nodes = np.array(nodes)
+        s, e = np.sort(lt.start[nodes]), np.sort(lt.end[nodes])
+        assert s[0] == 0 and e[-1] == len(vpls) and (s[1:] == e[:-1]).all(), i
+    assert np.array_equal(received, r.clusters.ravel())
+
+
+@pytest.mark.parametrize("tile", [4, 8, 16])
+def test_zero_error_without_shared_visibility_is_brute_force(dev, tile):
+    scene, bvh, vpls = scene_vpls(dev, "cornell_box", 500)
+    ref = _render(dev, scene, bvh, vpls, make_method("brute"))
+    r = _render(dev, scene, bvh, vpls, make_method("wspd-tiles", error=0.0, tile=tile,
+                                                   shared_visibility=False))
+    np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
+    assert (r.clusters <= ref.clusters).all()          # every VPL at most once (exact nodes)
+    assert (r.rays >= ref.rays).all()                 # each that can light it traced (+ pass 1)
+
+
+def half_shadowed_floor(n_vpls=12, seed=1):
+    """A floor seen from above, lit by VPLs high over it, with an opaque panel between that
+    casts shadow edges across the image (slanted against the tiles): (scene, VPLs)."""
+    rng = np.random.default_rng(seed)
+    floor = quad([0, 0, 0], [1, 0, 0], [0, 0, 1], flip=True)               # normal +y
+    panel = quad([0.4, 0.6, 0.0], [0.4, 0.0, 0.0], [0.3, 0.0, 1.2])       # slanted edges
+    lamp = quad([0, -1, 0], [0.01, 0, 0], [0, 0, 0.01])                   # below, unseen
+    scene = make_scene([(floor, (0.7, 0.7, 0.7), (0, 0, 0)), (panel, (0.5, 0.5, 0.5), (0, 0, 0)),
+                        (lamp, (0, 0, 0), (1, 1, 1))],
+                       Camera((0, 2.2, 0.01), (0, 0, 0), fov=40.0), resolution=(48, 48))
+    pos = np.c_[rng.uniform(-0.2, 0.6, n_vpls), rng.uniform(1.2, 1.6, n_vpls),
+                rng.uniform(-0.8, 0.8, n_vpls)]
+    nrm = np.tile([0.0, -1.0, 0.0], (n_vpls, 1))
+    return scene, VPLs.from_arrays(pos, np.full((n_vpls, 3), 0.2), nrm)
+
+
+def test_shared_visibility_traces_per_pixel_rays_on_shadow_edges(dev):
+    """Every light is a leaf (exact), so the only approximation left is the shared visibility:
+    on the half-shadowed floor it must reproduce every pixel, the edges included, and trace fewer
+    rays than one per pixel and light."""
+    from wspd_cl.bvh import build_bvh
+    scene, vpls = half_shadowed_floor()
+    bvh = build_bvh(scene.triangles)
+    res = (48, 48)
+    ref = _render(dev, scene, bvh, vpls, make_method("brute"), res)
+    lum_ref = (ref.image @ LUMINANCE).ravel()
+    for tile in (8, 16):
+        r = _render(dev, scene, bvh, vpls, make_method("wspd-tiles", tile=tile), res)
+        lum = (r.image @ LUMINANCE).ravel()
+        g = gbuffer(dev, scene, bvh, res)
+        edge = np.zeros(res, bool)                    # pixels next to a change of shadow
+        lit = ref.image @ LUMINANCE
+        jump = np.abs(np.diff(lit, axis=0)) > 0.05 * lit.max()
+        edge[1:] |= jump
+        edge[:-1] |= jump
+        jump = np.abs(np.diff(lit, axis=1)) > 0.05 * lit.max()
+        edge[:, 1:] |= jump
+        edge[:, :-1] |= jump
+        assert 50 < edge.sum() < 0.5 * edge.size            # edges cross the tiles
+        err = np.abs(lum - lum_ref)
+        assert (err <= 1e-4 * lum_ref + 1e-6 * lum_ref.max()).all(), (tile, err.max())
+        assert r.stats["shadow_rays"] < 0.75 * ref.stats["shadow_rays"]
+        assert g.hit.all()
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_several_devices_share_the_tiles(dev, shared):
+    scene, bvh, vpls = scene_vpls(dev, "cornell_box", 800)
+    method = make_method("wspd-tiles", shared_visibility=shared)
+    one = _render(dev, scene, bvh, vpls, method, (40, 24))
+    from wspd_cl.device import Device
+    other = Device(dev.context)
+    both = render_on(scene, bvh, vpls, [dev, other], make_method("wspd-tiles",
+                                                                 shared_visibility=shared))
+    assert sum(d["batches"] for d in both.stats["devices"]) > 4     # tiles in many batches
+    np.testing.assert_array_equal(both.image, one.image)
+    np.testing.assert_array_equal(both.rays, one.rays)
+
+
+def render_on(scene, bvh, vpls, devices, method):
+    from wspd_cl.render import render
+    return render(scene, devices, method, resolution=(40, 24), vpl_count=len(vpls),
+                  max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh, ray_budget=1 << 14)

@@ -38,6 +38,9 @@
 
 #define COARSE_ERROR 0.1f     /* pass 1's threshold, relative to U */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
+#ifndef SPREAD_W
+#define SPREAD_W 1.0f
+#endif
 #define TILE_PIXELS 256       /* pixels of the largest tile (16 x 16) */
 #define VSTACK 32             /* pixel nodes pending in one visibility decision (> tree depth) */
 
@@ -199,7 +202,10 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
         }
         float4 plo = PIX_LO(p), phi = PIX_HI(p);
         float3 ph = phi.xyz - plo.xyz, lh = lhi.xyz - llo.xyz;
-        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= dot(ph, ph)) {
+        float3 gap = 0.5f * (llo.xyz + lhi.xyz - plo.xyz - phi.xyz);
+        float cos_p = PIX_CONE(p).w;
+        float spread = 4.0f * dot(gap, gap) * (1.0f - cos_p * cos_p);
+        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= dot(ph, ph) + SPREAD_W * spread) {
             stack[n++] = (int2)(p, as_int(LIT_LO(c->t, l + 1).w));
             stack[n++] = (int2)(p, l + 1);
         } else {

@@ -48,7 +48,7 @@ def add_bench_parser(sub) -> None:
                        "-> docs/results.md", description="Per scene: one VPL set for every method, "
                        "a brute-force reference (cached on disk), each method's knob swept from "
                        "almost brute force to very coarse (eps of wspd / octree-cut, error of "
-                       "lightcuts / wspd-lit), then the cost against the number of VPLs at the "
+                       "lightcuts / wspd-lit / wspd-tiles), then the cost against the number of VPLs at the "
                        "defaults and the shadow-ray peer (Embree, when installed). Writes the "
                        "results page with charts, and every run as CSV and JSON in the folder "
                        "beside it. Full run: about 26 minutes on 2 cores with the references "
@@ -82,7 +82,7 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--eps", type=positive_float, nargs="+", metavar="E",
                    help="eps values of wspd and octree-cut (default: 0.2 0.35 0.5 1 2 4)")
     p.add_argument("--error", type=nonneg_float, nargs="+", metavar="X",
-                   help="error values of lightcuts and wspd-lit (default: 0.002 0.005 0.01 0.02 0.05 0.1 "
+                   help="error values of lightcuts, wspd-lit and wspd-tiles (default: 0.002 0.005 0.01 0.02 0.05 0.1 "
                    "0.2)")
     p.add_argument("--max-cut", type=positive_int, metavar="K",
                    help=f"lightcuts max cut (default: {DEFAULT_MAX_CUT})")

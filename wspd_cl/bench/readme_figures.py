@@ -25,7 +25,7 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
     the largest VPL count of the knob sweep, every method at its default (render seconds of the
     shading phase, speed-up over brute force, rays per pixel, relative RMSE, p99 per-pixel
     error, shadow-ray share), then the verdicts of WSPD against Lightcuts and its ablation, and of
-    wspd-lit against Lightcuts, at equal error; page: the results page the block links to."""
+    wspd-lit and wspd-tiles against Lightcuts, at equal error; page: the results page the block links to."""
     meta, recs = runs["meta"], [r for r in runs["records"] if r["sweep"] == "knob"]
     if not recs:
         return "\n(Not measured yet: run `wspd-cl bench`.)\n"
@@ -53,7 +53,9 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
                                    ("octree-cut", "wspd", "WSPD against its octree-cut ablation",
                                     None),
                                    ("lightcuts", "wspd-lit", "The lighting-aware wspd-lit against "
-                                    "Lightcuts (its aim: ≥ 1.5x)", 1.5)):
+                                    "Lightcuts (its aim: ≥ 1.5x)", 1.5),
+                                   ("lightcuts", "wspd-tiles", "wspd-tiles (pixel × light pairs, "
+                                    "shared visibility) against Lightcuts (its aim: ≥ 4x)", 4.0)):
         verdicts = [line for metric, label in (("rel_rmse", "relative RMSE"),
                                                ("rel_err_p99", "p99 per-pixel error"))
                     for line in verdict_lines(recs, a, b, metric, label, target)]

@@ -159,8 +159,8 @@ def verdict_lines(recs, a: str, b: str, metric: str, label: str,
 
 
 def _answers(result: BenchResult) -> list[str]:
-    """The questions section: WSPD against Lightcuts and its ablation, wspd-lit against
-    Lightcuts, and the growth exponents."""
+    """The questions section: WSPD against Lightcuts and its ablation, wspd-lit and wspd-tiles
+    against Lightcuts, wspd-tiles against wspd-lit, and the growth exponents."""
     recs = result.records
     lines = ["## The questions, answered from these measurements", ""]
     lines += _ratio_lines(recs, "lightcuts", "wspd", "Is WSPD ≥ 4× faster than Lightcuts at "
@@ -170,6 +170,11 @@ def _answers(result: BenchResult) -> list[str]:
     lines += _ratio_lines(recs, "lightcuts", "wspd-lit", "Is the lighting-aware wspd-lit ≥ 1.5× "
                           "faster than Lightcuts at equal error (its aim)?",
                           "(lightcuts or wspd-lit was not run)", target=1.5)
+    lines += _ratio_lines(recs, "lightcuts", "wspd-tiles", "Is wspd-tiles (pixel × light pairs, "
+                          "shared visibility) ≥ 4× faster than Lightcuts at equal error (its "
+                          "aim)?", "(lightcuts or wspd-tiles was not run)", target=4.0)
+    lines += _ratio_lines(recs, "wspd-lit", "wspd-tiles", "Does wspd-tiles beat the per-point "
+                          "wspd-lit at equal error?", "(wspd-lit or wspd-tiles was not run)")
     exps = growth_exponents(recs)
     if exps:
         lines += ["### How does each method's cost grow with the number of VPLs?", "",

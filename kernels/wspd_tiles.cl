@@ -36,8 +36,13 @@
 #include "bounds.h"
 #include "lit_tree.h"
 
-#define COARSE_ERROR 0.1f     /* pass 1's threshold, relative to U */
+#ifndef COARSE_ERROR
+#define COARSE_ERROR 1.0f
+#endif     /* pass 1's threshold, relative to U */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
+#ifndef SPLIT_BIAS
+#define SPLIT_BIAS 1.0f
+#endif
 #ifndef SPREAD_W
 #define SPREAD_W 1.0f
 #endif
@@ -52,54 +57,49 @@
 #define PIX_START(x) as_int(PIX_HI(x).w)
 #define PIX_END(x) as_int(PIX_ALBEDO(x).w)
 
-/* One tile's traversal: its inputs, and where it writes. */
+/* One tile's traversal: its inputs, and where it writes. The tile's shading points and what
+ * they gather live in private arrays indexed by slot - first. */
 typedef struct {
     LitTree t;
     __global const float4 *pix_nodes;
     __global const int *corners;  /* 8 slots per pixel node */
-    __global const int *order;
     int first;                    /* the tile's first slot */
-    __global const float4 *g_pos, *g_normal, *g_albedo;
+    const ShadingPoint *sp;       /* the tile's hit pixels */
     float dmin2, ray_eps;
     __global const float4 *nodes, *tris;
     __global const float *tau;    /* per pixel node: this pass's threshold */
     int shared_visibility, final_pass;
-    __global float4 *out;         /* pass 2 adds radiance to xyz */
-    __global float *estimate;     /* pass 1 adds luminance */
-    __global uint *rays, *clusters;
+    float3 *radiance;             /* pass 2 adds radiance */
+    float *estimate;              /* pass 1 adds luminance */
+    uint *rays, *clusters;
     __global int4 *record;        /* pass 2's pairs: (P, L, 1 accepted / 0 dropped, bound bits) */
     int record_capacity;
     uint n_pairs;
 } Tile;
 
-inline void add_light(Tile *c, int pixel, float3 l)
+inline void add_light(Tile *c, int i, float3 l)
 {
     if (c->final_pass)
-        c->out[pixel].xyz += l;
+        c->radiance[i] += l;
     else
-        c->estimate[pixel] += luminance(l);
+        c->estimate[i] += luminance(l);
 }
 
-/* The representative's unoccluded contribution to the pixel in slot j, and its pixel id. */
-inline float3 rep_light(const Tile *c, int j, float3 xr, float3 nr, float3 power, int *pixel,
-                        ShadingPoint *s)
+/* The representative's unoccluded contribution to the pixel in slot first + i. */
+inline float3 rep_light(const Tile *c, int i, float3 xr, float3 nr, float3 power)
 {
-    *pixel = c->order[j];
-    *s = load_shading_point(c->g_pos, c->g_normal, c->g_albedo, *pixel);
-    return unoccluded_contribution(s, xr, nr, power, c->dmin2);
+    return unoccluded_contribution(c->sp + i, xr, nr, power, c->dmin2);
 }
 
-/* The visibility of the representative (xr, nr) from the pixel in slot j, traced once per
- * accepted pair (known: per slot of the tile, 0 unknown, 1 visible, 2 occluded). */
-inline int slot_visible(Tile *c, uchar *known, int j, int pixel, const ShadingPoint *s,
-                        float3 xr, float3 nr)
+/* The visibility of the representative (xr, nr) from the pixel in slot first + i, traced once
+ * per accepted pair (known: per pixel of the tile, 0 unknown, 1 visible, 2 occluded). */
+inline int slot_visible(Tile *c, uchar *known, int i, float3 xr, float3 nr)
 {
-    uchar *k = known + (j - c->first);
-    if (!*k) {
-        ++c->rays[pixel];
-        *k = visible(s, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
+    if (!known[i]) {
+        ++c->rays[i];
+        known[i] = visible(c->sp + i, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
     }
-    return *k == 1;
+    return known[i] == 1;
 }
 
 /* Shades the pixels of node p with the representative (xr, nr) carrying power. */
@@ -107,39 +107,39 @@ inline void shade_pair(Tile *c, int p, float3 xr, float3 nr, float3 power)
 {
     __global const float4 *pix_nodes = c->pix_nodes;
     uchar known[TILE_PIXELS];
+    int f = c->first;
     for (int j = PIX_START(p); j < PIX_END(p); ++j)
-        known[j - c->first] = 0;
+        known[j - f] = 0;
     int pending[VSTACK];
     int n = 0;
     pending[n++] = p;
     while (n) {
         int q = pending[--n];
-        int a = PIX_START(q), b = PIX_END(q), m = b - a, pixel;
-        ShadingPoint s;
+        int a = PIX_START(q) - f, b = PIX_END(q) - f, m = b - a;
         if (!c->shared_visibility || m <= 2) {
-            for (int j = a; j < b; ++j) {
-                float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
-                if (l.x + l.y + l.z > 0.0f && slot_visible(c, known, j, pixel, &s, xr, nr))
-                    add_light(c, pixel, l);
+            for (int i = a; i < b; ++i) {
+                float3 l = rep_light(c, i, xr, nr, power);
+                if (l.x + l.y + l.z > 0.0f && slot_visible(c, known, i, xr, nr))
+                    add_light(c, i, l);
             }
             continue;
         }
         int seen = 0, hidden = 0;
         for (int k = 0; k < 8; ++k) {
-            int j = c->corners[8 * q + k];
-            float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
+            int i = c->corners[8 * q + k] - f;
+            float3 l = rep_light(c, i, xr, nr, power);
             if (l.x + l.y + l.z <= 0.0f)
                 continue;
-            if (slot_visible(c, known, j, pixel, &s, xr, nr))
+            if (slot_visible(c, known, i, xr, nr))
                 ++seen;
             else
                 ++hidden;
         }
         if (seen && !hidden) {
-            for (int j = a; j < b; ++j) {
-                float3 l = rep_light(c, j, xr, nr, power, &pixel, &s);
+            for (int i = a; i < b; ++i) {
+                float3 l = rep_light(c, i, xr, nr, power);
                 if (l.x + l.y + l.z > 0.0f)
-                    add_light(c, pixel, l);
+                    add_light(c, i, l);
             }
         } else if (seen || !hidden) {                   /* mixed, or no sample receives light */
             pending[n++] = q + 1;
@@ -163,7 +163,7 @@ inline void accept_pair(Tile *c, int p, int l, float bound)
     shade_pair(c, p, c->t.vpl_pos[rep].xyz, c->t.vpl_normal[rep].xyz, pw.xyz);
     if (c->final_pass)
         for (int j = PIX_START(p); j < PIX_END(p); ++j)
-            ++c->clusters[c->order[j]];
+            ++c->clusters[j - c->first];
     record_pair(c, p, l, 1, bound);
 }
 
@@ -205,7 +205,7 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
         float3 gap = 0.5f * (llo.xyz + lhi.xyz - plo.xyz - phi.xyz);
         float cos_p = PIX_CONE(p).w;
         float spread = 4.0f * dot(gap, gap) * (1.0f - cos_p * cos_p);
-        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= dot(ph, ph) + SPREAD_W * spread) {
+        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= SPLIT_BIAS * (dot(ph, ph) + SPREAD_W * spread)) {
             stack[n++] = (int2)(p, as_int(LIT_LO(c->t, l + 1).w));
             stack[n++] = (int2)(p, l + 1);
         } else {
@@ -215,16 +215,15 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
     }
 }
 
-/* tau[x] = scale x the least value[stride x pixel] over the pixels of each node of the tile's
+/* tau[x] = scale x the least value[slot - first] over the pixels of each node of the tile's
  * subtree [root, end). */
-inline void set_thresholds(__global const float4 *pix_nodes, __global const int *order,
-                           int root, int end, __global const float *value, int stride,
-                           float scale, __global float *tau)
+inline void set_thresholds(__global const float4 *pix_nodes, int root, int end, int first,
+                           const float *value, float scale, __global float *tau)
 {
     for (int x = root; x < end; ++x) {
         float least = INFINITY;
         for (int j = PIX_START(x); j < PIX_END(x); ++j)
-            least = fmin(least, value[stride * order[j]]);
+            least = fmin(least, value[j - first]);
         tau[x] = scale * least;
     }
 }
@@ -256,42 +255,49 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles,
         return;
     int4 info = tiles[tile];
     LitTree t = {lit_nodes, vpl_pos, vpl_normal};
-    for (int j = info.y; j < info.y + info.w; ++j) {
-        int pixel = order[j];
-        ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, pixel);
-        float u = 0.0f;
-        for (int k = 0; s.hit && k < top_size; ++k) {
+    int first = info.y, hits = info.z;
+    ShadingPoint sp[TILE_PIXELS];
+    float3 radiance[TILE_PIXELS];
+    float u[TILE_PIXELS], est[TILE_PIXELS];
+    uint n_rays[TILE_PIXELS], n_clusters[TILE_PIXELS];
+    for (int i = 0; i < hits; ++i) {
+        sp[i] = load_shading_point(g_pos, g_normal, g_albedo, order[first + i]);
+        float sum = 0.0f;
+        for (int k = 0; k < top_size; ++k) {
             float4 pw = LIT_POWER(t, top[k]);
             int rep = as_int(pw.w);
-            u += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
-                                                   pw.xyz, dmin2));
+            sum += luminance(unoccluded_contribution(sp + i, vpl_pos[rep].xyz,
+                                                     vpl_normal[rep].xyz, pw.xyz, dmin2));
         }
-        out[pixel] = (float4)(g_emission[pixel].xyz, u);     /* U rides in w until the end */
-        rays[pixel] = 0;
-        clusters[pixel] = 0;
-        estimate[pixel] = 0.0f;
+        u[i] = sum;
+        radiance[i] = (float3)(0.0f);
+        est[i] = 0.0f;
+        n_rays[i] = n_clusters[i] = 0;
     }
     uint n_pairs = 0;
     if (info.x >= 0) {
         int root = info.x, end = PIX_SKIP(root);
         __global int2 *mine = stack + (size_t)get_global_id(0) * stack_size;
-        Tile c = {t, pix_nodes, pix_corners, order, info.y, g_pos, g_normal, g_albedo, dmin2, ray_eps, nodes, tris,
-                  tau, shared_visibility, 0, out, estimate, rays, clusters,
+        Tile c = {t, pix_nodes, pix_corners, first, sp, dmin2, ray_eps, nodes, tris, tau,
+                  shared_visibility, 0, radiance, est, n_rays, n_clusters,
                   record + (size_t)tile * record_capacity, record_capacity, 0};
-        set_thresholds(pix_nodes, order, root, end, (__global const float *)out + 3, 4,
-                       COARSE_ERROR, tau);
+        set_thresholds(pix_nodes, root, end, first, u, COARSE_ERROR, tau);
         traverse(&c, root, mine);
-        for (int j = info.y; j < info.y + info.z; ++j) {
-            int pixel = order[j];
-            estimate[pixel] = fmax(estimate[pixel], ESTIMATE_FLOOR * out[pixel].w);
-        }
-        set_thresholds(pix_nodes, order, root, end, estimate, 1, error, tau);
+        for (int i = 0; i < hits; ++i)
+            est[i] = fmax(est[i], ESTIMATE_FLOOR * u[i]);
+        set_thresholds(pix_nodes, root, end, first, est, error, tau);
         c.final_pass = 1;
         traverse(&c, root, mine);
         n_pairs = c.n_pairs;
     }
-    for (int j = info.y; j < info.y + info.w; ++j)
-        out[order[j]].w = 0.0f;
+    for (int i = 0; i < info.w; ++i) {
+        int pixel = order[first + i], hit = i < hits;
+        out[pixel] = (float4)(g_emission[pixel].xyz + (hit ? radiance[i] : (float3)(0.0f)),
+                              0.0f);
+        rays[pixel] = hit ? n_rays[i] : 0;
+        clusters[pixel] = hit ? n_clusters[i] : 0;
+        estimate[pixel] = hit ? est[i] : 0.0f;
+    }
     if (record_capacity > 0)
         pair_count[tile] = n_pairs;
 }

@@ -58,20 +58,19 @@
 #define PIX_END(x) as_int(PIX_ALBEDO(x).w)
 
 /* One tile's traversal: its inputs, and where it writes. The tile's shading points and what
- * they gather live in private arrays indexed by slot - first. */
+ * they gather are indexed by slot - first (pointers offset to the tile's first slot). */
 typedef struct {
     LitTree t;
     __global const float4 *pix_nodes;
     __global const int *corners;  /* 8 slots per pixel node */
     int first;                    /* the tile's first slot */
-    const ShadingPoint *sp;       /* the tile's hit pixels */
+    __global const float4 *s_pos, *s_normal, *s_albedo;   /* the G-buffer in slot order */
     float dmin2, ray_eps;
     __global const float4 *nodes, *tris;
     __global const float *tau;    /* per pixel node: this pass's threshold */
     int shared_visibility, final_pass;
-    float3 *radiance;             /* pass 2 adds radiance */
-    float *estimate;              /* pass 1 adds luminance */
-    uint *rays, *clusters;
+    __global float4 *sums;        /* pass 2 adds radiance to xyz, pass 1 luminance to w */
+    __global uint2 *counts;       /* shadow rays, light clusters */
     __global int4 *record;        /* pass 2's pairs: (P, L, 1 accepted / 0 dropped, bound bits) */
     int record_capacity;
     uint n_pairs;
@@ -80,15 +79,16 @@ typedef struct {
 inline void add_light(Tile *c, int i, float3 l)
 {
     if (c->final_pass)
-        c->radiance[i] += l;
+        c->sums[i].xyz += l;
     else
-        c->estimate[i] += luminance(l);
+        c->sums[i].w += luminance(l);
 }
 
 /* The representative's unoccluded contribution to the pixel in slot first + i. */
 inline float3 rep_light(const Tile *c, int i, float3 xr, float3 nr, float3 power)
 {
-    return unoccluded_contribution(c->sp + i, xr, nr, power, c->dmin2);
+    ShadingPoint s = load_shading_point(c->s_pos, c->s_normal, c->s_albedo, i);
+    return unoccluded_contribution(&s, xr, nr, power, c->dmin2);
 }
 
 /* The visibility of the representative (xr, nr) from the pixel in slot first + i, traced once
@@ -96,8 +96,9 @@ inline float3 rep_light(const Tile *c, int i, float3 xr, float3 nr, float3 power
 inline int slot_visible(Tile *c, uchar *known, int i, float3 xr, float3 nr)
 {
     if (!known[i]) {
-        ++c->rays[i];
-        known[i] = visible(c->sp + i, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
+        ShadingPoint s = load_shading_point(c->s_pos, c->s_normal, c->s_albedo, i);
+        ++c->counts[i].x;
+        known[i] = visible(&s, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
     }
     return known[i] == 1;
 }
@@ -163,7 +164,7 @@ inline void accept_pair(Tile *c, int p, int l, float bound)
     shade_pair(c, p, c->t.vpl_pos[rep].xyz, c->t.vpl_normal[rep].xyz, pw.xyz);
     if (c->final_pass)
         for (int j = PIX_START(p); j < PIX_END(p); ++j)
-            ++c->clusters[j - c->first];
+            ++c->counts[j - c->first].y;
     record_pair(c, p, l, 1, bound);
 }
 
@@ -215,15 +216,16 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
     }
 }
 
-/* tau[x] = scale x the least value[slot - first] over the pixels of each node of the tile's
+/* tau[x] = scale x the least value[stride x (slot - first)] over the pixels of each node of the tile's
  * subtree [root, end). */
 inline void set_thresholds(__global const float4 *pix_nodes, int root, int end, int first,
-                           const float *value, float scale, __global float *tau)
+                           __global const float *value, int stride, float scale,
+                           __global float *tau)
 {
     for (int x = root; x < end; ++x) {
         float least = INFINITY;
         for (int j = PIX_START(x); j < PIX_END(x); ++j)
-            least = fmin(least, value[j - first]);
+            least = fmin(least, value[stride * (j - first)]);
         tau[x] = scale * least;
     }
 }
@@ -231,11 +233,12 @@ inline void set_thresholds(__global const float4 *pix_nodes, int root, int end, 
 /* One work-item per tile of [offset, offset + global size). Writes radiance, shadow rays per
  * pixel (traced from it, both passes), clusters (the light nodes of pass 2's accepted pairs that
  * cover it), estimate (the pixel's L, luminance); with record_capacity > 0, each tile's first
- * pass-2 pairs and their number in pair_count. tau: one float per pixel node; stack:
- * stack_size int2 per work-item. */
-__kernel void shade_wspd_tiles(int offset, int n_tiles,
-                               __global const float4 *g_pos, __global const float4 *g_normal,
-                               __global const float4 *g_albedo,
+ * pass-2 pairs and their number in pair_count. s_pos, s_normal, s_albedo: the G-buffer in slot
+ * order; tau: one float per pixel node; slot_sums, slot_u, slot_counts: one per slot (the
+ * sums, U and counts of the pixel there); stack: stack_size int2 per work-item. */
+__kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s_pos,
+                               __global const float4 *s_normal,
+                               __global const float4 *s_albedo,
                                __global const float4 *g_emission,
                                __global const float4 *vpl_pos, __global const float4 *vpl_normal,
                                __global const float4 *lit_nodes, __global const int *top,
@@ -246,7 +249,9 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles,
                                __global const float4 *nodes, __global const float4 *tris,
                                __global float4 *out, __global uint *rays,
                                __global uint *clusters, __global float *estimate,
-                               __global float *tau, __global int2 *stack, int stack_size,
+                               __global float *tau, __global float4 *slot_sums,
+                               __global float *slot_u, __global uint2 *slot_counts,
+                               __global int2 *stack, int stack_size,
                                __global int4 *record, __global uint *pair_count,
                                int record_capacity)
 {
@@ -256,47 +261,47 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles,
     int4 info = tiles[tile];
     LitTree t = {lit_nodes, vpl_pos, vpl_normal};
     int first = info.y, hits = info.z;
-    ShadingPoint sp[TILE_PIXELS];
-    float3 radiance[TILE_PIXELS];
-    float u[TILE_PIXELS], est[TILE_PIXELS];
-    uint n_rays[TILE_PIXELS], n_clusters[TILE_PIXELS];
+    __global float4 *sums = slot_sums + first;
+    __global float *u = slot_u + first;
+    __global uint2 *counts = slot_counts + first;
     for (int i = 0; i < hits; ++i) {
-        sp[i] = load_shading_point(g_pos, g_normal, g_albedo, order[first + i]);
+        ShadingPoint s = load_shading_point(s_pos, s_normal, s_albedo, first + i);
         float sum = 0.0f;
         for (int k = 0; k < top_size; ++k) {
             float4 pw = LIT_POWER(t, top[k]);
             int rep = as_int(pw.w);
-            sum += luminance(unoccluded_contribution(sp + i, vpl_pos[rep].xyz,
-                                                     vpl_normal[rep].xyz, pw.xyz, dmin2));
+            sum += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
+                                                     pw.xyz, dmin2));
         }
         u[i] = sum;
-        radiance[i] = (float3)(0.0f);
-        est[i] = 0.0f;
-        n_rays[i] = n_clusters[i] = 0;
+        sums[i] = (float4)(0.0f);
+        counts[i] = (uint2)(0);
     }
     uint n_pairs = 0;
     if (info.x >= 0) {
         int root = info.x, end = PIX_SKIP(root);
         __global int2 *mine = stack + (size_t)get_global_id(0) * stack_size;
-        Tile c = {t, pix_nodes, pix_corners, first, sp, dmin2, ray_eps, nodes, tris, tau,
-                  shared_visibility, 0, radiance, est, n_rays, n_clusters,
-                  record + (size_t)tile * record_capacity, record_capacity, 0};
-        set_thresholds(pix_nodes, root, end, first, u, COARSE_ERROR, tau);
+        Tile c = {t, pix_nodes, pix_corners, first, s_pos + first, s_normal + first,
+                  s_albedo + first, dmin2, ray_eps, nodes, tris, tau, shared_visibility, 0,
+                  sums, counts, record + (size_t)tile * record_capacity, record_capacity, 0};
+        set_thresholds(pix_nodes, root, end, first, u, 1, COARSE_ERROR, tau);
         traverse(&c, root, mine);
         for (int i = 0; i < hits; ++i)
-            est[i] = fmax(est[i], ESTIMATE_FLOOR * u[i]);
-        set_thresholds(pix_nodes, root, end, first, est, error, tau);
+            sums[i].w = fmax(sums[i].w, ESTIMATE_FLOOR * u[i]);
+        set_thresholds(pix_nodes, root, end, first, (__global const float *)sums + 3, 4, error,
+                       tau);
         c.final_pass = 1;
         traverse(&c, root, mine);
         n_pairs = c.n_pairs;
     }
     for (int i = 0; i < info.w; ++i) {
         int pixel = order[first + i], hit = i < hits;
-        out[pixel] = (float4)(g_emission[pixel].xyz + (hit ? radiance[i] : (float3)(0.0f)),
-                              0.0f);
-        rays[pixel] = hit ? n_rays[i] : 0;
-        clusters[pixel] = hit ? n_clusters[i] : 0;
-        estimate[pixel] = hit ? est[i] : 0.0f;
+        float4 sum = hit ? sums[i] : (float4)(0.0f);
+        uint2 count = hit ? counts[i] : (uint2)(0);
+        out[pixel] = (float4)(g_emission[pixel].xyz + sum.xyz, 0.0f);
+        rays[pixel] = count.x;
+        clusters[pixel] = count.y;
+        estimate[pixel] = sum.w;
     }
     if (record_capacity > 0)
         pair_count[tile] = n_pairs;

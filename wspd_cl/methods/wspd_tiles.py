@@ -66,7 +66,9 @@ class WspdTiles(ShadingMethod):
         self.pixel_tree = build_pixel_tree(gbuf.pos, gbuf.normal, gbuf.albedo, gbuf.width,
                                            gbuf.height, self.tile)
         self._pixel_build_s = time.perf_counter() - t0
-        self.pixel_arrays = pixel_tree_arrays(self.pixel_tree)
+        o = self.pixel_tree.order
+        self.pixel_arrays = {**pixel_tree_arrays(self.pixel_tree), "s_pos": gbuf.pos[o],
+                             "s_normal": gbuf.normal[o], "s_albedo": gbuf.albedo[o]}
         self.state, self._diagnostics = {}, {}
         return self.pixel_tree.order, self.pixel_tree.tile_start
 
@@ -89,10 +91,13 @@ class WspdTiles(ShadingMethod):
             raise ValueError(f"pixel tree of depth {pt.depth.max()} for a visibility stack of "
                              f"{VSTACK}")
         arrays = {**self.lit_arrays, **self.pixel_arrays}
-        nbytes = sum(a.nbytes for a in arrays.values()) + 4 * len(pt)
+        n = len(pt.order)
+        nbytes = sum(a.nbytes for a in arrays.values()) + 4 * len(pt) + 28 * n
         device.check_fits(nbytes, max(a.nbytes for a in arrays.values()), "the wspd-tiles trees")
         self.state[device] = {"buffers": {k: device.to_device(a) for k, a in arrays.items()},
                               "tau": device.empty(4 * len(pt)), "stack": None,
+                              "slot_sums": device.empty(16 * n), "slot_u": device.empty(4 * n),
+                              "slot_counts": device.empty(8 * n),
                               "estimate": device.empty(4 * len(pt.order)),
                               "record": device.empty(16 * pt.n_tiles * self.record_pairs),
                               "pair_count": device.empty(4 * pt.n_tiles)}
@@ -112,13 +117,15 @@ class WspdTiles(ShadingMethod):
         need = count * self.stack_size * 8
         if st["stack"] is None or st["stack"].size < need:
             st["stack"] = device.empty(need)
-        args = inputs.kernel_args(offset)
-        del args["n_pixels"]
+        args = {k: v for k, v in inputs.kernel_args(offset).items()
+                if k not in ("n_pixels", "g_pos", "g_normal", "g_albedo")}
+        slots = {k: st[k] for k in ("tau", "estimate", "slot_sums", "slot_u", "slot_counts",
+                                    "stack")}
         kernel = device.programs.kernel("wspd_tiles.cl", "shade_wspd_tiles")
         return kernel(device.queue, (count,), **args, n_tiles=self.pixel_tree.n_tiles,
                       **st["buffers"], top_size=len(self.tree.top), error=self.error,
-                      shared_visibility=int(self.shared_visibility), tau=st["tau"],
-                      estimate=st["estimate"], stack=st["stack"], stack_size=self.stack_size,
+                      shared_visibility=int(self.shared_visibility), **slots,
+                      stack_size=self.stack_size,
                       record=st["record"], pair_count=st["pair_count"],
                       record_capacity=self.record_pairs)
 

@@ -8,9 +8,10 @@
  *   [1] box hi.xyz, w = as_float(start)
  *   [2] normal cone: unit axis, cosine of the widened half-angle (1: one pixel)
  *   [3] largest albedo per channel, w = as_float(end)
- * The node covers the pixels order[start .. end); pix_corners: 8 ints per node, the slots of its
- * pixels of least and greatest x, y, x + y and x - y in the image (a rectangle's corners). tiles: int4 per tile (root node or -1, first
- * slot, hit pixels, pixels): its hit pixels are order[first .. first + hits), the others follow.
+ * The node covers the pixels in slots [start, end); pix_corners: 8 ints per node, the slots of
+ * its pixels of least and greatest x, y, x + y and x - y in the image (a rectangle's corners).
+ * tiles: int4 per tile (root node or -1, first slot, hit pixels, pixels); order: the pixel of
+ * each slot, a tile's hit pixels first.
  *
  * Per tile (one work-item), two dual traversals from (tile root, lit root), each with a
  * threshold tau(P) per pixel node, the least over P's pixels of a per-pixel threshold:
@@ -20,15 +21,16 @@
  *   2. the image: tau = error x L.
  * A pair is accepted when its bound (bounds.h pair_bound, times the luminance of P's largest
  * albedo times L's intensity) is at most tau(P), dropped without a ray when it is 0, and
- * otherwise split on the side with the larger box (the light side when P is one pixel); a pair
- * whose light node is exact is always accepted. Every pixel of an accepted pair evaluates L's
- * representative exactly (cosines, distance, its own albedo); with shared visibility the
- * representative's shadow ray is traced from P's extreme pixels (a straight shadow edge across
- * P separates two vertices of their convex hull, and these are its vertices extreme in 8
- * directions): all visible, every pixel of P counts as visible; all
- * occluded, none; else (or when no corner receives light) P's children are sampled in turn,
- * down to per-pixel rays for nodes of two pixels. A ray is traced once per pixel and accepted
- * pair. Without shared visibility every pixel that receives light traces its own ray.
+ * otherwise split: the light node when P is one pixel or when its box is at least P's box with
+ * P's normal spread at the pair's distance, else the pixel node; a pair whose light node is
+ * exact is always accepted. Every pixel of an accepted pair evaluates L's representative
+ * exactly (cosines, distance, its own albedo); with shared visibility the representative's
+ * shadow ray is traced from P's extreme pixels (a straight shadow edge across P separates two
+ * vertices of their convex hull, and these are its vertices extreme in 8 directions): all
+ * visible, every pixel of P counts as visible; all occluded, none; else (or when no sample
+ * receives light) P's children are sampled in turn, down to per-pixel rays for nodes of two
+ * pixels. A pixel's ray is traced at most once per accepted pair. Without shared visibility
+ * every pixel that receives light traces its own ray.
  *
  * The traversal's stack holds at most (pixel tree depth + lit tree depth + 1) pairs; the host
  * sizes it from the two trees, so it cannot overflow. */
@@ -36,16 +38,8 @@
 #include "bounds.h"
 #include "lit_tree.h"
 
-#ifndef COARSE_ERROR
-#define COARSE_ERROR 1.0f
-#endif     /* pass 1's threshold, relative to U */
+#define COARSE_ERROR 1.0f     /* pass 1's threshold, relative to U */
 #define ESTIMATE_FLOOR 0.01f  /* the estimate is at least this fraction of U */
-#ifndef SPLIT_BIAS
-#define SPLIT_BIAS 1.0f
-#endif
-#ifndef SPREAD_W
-#define SPREAD_W 1.0f
-#endif
 #define TILE_PIXELS 256       /* pixels of the largest tile (16 x 16) */
 #define VSTACK 32             /* pixel nodes pending in one visibility decision (> tree depth) */
 
@@ -206,7 +200,7 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
         float3 gap = 0.5f * (llo.xyz + lhi.xyz - plo.xyz - phi.xyz);
         float cos_p = PIX_CONE(p).w;
         float spread = 4.0f * dot(gap, gap) * (1.0f - cos_p * cos_p);
-        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= SPLIT_BIAS * (dot(ph, ph) + SPREAD_W * spread)) {
+        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= dot(ph, ph) + spread) {
             stack[n++] = (int2)(p, as_int(LIT_LO(c->t, l + 1).w));
             stack[n++] = (int2)(p, l + 1);
         } else {

@@ -37,8 +37,8 @@ def test_render_cornell_box_end_to_end(tmp_path):
                 "vpl_generation_s", "render_s", "render_kernel_s", "shadow_rays",
                 "shadow_rays_per_pixel"):
         assert key in s
-    assert s["vpls"] == 300 and s["resolution"] == [48, 40] and s["method"] == "brute"
-    assert 0 < s["shadow_rays_per_pixel"] <= 300
+    assert s["vpls"] == 300 and s["resolution"] == [48, 40] and s["method"] == "wspd-tiles"
+    assert 0 < s["shadow_rays_per_pixel"] <= 2 * 300       # the default: wspd-tiles, two passes
     assert s["shadow_rays"] == pytest.approx(s["shadow_rays_per_pixel"] * 48 * 40)
     # the same VPL set gives the same image; PNG is 8-bit sRGB of the same size
     r = run_cli("render", CORNELL, "-o", str(png), "--resolution", "48x40", "--load-vpls", str(vpls),
@@ -113,7 +113,7 @@ BAD_ARGS = {
     "zero max cut": (["render", CORNELL, "--method", "lightcuts", "--max-cut", "0"], "--max-cut"),
     "error with wspd": (["render", CORNELL, "--method", "wspd", "--error", "0.1"], "--error applies"),
     "eps before device and scene": (["render", "nope.toml", "--eps", "0.5", "--device", "no-such"],
-                                    "--eps applies to --method wspd or octree-cut, not brute"),
+                                    "--eps applies to --method wspd or octree-cut, not wspd-tiles"),
     "stats is a folder": (["render", CORNELL, "--stats", "{tmp}/garbage.npz"], "--stats"),
     "vpls to a folder": (["render", CORNELL, "--save-vpls", "{tmp}/folder.npz"], "is a folder"),
     "map to a folder": (["render", CORNELL, "--cluster-map", "{tmp}/folder.png"], "is a folder"),
@@ -223,7 +223,7 @@ def test_a_kernel_that_fails_to_build_is_one_line_naming_file_and_device(tmp_pat
         Programs(ctx).program("brute.cl")
     assert "\n" not in str(exc.value) and ctx.devices[0].name.strip() in str(exc.value)
     assert exit_code(["render", CORNELL, "-o", str(tmp_path / "o.png"), "--resolution", "4x4",
-                      "--vpls", "4", "-q"]) == 2
+                      "--vpls", "4", "--method", "brute", "-q"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "brute.cl" in err and "Traceback" not in err
     assert not (tmp_path / "o.png").exists()
@@ -253,6 +253,26 @@ def test_render_with_clustering_methods(tmp_path, method):
     c = s["clusters_per_pixel"]
     assert 1 <= c["mean"] <= c["p95"] <= c["max"] <= 400
     assert read_image(cmap).shape[2] == 3 and np.isfinite(read_image(out)).all()
+
+
+@pytest.mark.parametrize("options", [[], ["--tile", "4", "--no-shared-visibility"]])
+def test_render_with_wspd_tiles_options(tmp_path, options):
+    out, stats = tmp_path / "t.exr", tmp_path / "s.json"
+    assert main(["render", CORNELL, "-o", str(out), "--vpls", "400", "--resolution", "32x24",
+                 "--error", "0.05", *options, "--stats", str(stats), "-q"]) == 0
+    s = json.loads(stats.read_text())
+    tile = 4 if options else 8
+    assert s["method"] == "wspd-tiles" and s["error"] == 0.05 and s["tile"] == tile
+    assert s["shared_visibility"] == (not options)
+    assert s["tiles"] == -(-32 // tile) * -(-24 // tile) and s["lit_tree_nodes"] == 2 * 400 - 1
+    assert s["pixel_tree_nodes"] > 0 and s["host_build_s"] >= s["pixel_tree_build_s"] > 0
+    assert np.isfinite(read_image(out)).all()
+
+
+def test_wspd_tiles_options_are_checked():
+    assert exit_code(["render", CORNELL, "--tile", "17"]) == 2
+    assert exit_code(["render", CORNELL, "--method", "lightcuts", "--tile", "4"]) == 2
+    assert exit_code(["render", CORNELL, "--method", "brute", "--no-shared-visibility"]) == 2
 
 
 def test_bench_build_writes_its_report(tmp_path):
@@ -317,7 +337,7 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
     monkeypatch.setattr(BruteForce, "enqueue", enqueue)
     out = tmp_path / "o.png"
     assert exit_code(["render", CORNELL, "-o", str(out), "--resolution", "64x64", "--vpls", "8",
-                      "--device", spec, "-q"]) == 2
+                      "--method", "brute", "--device", spec, "-q"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert "OUT_OF_RESOURCES" in err and "smaller --resolution" in err and failed.is_set()

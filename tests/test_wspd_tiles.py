@@ -229,3 +229,21 @@ def render_on(scene, bvh, vpls, devices, method):
     from wspd_cl.render import render
     return render(scene, devices, method, resolution=(40, 24), vpl_count=len(vpls),
                   max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh, ray_budget=1 << 14)
+
+
+def test_a_pair_record_past_its_budget_reports_its_overflow_and_changes_nothing(dev):
+    """The pairs are shaded as the traversal accepts them (no pair list is stored; the stack is
+    sized from the two trees' depths), so only the diagnostic record has a budget: past it the
+    image, rays and clusters are those of an ample record, and the count says the record is
+    partial."""
+    scene, bvh, vpls = scene_vpls(dev, "cornell_box", 1500)
+    small, ample = WspdTiles(record_pairs=16), WspdTiles(record_pairs=50000)
+    a = _render(dev, scene, bvh, vpls, small, (24, 24))
+    b = _render(dev, scene, bvh, vpls, ample, (24, 24))
+    np.testing.assert_array_equal(a.image, b.image)
+    np.testing.assert_array_equal(a.rays, b.rays)
+    np.testing.assert_array_equal(a.clusters, b.clusters)
+    count = b.diagnostics["pair_count"]
+    assert (count <= 50000).all() and (count > 16).any()
+    np.testing.assert_array_equal(a.diagnostics["pair_count"], count)
+    np.testing.assert_array_equal(a.diagnostics["pairs"], b.diagnostics["pairs"][:, :16])

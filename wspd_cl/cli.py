@@ -31,7 +31,7 @@ class _Parser(argparse.ArgumentParser):
 
 def add_render_parser(sub) -> None:
     """`wspd-cl render SCENE`: one image of a scene, with any method."""
-    from .methods import METHOD_NAMES, METHODS
+    from .methods import DEFAULT_METHOD, METHOD_NAMES, METHODS
     from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
     from .methods.wspd import DEFAULT_EPS
     from .pixel_tree import TILE
@@ -43,9 +43,11 @@ def add_render_parser(sub) -> None:
     r.add_argument("scene", help="scene file (.toml) or mesh file (.obj, .ply, .gltf, .glb, ...)")
     r.add_argument("-o", "--output", help="output image, .exr or .png (default: SCENE_NAME.png "
                    "in the current folder)")
-    r.add_argument("--method", choices=METHOD_NAMES, default="brute",
+    r.add_argument("--method", choices=METHOD_NAMES, default=DEFAULT_METHOD,
                    help="how each pixel gathers the VPLs: " + "; ".join(
-                       f"{s.name}: {s.summary}" for s in METHODS.values()) + "; default: brute")
+                       f"{s.name}: {s.summary}" for s in METHODS.values())
+                   + f"; default: {DEFAULT_METHOD} "
+                   "(the fastest at equal error in docs/results.md)")
     r.add_argument("--error", type=cli_types.nonneg_float, metavar="X",
                    help=f"lightcuts / wspd-lit / wspd-tiles: refine until every cluster's error bound is below X "
                    f"times the pixel's estimate (default: {DEFAULT_ERROR})")

@@ -151,6 +151,7 @@ def _registry() -> dict[str, MethodSpec]:
 
 METHODS: dict[str, MethodSpec] = _registry()
 METHOD_NAMES = tuple(METHODS)
+DEFAULT_METHOD = "wspd-tiles"   # render's default: the fastest at equal error (docs/results.md)
 
 
 def method_spec(name: str) -> MethodSpec:

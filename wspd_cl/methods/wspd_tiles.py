@@ -17,6 +17,7 @@ from .lightcuts import DEFAULT_ERROR
 from .wspd_lit import lit_tree_arrays
 
 VSTACK = 32               # kernels/wspd_tiles.cl: pixel nodes pending in a visibility decision
+MAX_TILE = 16             # kernels/wspd_tiles.cl: TILE_PIXELS = MAX_TILE^2
 
 
 def pixel_tree_arrays(tree: PixelTree) -> dict[str, np.ndarray]:
@@ -52,8 +53,8 @@ class WspdTiles(ShadingMethod):
         ray for every accepted pair; record_pairs: pairs of each tile kept for diagnostics()."""
         if not (np.isfinite(error) and error >= 0):
             raise UserError(f"--error must be a finite number >= 0, got {error}")
-        if not 1 <= int(tile) <= 16:
-            raise UserError(f"--tile must be between 1 and 16 pixels, got {tile}")
+        if not 1 <= int(tile) <= MAX_TILE:
+            raise UserError(f"--tile must be between 1 and {MAX_TILE} pixels, got {tile}")
         self.error, self.seed, self.tile = float(error), seed, int(tile)
         self.shared_visibility, self.record_pairs = bool(shared_visibility), int(record_pairs)
         self.tree = self._vpls = self.pixel_tree = None

@@ -91,7 +91,8 @@ inline float cluster_bound(const BoundFrame *f, float3 lo, float3 hi, float4 con
 /* The same bound for every receiver of a pixel node at once: B >= max over the pixels (positions
  * in [plo, phi], normals within pcone: unit axis, cosine of the widened half-angle in w, 1 for
  * one pixel) and the node's lights of (1/pi) cos_p cos_x / max(d^2, dmin2); 0 when no pixel can
- * receive light from the node; INFINITY when the boxes touch (refine). Every vector from a pixel
+ * receive light from the node; INFINITY when the boxes touch (refine: no pixel is accepted
+ * with lights whose box holds it). Every vector from a pixel
  * to a light lies in the box D = [llo - phi, lhi - plo] (centre c, half extents h).
  *   cos_p: the cosine between pcone's axis and any vector of D is at most cos_a (the tangent
  *          frame bound of cluster_bound when z_max > 0, else z_max / max |v|); a normal of the

@@ -14,16 +14,18 @@
  * each slot, a tile's hit pixels first.
  *
  * Per tile (one work-item), two dual traversals from (tile root, lit root), each with a
- * threshold tau(P) per pixel node, the least over P's pixels of a per-pixel threshold:
+ * threshold tau(P) per pixel node, the least over P's pixels of a per-pixel threshold (pixels
+ * whose value is 0 do not count):
  *   1. the estimate: tau = COARSE_ERROR x U (U: the unoccluded sum of the lit tree's top cut,
- *      no rays); its shadow-tested sum per pixel, at least ESTIMATE_FLOOR x U, is the pixel's
- *      estimate L;
+ *      no rays; tau(P) at least ESTIMATE_FLOOR x COARSE_ERROR x the greatest U of P); its shadow-tested sum per pixel, at least ESTIMATE_FLOOR x the larger of U
+ *      and its unoccluded sum, is the pixel's estimate L;
  *   2. the image: tau = error x L.
  * A pair is accepted when its bound (bounds.h pair_bound, times the luminance of P's largest
  * albedo times L's intensity) is at most tau(P), dropped without a ray when it is 0, and
  * otherwise split: the light node when P is one pixel or when its box is at least P's box with
- * P's normal spread at the pair's distance, else the pixel node; a pair whose light node is
- * exact is always accepted. Every pixel of an accepted pair evaluates L's representative
+ * P's normal spread at the pair's distance (unless a child of P would accept the pair: a dark
+ * pixel then gets its own node instead of holding its neighbours to its threshold), else the
+ * pixel node; a pair whose light node is exact is always accepted. Every pixel of an accepted pair evaluates L's representative
  * exactly (cosines, distance, its own albedo); with shared visibility the representative's
  * shadow ray is traced from P's extreme pixels (a straight shadow edge across P separates two
  * vertices of their convex hull, and these are its vertices extreme in 8 directions): all
@@ -63,7 +65,8 @@ typedef struct {
     __global const float4 *nodes, *tris;
     __global const float *tau;    /* per pixel node: this pass's threshold */
     int shared_visibility, final_pass;
-    __global float4 *sums;        /* pass 2 adds radiance to xyz, pass 1 luminance to w */
+    __global float4 *sums;        /* pass 2 adds radiance to xyz; pass 1 luminance to w, its
+                                     unoccluded luminance to x */
     __global uint2 *counts;       /* shadow rays, light clusters */
     __global int4 *record;        /* pass 2's pairs: (P, L, 1 accepted / 0 dropped, bound bits) */
     int record_capacity;
@@ -103,8 +106,11 @@ inline void shade_pair(Tile *c, int p, float3 xr, float3 nr, float3 power)
     __global const float4 *pix_nodes = c->pix_nodes;
     uchar known[TILE_PIXELS];
     int f = c->first;
-    for (int j = PIX_START(p); j < PIX_END(p); ++j)
+    for (int j = PIX_START(p); j < PIX_END(p); ++j) {
         known[j - f] = 0;
+        if (!c->final_pass)                             /* pass 1's unoccluded sum, for the floor */
+            c->sums[j - f].x += luminance(rep_light(c, j - f, xr, nr, power));
+    }
     int pending[VSTACK];
     int n = 0;
     pending[n++] = p;
@@ -197,10 +203,12 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
         }
         float4 plo = PIX_LO(p), phi = PIX_HI(p);
         float3 ph = phi.xyz - plo.xyz, lh = lhi.xyz - llo.xyz;
-        float3 gap = 0.5f * (llo.xyz + lhi.xyz - plo.xyz - phi.xyz);
+        float3 centres = 0.5f * (llo.xyz + lhi.xyz - plo.xyz - phi.xyz);
         float cos_p = PIX_CONE(p).w;
-        float spread = 4.0f * dot(gap, gap) * (1.0f - cos_p * cos_p);
-        if (PIX_END(p) - PIX_START(p) == 1 || dot(lh, lh) >= dot(ph, ph) + spread) {
+        float spread = 4.0f * dot(centres, centres) * (1.0f - cos_p * cos_p);
+        int one_pixel = PIX_END(p) - PIX_START(p) == 1;
+        if (one_pixel || (dot(lh, lh) >= dot(ph, ph) + spread
+                          && bound > fmax(c->tau[p + 1], c->tau[PIX_SKIP(p + 1)]))) {
             stack[n++] = (int2)(p, as_int(LIT_LO(c->t, l + 1).w));
             stack[n++] = (int2)(p, l + 1);
         } else {
@@ -210,17 +218,26 @@ inline void traverse(Tile *c, int root, __global int2 *stack)
     }
 }
 
-/* tau[x] = scale x the least value[stride x (slot - first)] over the pixels of each node of the tile's
- * subtree [root, end). */
+/* tau[x] = scale x the least positive value[stride x (slot - first)] over the pixels of each
+ * node of the tile's subtree [root, end), at least floor x the greatest over the node (when none
+ * is positive: floor x the greatest over the tile): a pixel that nothing seems to light does not
+ * hold its neighbours to an exact cut. */
 inline void set_thresholds(__global const float4 *pix_nodes, int root, int end, int first,
-                           __global const float *value, int stride, float scale,
+                           __global const float *value, int stride, float scale, float floor,
                            __global float *tau)
 {
+    float tile_greatest = 0.0f;
+    for (int j = PIX_START(root); j < PIX_END(root); ++j)
+        tile_greatest = fmax(tile_greatest, value[stride * (j - first)]);
     for (int x = root; x < end; ++x) {
-        float least = INFINITY;
-        for (int j = PIX_START(x); j < PIX_END(x); ++j)
-            least = fmin(least, value[stride * (j - first)]);
-        tau[x] = scale * least;
+        float least = INFINITY, greatest = 0.0f;
+        for (int j = PIX_START(x); j < PIX_END(x); ++j) {
+            float v = value[stride * (j - first)];
+            if (v > 0.0f)
+                least = fmin(least, v);
+            greatest = fmax(greatest, v);
+        }
+        tau[x] = scale * (isinf(least) ? floor * tile_greatest : fmax(least, floor * greatest));
     }
 }
 
@@ -278,12 +295,14 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
         Tile c = {t, pix_nodes, pix_corners, first, s_pos + first, s_normal + first,
                   s_albedo + first, dmin2, ray_eps, nodes, tris, tau, shared_visibility, 0,
                   sums, counts, record + (size_t)tile * record_capacity, record_capacity, 0};
-        set_thresholds(pix_nodes, root, end, first, u, 1, COARSE_ERROR, tau);
+        set_thresholds(pix_nodes, root, end, first, u, 1, COARSE_ERROR, ESTIMATE_FLOOR, tau);
         traverse(&c, root, mine);
-        for (int i = 0; i < hits; ++i)
-            sums[i].w = fmax(sums[i].w, ESTIMATE_FLOOR * u[i]);
+        for (int i = 0; i < hits; ++i) {
+            sums[i].w = fmax(sums[i].w, ESTIMATE_FLOOR * fmax(u[i], sums[i].x));
+            sums[i].x = 0.0f;
+        }
         set_thresholds(pix_nodes, root, end, first, (__global const float *)sums + 3, 4, error,
-                       tau);
+                       0.0f, tau);
         c.final_pass = 1;
         traverse(&c, root, mine);
         n_pairs = c.n_pairs;

@@ -145,7 +145,10 @@ def test_final_pairs_partition_the_vpls_for_every_pixel(dev, kind):
                                          sn[lt.start[x]:lt.end[x]], si[lt.start[x]:lt.end[x]],
                                          dmin2)
                 assert (exact <= bound * (1 + 1e-4)).all()
-                assert bound <= 0.02 * estimate[px].min() * (1 + 1e-5)
+                lit = estimate[px] > 0                # pixels lit by nothing do not count
+                assert not lit.any() or bound <= 0.02 * estimate[px][lit].min() * (1 + 1e-5)
+                inside = ((lt.lo[x] <= q[px]) & (q[px] <= lt.hi[x])).all(axis=1)
+                assert not inside.any()               # no pixel with lights whose box holds it
             elif not accepted:                        # dropped: no pixel can receive its light
                 assert bits == 0
     for i, nodes in covered.items():

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lighttree import build_light_tree
-from .octree import cone_min_cosines, depths_from_parents, reduce_ranges
+from .octree import depths_from_parents, normal_cones, reduce_ranges
 
 TOP_CUT = 32                    # nodes of the fixed coarse cut the pixel estimate starts from
 
@@ -127,12 +127,7 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
         take_left |= node_lum[x] <= 0
         rep[x] = np.where(take_left, rep[left], rep[right])
 
-    nsum = np.vstack([np.zeros((1, 3)), np.cumsum(sn, axis=0)])
-    axis = nsum[end] - nsum[start]
-    norm = np.linalg.norm(axis, axis=1, keepdims=True)
-    axis = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-300), 0.0)
-    cos_min = cone_min_cosines(sn, axis, start, end, depth)
-    angle = np.where(cos_min <= -1.0, np.pi, np.arccos(cos_min))
+    axis, angle = normal_cones(sn, start, end, depth)
     angle[exact] = np.where(np.linalg.norm(axis[exact], axis=1) > 0, 0.0, np.pi)
     axis[exact] = np.where(np.linalg.norm(axis[exact], axis=1, keepdims=True) > 0,
                            sn[start[exact]], 0.0)

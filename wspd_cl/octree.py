@@ -191,6 +191,17 @@ def depths_from_parents(parent: np.ndarray) -> np.ndarray:
     return depth
 
 
+def normal_cones(slot_normals, start, end, depth) -> tuple[np.ndarray, np.ndarray]:
+    """Per node, the normalised mean of its normals (0 where they cancel) and the largest angle
+    to it in radians (pi: no bound): (m, 3) axes, (m,) half-angles."""
+    nsum = np.vstack([np.zeros((1, 3)), np.cumsum(slot_normals, axis=0)])
+    axis = nsum[end] - nsum[start]
+    norm = np.linalg.norm(axis, axis=1, keepdims=True)
+    axis = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-300), 0.0)
+    cos_min = cone_min_cosines(slot_normals, axis, start, end, depth)
+    return axis, np.where(cos_min <= -1.0, np.pi, np.arccos(cos_min))
+
+
 def cone_min_cosines(slot_normals, axis, start, end, depth) -> np.ndarray:
     """Per node, min over its VPLs of dot(axis, normal): one pass over the slots per depth."""
     m = len(start)

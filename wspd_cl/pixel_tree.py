@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lit_tree import normal_buckets
-from .octree import cone_min_cosines, reduce_ranges
+from .octree import normal_cones, reduce_ranges
 
 TILE = 8                      # pixels along a tile's side
 
@@ -117,12 +117,7 @@ def build_pixel_tree(pos: np.ndarray, normal: np.ndarray, albedo: np.ndarray, wi
     lo = reduce_ranges(np.minimum, sp, start, end, dep)
     hi = reduce_ranges(np.maximum, sp, start, end, dep)
     alb = reduce_ranges(np.maximum, np.asarray(albedo[:, :3], np.float64)[order], start, end, dep)
-    nsum = np.vstack([np.zeros((1, 3)), np.cumsum(sn, axis=0)])
-    axis = nsum[end] - nsum[start]
-    norm = np.linalg.norm(axis, axis=1, keepdims=True)
-    axis = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-300), 0.0)
-    cos_min = cone_min_cosines(sn, axis, start, end, dep)
-    angle = np.where(cos_min <= -1.0, np.pi, np.arccos(cos_min))
+    axis, angle = normal_cones(sn, start, end, dep)
     leaf = end - start == 1
     axis[leaf], angle[leaf] = sn[start[leaf]], 0.0
     # the extreme pixels along the image diagonals: (value, slot) as one key, least value first

@@ -18,6 +18,18 @@ COARSE_CAPACITY = 256     # coarse-cut entries kept per pixel, in a scratch buff
 ENTRY_BYTES = 16          # an Entry (int4)
 
 
+def lit_tree_of(vpls, seed: int) -> tuple[LitTree, dict[str, np.ndarray], float]:
+    """The lit tree of a VPL set, its kernel arrays (lit_tree_arrays, and the VPLs' positions and
+    normals in slot order: vpl_pos, vpl_normal) and the seconds its build took."""
+    t0 = time.perf_counter()
+    tree = build_lit_tree(vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3],
+                          seed=seed)
+    seconds = time.perf_counter() - t0
+    o = tree.vpl_order
+    arrays = {**lit_tree_arrays(tree), "vpl_pos": vpls.position[o], "vpl_normal": vpls.normal[o]}
+    return tree, arrays, seconds
+
+
 def lit_tree_arrays(tree: LitTree) -> dict[str, np.ndarray]:
     """The kernel's arrays: lit_nodes (m, 4, 4) float32, per node (lo, skip bits), (hi, exact
     bits), (cone axis, arrays.cone_cosines of the half-angle), (RGB intensity, representative
@@ -57,13 +69,8 @@ class WspdLit(ShadingMethod):
         """The lit tree once per VPL set, then this device's copy of it and of the VPLs in
         slot order."""
         if self.tree is None or self._vpls is not vpls:
-            t0 = time.perf_counter()
-            self.tree = build_lit_tree(vpls.position[:, :3], vpls.intensity[:, :3],
-                                       vpls.normal[:, :3], seed=self.seed)
-            self._build_s, self._vpls = time.perf_counter() - t0, vpls
-            o = self.tree.vpl_order
-            self.arrays = {**lit_tree_arrays(self.tree), "vpl_pos": vpls.position[o],
-                           "vpl_normal": vpls.normal[o]}
+            self.tree, self.arrays, self._build_s = lit_tree_of(vpls, self.seed)
+            self._vpls = vpls
         nbytes = sum(a.nbytes for a in self.arrays.values())
         device.check_fits(nbytes, max(a.nbytes for a in self.arrays.values()), "the lit tree")
         self.state[device] = {"buffers": {k: device.to_device(a) for k, a in self.arrays.items()},

@@ -10,11 +10,10 @@ import numpy as np
 from ..arrays import cone_cosines, float4, int_bits
 from ..device import Device
 from ..errors import UserError
-from ..lit_tree import build_lit_tree
 from ..pixel_tree import TILE, PixelTree, build_pixel_tree
 from . import ShadeInputs, ShadingMethod
 from .lightcuts import DEFAULT_ERROR
-from .wspd_lit import lit_tree_arrays
+from .wspd_lit import lit_tree_of
 
 VSTACK = 32               # kernels/wspd_tiles.cl: pixel nodes pending in a visibility decision
 MAX_TILE = 16             # kernels/wspd_tiles.cl: TILE_PIXELS = MAX_TILE^2
@@ -80,13 +79,8 @@ class WspdTiles(ShadingMethod):
             raise RuntimeError("wspd-tiles builds its pixel tree from the G-buffer first "
                                "(pixel_groups)")
         if self.tree is None or self._vpls is not vpls:
-            t0 = time.perf_counter()
-            self.tree = build_lit_tree(vpls.position[:, :3], vpls.intensity[:, :3],
-                                       vpls.normal[:, :3], seed=self.seed)
-            self._build_s, self._vpls = time.perf_counter() - t0, vpls
-            o = self.tree.vpl_order
-            self.lit_arrays = {**lit_tree_arrays(self.tree), "vpl_pos": vpls.position[o],
-                               "vpl_normal": vpls.normal[o]}
+            self.tree, self.lit_arrays, self._build_s = lit_tree_of(vpls, self.seed)
+            self._vpls = vpls
         pt = self.pixel_tree
         if pt.depth.max(initial=0) + 1 >= VSTACK:
             raise ValueError(f"pixel tree of depth {pt.depth.max()} for a visibility stack of "

@@ -11,6 +11,8 @@
 #ifndef WSPD_LIT_TREE_H
 #define WSPD_LIT_TREE_H
 
+#include "shading.h"
+
 typedef struct {
     __global const float4 *node, *vpl_pos, *vpl_normal;
 } LitTree;
@@ -19,5 +21,20 @@ typedef struct {
 #define LIT_HI(t, x) ((t).node[4 * (x) + 1])
 #define LIT_CONE(t, x) ((t).node[4 * (x) + 2])
 #define LIT_POWER(t, x) ((t).node[4 * (x) + 3])
+
+/* U: the luminance of the unoccluded estimate of a fixed cut (top: its top_size nodes, each by
+ * its representative) at s. */
+inline float cut_estimate(const ShadingPoint *s, LitTree t, __global const int *top,
+                          int top_size, float dmin2)
+{
+    float u = 0.0f;
+    for (int k = 0; k < top_size; ++k) {
+        float4 pw = LIT_POWER(t, top[k]);
+        int rep = as_int(pw.w);
+        u += luminance(unoccluded_contribution(s, t.vpl_pos[rep].xyz, t.vpl_normal[rep].xyz,
+                                               pw.xyz, dmin2));
+    }
+    return u;
+}
 
 #endif

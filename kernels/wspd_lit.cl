@@ -161,13 +161,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
     Cut fine = coarse;
     float pixel_estimate = 0.0f;
     if (s.hit) {
-        float u = 0.0f;
-        for (int k = 0; k < top_size; ++k) {
-            float4 pw = LIT_POWER(t, top[k]);
-            int rep = as_int(pw.w);
-            u += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
-                                                   pw.xyz, dmin2));
-        }
+        float u = cut_estimate(&s, t, top, top_size, dmin2);
         coarse.threshold = fmax(COARSE_ERROR, error) * u;
         coarse.grow = fmax(COARSE_ERROR, error);
         coarse.keep = coarse_cut;

@@ -277,14 +277,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
     __global uint2 *counts = slot_counts + first;
     for (int i = 0; i < hits; ++i) {
         ShadingPoint s = load_shading_point(s_pos, s_normal, s_albedo, first + i);
-        float sum = 0.0f;
-        for (int k = 0; k < top_size; ++k) {
-            float4 pw = LIT_POWER(t, top[k]);
-            int rep = as_int(pw.w);
-            sum += luminance(unoccluded_contribution(&s, vpl_pos[rep].xyz, vpl_normal[rep].xyz,
-                                                     pw.xyz, dmin2));
-        }
-        u[i] = sum;
+        u[i] = cut_estimate(&s, t, top, top_size, dmin2);
         sums[i] = (float4)(0.0f);
         counts[i] = (uint2)(0);
     }

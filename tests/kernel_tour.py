@@ -24,7 +24,7 @@ from wspd_cl.methods import METHOD_NAMES, METHODS, make_method  # noqa: E402
 from wspd_cl.methods.lightcuts import light_tree_arrays  # noqa: E402
 from wspd_cl.octree import build_octree  # noqa: E402
 from wspd_cl.rays import RayQueries  # noqa: E402
-from wspd_cl.render import render  # noqa: E402
+from wspd_cl.render import primary_gbuffer, render  # noqa: E402
 from wspd_cl.scene import load_scene  # noqa: E402
 from wspd_cl.vpl import generate_vpls  # noqa: E402
 from wspd_cl.wspd import wspd_pairs  # noqa: E402
@@ -91,6 +91,21 @@ def tour(device: Device) -> dict[str, np.ndarray]:
             **{k: device.to_device(arrays[k]) for k in ("lt_lo", "lt_hi", "lt_cone")},
             dmin2=1e-4 * scene.diagonal ** 2, out=bound)
         out[f"{case}/node_bounds"] = device.from_device(bound, np.float32, QUERIES)
+
+        tiles = make_method("wspd-tiles")                                       # tile_pair_bounds
+        tiles.pixel_groups(primary_gbuffer(device, dscene, scene, *res))
+        tiles.build(device, vpls)
+        roots = tiles.pixel_tree.tile_root        # whole tiles: the same pixels on any device
+        roots = roots[roots >= 0]
+        pairs = np.c_[roots[rng.integers(0, len(roots), QUERIES)],
+                      rng.integers(0, len(tiles.tree), QUERIES)].astype(np.int32)
+        pair_bound = device.empty(4 * QUERIES)
+        trees = tiles.state[device]["buffers"]
+        device.programs.kernel("wspd_tiles.cl", "tile_pair_bounds")(
+            device.queue, (QUERIES,), pairs=device.to_device(pairs), n=QUERIES,
+            pix_nodes=trees["pix_nodes"], lit_nodes=trees["lit_nodes"],
+            dmin2=1e-4 * scene.diagonal ** 2, out=pair_bound)
+        out[f"{case}/pair_bounds"] = device.from_device(pair_bound, np.float32, QUERIES)
 
         rays = RayQueries(device, dscene, bvh)                                   # trace.cl
         dirs = rng.normal(size=(QUERIES, 3))

@@ -49,10 +49,20 @@ def test_methods_agree_across_devices(two_devices, method, scene_name):
     same = np.abs(hits[0] - hits[1]).max(axis=1) <= 1e-5 * scene.diagonal
     assert same.mean() >= 0.99, (a.name, b.name, int((~same).sum()))
     rmse = np.linalg.norm(images[1][same] - images[0][same]) / np.linalg.norm(images[0][same])
-    assert rmse <= 1e-3, (a.name, b.name, rmse)
+    # wspd-tiles decides visibility for whole pixel nodes: the devices' rounding can flip one
+    # decision and with it a cluster for dozens of pixels (measured: 2.0e-3 on lamp_city);
+    # without shared visibility it is held to the others' tolerance
+    tolerance = 5e-3 if method == "wspd-tiles" else 1e-3
+    assert rmse <= tolerance, (a.name, b.name, rmse)
+    if method == "wspd-tiles":
+        images = [render(scene, dev, make_method(method, shared_visibility=False),
+                         resolution=res, vpl_count=1500, max_bounces=2, seed=0, clamp=0.01,
+                         vpls=vpls, bvh=bvh).image.reshape(-1, 3) for dev in (a, b)]
+        rmse = np.linalg.norm(images[1][same] - images[0][same]) / np.linalg.norm(images[0][same])
+        assert rmse <= 1e-3, (a.name, b.name, rmse)
 
 
-@pytest.mark.parametrize("method", ["brute", "wspd", "lightcuts"])
+@pytest.mark.parametrize("method", ["brute", "wspd", "lightcuts", "wspd-tiles"])
 def test_rendering_on_all_devices_at_once_equals_one_device(two_devices, method):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)

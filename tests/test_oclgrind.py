@@ -83,11 +83,14 @@ def test_every_kernel_is_clean_under_oclgrind(tmp_path):
             # may flip one cut decision (lightcuts at max-cut 16: 5 of 280 pixels, 1.7 % off)
             close = np.isclose(have, want, rtol=1e-3, atol=1e-5 * np.abs(want).max()).all(axis=-1)
             assert close.mean() >= 0.97, (key, close.mean())
-            np.testing.assert_allclose(have, want, rtol=0.05, atol=1e-5 * np.abs(want).max(),
+            # (wspd-tiles: a flipped pair or visibility decision moves a cluster for a whole
+            # pixel node, one pixel 7.9 % off measured)
+            rtol = 0.1 if "/wspd-tiles/" in key else 0.05
+            np.testing.assert_allclose(have, want, rtol=rtol, atol=1e-5 * np.abs(want).max(),
                                        err_msg=key)
-        elif key.endswith(("/vpl_position", "/node_bounds")):
-            np.testing.assert_allclose(have, want, rtol=1e-3, atol=1e-5 * np.abs(want).max(),
-                                       err_msg=key)
+        elif key.endswith(("/vpl_position", "/node_bounds", "/pair_bounds")):
+            scale = np.abs(want[np.isfinite(want)]).max(initial=0.0)    # bounds may be inf
+            np.testing.assert_allclose(have, want, rtol=1e-3, atol=1e-5 * scale, err_msg=key)
         elif key.endswith("/closest_t"):
             np.testing.assert_allclose(have, want, rtol=1e-4, err_msg=key)
         else:   # counts, cluster lists, hits: a float tie may flip one decision (per pixel for

@@ -128,6 +128,10 @@ def test_degenerate_vpl_sets_stay_finite(dev, method, vpl_set):
     r = render(scene, dev, make_method(method), **kw)
     assert np.isfinite(r.image).all() and r.image.max() > 0
     if vpl_set in ("coincident", "one"):      # one position: every method is exact
+        if method == "wspd-tiles":            # ... but for its sampled visibility (16x16 pixels
+            # are 4 tiles: a shadow corner inside one can slip between the samples)
+            assert relative_rmse(r.image, ref.image) <= 0.05
+            r = render(scene, dev, make_method(method, shared_visibility=False), **kw)
         np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
 
 

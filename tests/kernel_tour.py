@@ -112,7 +112,7 @@ def tour(device: Device) -> dict[str, np.ndarray]:
         hit, t = rays.closest(points, dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
         out[f"{case}/closest_hit"], out[f"{case}/closest_t"] = hit, t
         out[f"{case}/occluded"] = rays.occluded(points, pos[rng.integers(0, len(pos), QUERIES)],
-                                              1e-4 * scene.diagonal)[0]
+                                              1e-4 * scene.diagonal)
     out["kernels"] = np.array(sorted(used))
     return out
 

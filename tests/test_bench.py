@@ -58,7 +58,9 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
         if r["method"] == "brute":
             assert int(r["clusters_max"]) == int(r["vpls"])
     assert [p["scene"] for p in data["peers"]] == list(BUNDLED)
-    assert all(p["mrays_per_s"] > 0 for p in data["peers"])
+    for p in data["peers"]:
+        assert {r["rays"] for r in p["rows"]} == {"renderer", "random", "camera"}
+        assert all(r["mrays_per_s"] > 0 and r["agreement"] > 0.999 for r in p["rows"])
     text = page.read_text()
     for name in ("error-time-rmse.png", "error-time-p99.png", "rays-error.png", "growth.png",
                  "runs.csv", "runs.json", *(f"maps-{s}.png" for s in BUNDLED)):

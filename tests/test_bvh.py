@@ -110,7 +110,7 @@ def test_any_hit_agrees_with_closest_hit(dev, scene):
     length = rng.random(4000) * scene.diagonal
     targets = origins + dirs * length[:, None]
     eps = 1e-6 * scene.diagonal
-    occ, _ = rq.occluded(origins, targets, eps)
+    occ = rq.occluded(origins, targets, eps)
     _, t = rq.closest(origins, dirs)
     ref = segment_occluded(origins, targets, scene.triangles, eps)
     clear = np.abs(t - length) > 1e-4 * scene.diagonal     # not within float error of an end
@@ -119,10 +119,33 @@ def test_any_hit_agrees_with_closest_hit(dev, scene):
     assert (occ == ref).mean() > 0.999
 
 
-def test_any_hit_agrees_with_embree(dev):
-    """The peer: Embree (embreex, the `peer` extra) on the same segments and triangles."""
-    from wspd_cl.bench.rays import shadow_ray_throughput
+def test_rays_agree_with_embree(dev):
+    """The peer: Embree (embreex, the `peer` extra) on the same rays and triangles, for each ray
+    set; the random set is the renderer set shuffled, so its occluded fraction is the same."""
+    from wspd_cl.bench.rays import ray_throughput
     scene = load_scene(SCENES / "sphere_hall.toml")
-    r = shadow_ray_throughput(scene, dev, n_rays=20000, vpl_count=500, repeats=1, embree=True)
-    assert r["embree"]["agreement"] >= 0.999
-    assert 0.2 < r["occluded_fraction"] < 0.9
+    r = ray_throughput(scene, [dev], n_rays=20000, vpl_count=500, repeats=1, embree=True)
+    rows = {row["rays"]: row for row in r["rows"]}
+    assert set(rows) == {"renderer", "random", "camera"}
+    assert all(row["agreement"] >= 0.999 and row["n_rays"] > 19000 for row in rows.values())
+    assert 0.2 < rows["renderer"]["occluded_fraction"] < 0.9
+    assert rows["random"]["occluded_fraction"] == rows["renderer"]["occluded_fraction"]
+    assert rows["camera"]["hit_fraction"] > 0.9
+
+
+def test_shadow_segments_are_the_renderers():
+    """Pixel after pixel, each pixel to the VPLs in their order, only pairs facing each other."""
+    from wspd_cl.bench.rays import shadow_segments
+    rng = np.random.default_rng(3)
+    pos, vpl = rng.normal(size=(50, 3)), rng.normal(size=(40, 3))
+    nrm, vnrm = rng.normal(size=(50, 3)), rng.normal(size=(40, 3))
+    faces = [(p, v) for p in range(50) for v in range(40)
+             if (vpl[v] - pos[p]) @ nrm[p] > 0 and (vpl[v] - pos[p]) @ vnrm[v] < 0]
+    o, t = shadow_segments(pos, nrm, vpl, vnrm, 0.0, 5000)         # more than there are: all
+    np.testing.assert_array_equal(o, np.array([pos[p] for p, _ in faces], np.float32))
+    np.testing.assert_array_equal(t, np.array([vpl[v] for _, v in faces], np.float32))
+    o, t = shadow_segments(pos, nrm, vpl, vnrm, 0.0, 300)          # evenly spaced pixels
+    pixel = [int(np.flatnonzero((pos.astype(np.float32) == x).all(1))[0]) for x in o]
+    assert len(o) == 300 and np.all(np.diff(pixel) >= 0) and len(set(pixel)) > 6
+    assert {(p, int(np.flatnonzero((vpl.astype(np.float32) == y).all(1))[0]))
+            for p, y in zip(pixel, t)} <= set(faces)

@@ -1,12 +1,17 @@
 """Batch ray queries against a DeviceScene (kernels/trace.cl): closest hits and segment
-occlusion for arbitrary rays. Used by the tests and the shadow-ray throughput benchmark."""
+occlusion for arbitrary rays. Used by the tests and the ray-throughput benchmark.
+
+Each query comes in two steps: `*_query` uploads the rays once and returns a function that runs
+the kernel and reads the answer back (what the benchmark times); `closest` and `occluded` do both."""
 from __future__ import annotations
+
+from typing import Callable
 
 import numpy as np
 
 from .arrays import padded4
 from .bvh import BVH
-from .device import Device, event_seconds
+from .device import Device
 from .device_scene import DeviceScene
 
 
@@ -16,24 +21,41 @@ class RayQueries:
         self._closest = device.programs.kernel("trace.cl", "closest_hit_rays")
         self._occluded = device.programs.kernel("trace.cl", "occluded_segments")
 
+    def closest_query(self, origins: np.ndarray, dirs: np.ndarray,
+                      tmax: float = np.inf) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+        """(R, 3) origins and directions, uploaded now -> a function returning (hit (R,) int32
+        BVH-order triangle or -1, t (R,) float32, inf on a miss)."""
+        dev, n = self.device, len(origins)
+        hit, t = dev.empty(4 * n), dev.empty(4 * n)
+        o, d = dev.to_device(padded4(origins)), dev.to_device(padded4(dirs))
+
+        def run():
+            self._closest(dev.queue, (n,), origins=o, dirs=d, tmax=tmax, n=n,
+                          nodes=self.dscene.nodes, tris=self.dscene.tris, hit=hit, t_hit=t)
+            return dev.from_device(hit, np.int32, n), dev.from_device(t, np.float32, n)
+        return run
+
+    def occluded_query(self, origins: np.ndarray, targets: np.ndarray,
+                       eps: float) -> Callable[[], np.ndarray]:
+        """(R, 3) segment ends, uploaded now -> a function returning (R,) int32, 1 where a
+        triangle crosses the segment shortened by eps at both ends."""
+        dev, n = self.device, len(origins)
+        out = dev.empty(4 * n)
+        o, t = dev.to_device(padded4(origins)), dev.to_device(padded4(targets))
+
+        def run():
+            self._occluded(dev.queue, (n,), origins=o, targets=t, eps=eps, n=n,
+                           nodes=self.dscene.nodes, tris=self.dscene.tris, occluded=out)
+            return dev.from_device(out, np.int32, n)
+        return run
+
     def closest(self, origins: np.ndarray, dirs: np.ndarray, tmax: float = np.inf):
         """(R, 3) origins and directions -> (hit (R,) int64 scene triangle index or -1,
         t (R,) float32, inf on a miss)."""
-        dev, n = self.device, len(origins)
-        hit, t = dev.empty(4 * n), dev.empty(4 * n)
-        self._closest(dev.queue, (n,), origins=dev.to_device(padded4(origins)),
-                      dirs=dev.to_device(padded4(dirs)), tmax=tmax, n=n, nodes=self.dscene.nodes,
-                      tris=self.dscene.tris, hit=hit, t_hit=t)
-        h = dev.from_device(hit, np.int32, n)
-        return np.where(h >= 0, self.bvh.order[np.maximum(h, 0)], -1), dev.from_device(t, np.float32, n)
+        h, t = self.closest_query(origins, dirs, tmax)()
+        return np.where(h >= 0, self.bvh.order[np.maximum(h, 0)], -1), t
 
-    def occluded(self, origins: np.ndarray, targets: np.ndarray, eps: float):
-        """(R, 3) segment ends -> ((R,) bool: a triangle crosses the segment shortened by eps at
-        both ends, kernel seconds)."""
-        dev, n = self.device, len(origins)
-        out = dev.empty(4 * n)
-        ev = self._occluded(dev.queue, (n,), origins=dev.to_device(padded4(origins)),
-                            targets=dev.to_device(padded4(targets)), eps=eps, n=n,
-                            nodes=self.dscene.nodes, tris=self.dscene.tris, occluded=out)
-        ev.wait()
-        return dev.from_device(out, np.int32, n).astype(bool), event_seconds([ev])
+    def occluded(self, origins: np.ndarray, targets: np.ndarray, eps: float) -> np.ndarray:
+        """(R, 3) segment ends -> (R,) bool: a triangle crosses the segment shortened by eps at
+        both ends."""
+        return self.occluded_query(origins, targets, eps)().astype(bool)

@@ -138,24 +138,21 @@ def run_bench_build(args) -> int:
 
 
 def run_bench_rays(args) -> int:
-    """`wspd-cl bench-rays`: the throughput on stdout, as a sentence or as JSON."""
-    from ..device import Device, select_device
+    """`wspd-cl bench-rays`: one line per ray set and device on stderr as it goes, then a table
+    (or JSON) on stdout."""
+    from ..device import Device, select_devices
     from ..scene import load_scene
-    from .rays import shadow_ray_throughput
+    from .rays import RAY_SETS, ray_throughput
+    from .results_page import ray_table
 
-    info = select_device(args.device)
+    infos = select_devices(args.device or "all")
     scene = load_scene(args.scene)
-    r = shadow_ray_throughput(scene, Device.open(info), args.rays, args.vpls, args.repeat,
-                              embree=args.embree)
+    devices = [Device.open(i) for i in infos]
+    sets = tuple(RAY_SETS) if args.sets is None else args.sets
+    r = ray_throughput(scene, devices, args.rays, args.vpls, args.repeat, embree=args.embree,
+                       sets=sets, progress=lambda m: print(m, file=sys.stderr))
     if args.json:
         print(json.dumps(r, indent=2))
     else:
-        print(f"{r['scene']} ({r['triangles']} triangles) on {r['device']}: "
-              f"{r['mrays_per_s']:.2f} M shadow rays/s (median of {r['repeats']} runs of "
-              f"{r['rays']} surface-to-VPL rays, {100 * r['occluded_fraction']:.0f}% occluded)")
-        if "embree" in r:
-            e = r["embree"]
-            print(f"Embree on the same rays: {e['mrays_per_s']:.2f} M rays/s; ours is "
-                  f"{e['our_speed_relative']:.2f}x Embree's; occlusion agrees on "
-                  f"{100 * e['agreement']:.3f}% of the rays")
+        print("\n".join(ray_table([r])))
     return 0

@@ -25,7 +25,7 @@ from ..metrics import relative_rmse
 from ..render import render
 from ..scene import Scene
 from .plan import default_knob
-from .rays import shadow_ray_throughput
+from .rays import ray_throughput
 from .shared import Timed, run_meta, shared_inputs
 
 
@@ -132,10 +132,14 @@ class DeviceBench(Timed):
             bvh = build_bvh(scene.triangles)
             result.renders += self._renders(scene, bvh, sets)
             for d, label in zip(self.devices, self.labels) if self.plan.rays else ():
-                r = shadow_ray_throughput(scene, d, self.plan.rays, repeats=self.plan.repeat,
-                                          vpl_count=self.plan.vpls or scene.settings.vpls, bvh=bvh)
-                result.rays.append({"label": label, **{k: r[k] for k in (
-                    "scene", "device", "rays", "vpls", "kernel_seconds_median", "mrays_per_s")}})
+                run = ray_throughput(scene, [d], self.plan.rays, repeats=self.plan.repeat,
+                                     vpl_count=self.plan.vpls or scene.settings.vpls,
+                                     sets=("renderer",), bvh=bvh)
+                r = run["rows"][0]
+                result.rays.append({"label": label, "scene": scene.name, "device": d.name,
+                                    "rays": r["n_rays"], "vpls": self.plan.vpls or scene.settings.vpls,
+                                    "seconds_median": statistics.median(r["seconds"]),
+                                    "mrays_per_s": r["mrays_per_s"]})
                 self._log(f"{scene.name} on {label}: {r['mrays_per_s']:.2f} M shadow rays/s")
         meta["bench_s"] = time.perf_counter() - self.t0
         result.meta = meta

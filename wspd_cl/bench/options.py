@@ -10,30 +10,42 @@ from ..cli_types import nonneg_float, nonneg_int, positive_float, positive_int, 
 from ..errors import UserError
 
 
-def method_list(text: str) -> tuple[str, ...]:
-    """An argparse type: a comma list of method names, each once, in the order given."""
-    from ..methods import METHOD_NAMES
+def choice_list(text: str, choices, what: str) -> tuple[str, ...]:
+    """A comma list of names from choices, each once, in the order given (argparse error else)."""
     names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
-    unknown = [n for n in names if n not in METHOD_NAMES]
+    unknown = [n for n in names if n not in choices]
     if unknown or not names:
-        raise argparse.ArgumentTypeError(f"unknown method '{','.join(unknown) or text}' "
-                                         f"(choose from {','.join(METHOD_NAMES)})")
+        raise argparse.ArgumentTypeError(f"unknown {what} '{','.join(unknown) or text}' "
+                                         f"(choose from {','.join(choices)})")
     return names
 
 
+def method_list(text: str) -> tuple[str, ...]:
+    """An argparse type: a comma list of method names, each once, in the order given."""
+    from ..methods import METHOD_NAMES
+    return choice_list(text, METHOD_NAMES, "method")
+
+
 def add_bench_rays_parser(sub) -> None:
-    """`wspd-cl bench-rays SCENE`: shadow-ray throughput of one scene."""
-    p = sub.add_parser("bench-rays", help="measure shadow-ray throughput (M rays/s)",
-                       description="Shadow-ray throughput of the any-hit kernel on surface-to-VPL "
-                       "rays of a scene (median kernel time of several runs).")
+    """`wspd-cl bench-rays SCENE`: ray throughput of one scene, ours against Embree."""
+    from .rays import RAY_SETS
+    p = sub.add_parser("bench-rays", help="measure ray throughput (M rays/s), against Embree",
+                       description="Ray throughput of the any-hit kernel on the scene's shadow "
+                       "rays (in the renderer's order and in a random order) and of the closest-hit "
+                       "kernel on camera rays: wall time of the query for rays already on the "
+                       "device, median of several runs, on every device; with --embree Embree's on "
+                       "the same rays, timed the same way on as many threads as cores.")
     p.add_argument("scene", help="scene file (.toml) or mesh file")
     p.add_argument("--rays", type=positive_int, default=1 << 21, metavar="R",
-                   help="rays per run (default: 2097152)")
+                   help="rays per ray set (default: 2097152)")
     p.add_argument("--vpls", type=positive_int, default=4096, metavar="N",
-                   help="VPLs the rays go to (default: 4096)")
+                   help="VPLs the shadow rays go to (default: 4096)")
     p.add_argument("--repeat", type=positive_int, default=5, metavar="K",
                    help="runs; the median is reported (default: 5)")
-    p.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`)")
+    p.add_argument("--sets", type=lambda v: choice_list(v, RAY_SETS, "ray set"), metavar="LIST",
+                   help=f"ray sets, comma-separated (default: {','.join(RAY_SETS)})")
+    p.add_argument("--device", metavar="SPEC",
+                   help="OpenCL device(s): a spec, a comma list or 'all' (default: all)")
     p.add_argument("--embree", action="store_true",
                    help="also trace the same rays with Embree (pip install 'wspd-cl[peer]')")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -1,12 +1,29 @@
-"""Shadow-ray throughput of the any-hit kernel on surface-to-VPL rays (`wspd-cl bench-rays`).
+"""Ray throughput of our kernels against Embree on the same rays (`wspd-cl bench-rays` and the
+peer section of `wspd-cl bench`).
 
-The rays are those brute-force shading traces: from the camera's first hits (lifted along their
-normals) to VPLs of the scene's own VPL set, R rays in all. Reports the median kernel time of
-several runs, so compilation and transfers are not counted."""
+Three ray sets per scene, traced by every device given and by Embree (embreex):
+- `renderer` (any-hit): the shadow rays brute force shoots, in the order it shoots them — pixel
+  after pixel (evenly spaced camera hits, lifted along their normals), each to every VPL of the
+  scene's VPL set that faces it and that it faces;
+- `random` (any-hit): the same segments in a random order;
+- `camera` (closest hit): one ray through each pixel centre of the scene's camera, at an image of
+  about as many pixels as there are shadow rays.
+
+Both sides are timed the same way: wall time of the whole query (our kernel launch, its run and
+the read-back of the answer; Embree's calls on all threads) for rays already in memory — the BVH
+or Embree scene build, the kernel build and the upload are excluded on both sides — median of
+`repeats` runs after one warm-up run. Embree runs on as many Python threads as the machine has
+cores, each tracing one contiguous chunk (embreex releases the GIL inside its loop over rays);
+its time on one thread is reported too."""
 from __future__ import annotations
 
+import math
+import os
 import statistics
 import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -15,74 +32,196 @@ from ..device import Device
 from ..device_scene import DeviceScene
 from ..errors import UserError
 from ..rays import RayQueries
-from ..render import primary_gbuffer
+from ..render import camera_vectors, primary_gbuffer
 from ..scene import Scene
 from ..vpl import generate_vpls
 
+RAY_SETS = ("renderer", "random", "camera")
 
-def shadow_ray_throughput(scene: Scene, device: Device, n_rays: int = 1 << 21,
-                          vpl_count: int = 4096, repeats: int = 5, seed: int = 0,
-                          embree: bool = False, bvh=None) -> dict:
-    """Median throughput of the any-hit kernel; with embree=True also Embree's on the same rays
-    (wall time of embreex's occlusion query, which uses all cores). bvh: the scene's, when
-    already built (bvh_build_s is then 0)."""
+
+@dataclass
+class RaySet:
+    """name: one of RAY_SETS; query: "any-hit" or "closest-hit"; origins: (R, 3) float32;
+    ends: (R, 3) float32, segment ends (any-hit) or unit directions (closest hit)."""
+    name: str
+    query: str
+    origins: np.ndarray
+    ends: np.ndarray
+
+
+def timed(run: Callable[[], object], repeats: int) -> tuple[float, list[float], object]:
+    """(median seconds, all runs' seconds, the last answer) of run() after one warm-up call."""
+    answer = run()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        answer = run()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times, answer
+
+
+def shadow_segments(pos: np.ndarray, normal: np.ndarray, vpl_pos: np.ndarray,
+                    vpl_normal: np.ndarray, eps: float, n_rays: int) -> tuple[np.ndarray, np.ndarray]:
+    """Brute force's shadow rays in its order: (n_rays, 3) float32 origins and targets, pixel
+    after pixel of evenly spaced hits ((P, 3) pos / normal), each to every VPL ((V, 3)) with both
+    cosines positive; origins and targets lifted by eps along their normals."""
+    hits = len(pos)
+    pixels = min(hits, max(1, math.ceil(n_rays / len(vpl_pos))))
+    while True:
+        take = np.linspace(0, hits - 1, pixels).round().astype(np.int64)
+        w = vpl_pos[None, :, :] - pos[take, None, :]                        # (P, V, 3)
+        faces = ((w * normal[take, None, :]).sum(-1) > 0) & ((w * vpl_normal[None]).sum(-1) < 0)
+        px, vp = np.nonzero(faces)                                          # row-major: pixel-major
+        if len(px) >= n_rays or pixels == hits:
+            break
+        pixels = min(hits, 2 * pixels)
+    if len(px) == 0:
+        raise UserError("no VPL faces any pixel the camera sees, so there are no shadow rays")
+    px, vp = px[:n_rays], vp[:n_rays]
+    origins = pos[take[px]] + eps * normal[take[px]]
+    targets = vpl_pos[vp] + eps * vpl_normal[vp]
+    return origins.astype(np.float32), targets.astype(np.float32)
+
+
+def camera_rays(scene: Scene, n_rays: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Pixel-centre rays of the scene's camera at about n_rays pixels (its aspect ratio):
+    (R, 3) float32 origins and unit directions as kernels/primary.cl forms them, and (w, h)."""
+    aspect = scene.resolution[0] / scene.resolution[1]
+    h = max(1, round(math.sqrt(n_rays / aspect)))
+    w = max(1, round(h * aspect))
+    origin, forward, right, up = (v[:3].astype(np.float64) for v in camera_vectors(scene, w, h))
+    x, y = np.meshgrid(np.arange(w), np.arange(h))
+    sx = (2 * (x.ravel() + 0.5) / w - 1)[:, None]
+    sy = (1 - 2 * (y.ravel() + 0.5) / h)[:, None]
+    d = forward + sx * right + sy * up
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.broadcast_to(origin, d.shape).astype(np.float32), d.astype(np.float32), (w, h)
+
+
+def ray_sets(scene: Scene, device: Device, dscene: DeviceScene, n_rays: int, vpl_count: int,
+             seed: int) -> list[RaySet]:
+    """The three RAY_SETS of a scene (the VPLs and camera hits traced on device)."""
+    vpls, _ = generate_vpls(device, dscene, vpl_count, scene.settings.max_bounces, seed)
+    w, h = scene.resolution
+    g = primary_gbuffer(device, dscene, scene, w, h)
+    hit = np.flatnonzero(g.pos[:, 3] > 0.5)
+    if len(hit) == 0:
+        raise UserError(f"{scene.name}: the camera sees no surface, so there are no shadow rays")
+    o, t = shadow_segments(g.pos[hit, :3], g.normal[hit, :3], vpls.position[:, :3],
+                           vpls.normal[:, :3], dscene.eps, n_rays)
+    shuffle = np.random.default_rng(seed).permutation(len(o))
+    co, cd, _ = camera_rays(scene, n_rays)
+    return [RaySet("renderer", "any-hit", o, t),
+            RaySet("random", "any-hit", o[shuffle], t[shuffle]),
+            RaySet("camera", "closest-hit", co, cd)]
+
+
+class EmbreePeer:
+    """Embree (embreex, `pip install 'wspd-cl[peer]'`) over the scene's triangles, tracing on
+    `threads` Python threads, one contiguous chunk each."""
+
+    def __init__(self, triangles: np.ndarray, eps: float):
+        try:
+            from embreex import rtcore_scene
+            from embreex.mesh_construction import TriangleMesh
+        except ImportError:
+            raise UserError("--embree needs embreex: pip install 'wspd-cl[peer]'") from None
+        self.scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(self.scene, np.ascontiguousarray(triangles, dtype=np.float32))
+        self.eps = eps
+
+    def query(self, rays: RaySet, threads: int) -> Callable[[], np.ndarray]:
+        """A function answering rays on `threads` threads: (R,) bool occluded (any-hit:
+        segments shortened by eps at both ends, as ours) or (R,) int32 scene triangle or -1."""
+        if rays.query == "any-hit":
+            w = (rays.ends - rays.origins).astype(np.float64)
+            length = np.linalg.norm(w, axis=1)
+            d = (w / np.maximum(length, 1e-30)[:, None]).astype(np.float32)
+            o = (rays.origins + self.eps * d).astype(np.float32)
+            tfar = np.maximum(length - 2 * self.eps, 0).astype(np.float32)
+            kwargs = {"query": "OCCLUDED"}
+        else:
+            o, d, tfar, kwargs = rays.origins, rays.ends, None, {"query": "INTERSECT"}
+        cuts = np.linspace(0, len(o), threads + 1).astype(np.int64)
+        chunks = [(o[a:b], d[a:b], None if tfar is None else tfar[a:b])
+                  for a, b in zip(cuts[:-1], cuts[1:])]
+        pool = ThreadPoolExecutor(threads)
+
+        def one(chunk):
+            co, cd, ct = chunk
+            return self.scene.run(co, cd, **kwargs) if ct is None else \
+                self.scene.run(co, cd, dists=ct, **kwargs)
+
+        def run():
+            answer = np.concatenate(list(pool.map(one, chunks)))
+            return answer >= 0 if rays.query == "any-hit" else answer
+        return run
+
+
+def our_query(rq: RayQueries, rays: RaySet, eps: float) -> Callable[[], np.ndarray]:
+    """Our kernel on rays, uploaded now: (R,) bool occluded, or (R,) int64 scene triangle or -1."""
+    if rays.query == "any-hit":
+        run = rq.occluded_query(rays.origins, rays.ends, eps)
+        return lambda: run().astype(bool)
+    run = rq.closest_query(rays.origins, rays.ends)
+    order = rq.bvh.order
+
+    def closest():
+        h, _ = run()
+        return np.where(h >= 0, order[np.maximum(h, 0)], -1)
+    return closest
+
+
+def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
+                   vpl_count: int = 4096, repeats: int = 5, seed: int = 0, embree: bool = False,
+                   sets: tuple[str, ...] = RAY_SETS, bvh=None, progress=None) -> dict:
+    """Throughput of every device (and of Embree with embree=True) on the scene's ray sets.
+    Returns {"scene", "triangles", "bvh_build_s", "bvh_nodes", "rows": [...]}, one row per ray
+    set and device: M rays/s of the median run, and, with Embree, its M rays/s on all cores and on
+    one thread, ours / Embree, and the fraction of rays where the two answers agree."""
     t0 = time.perf_counter()
     if bvh is None:
         bvh = build_bvh(scene.triangles)
     bvh_s = time.perf_counter() - t0
-    dscene = DeviceScene.upload(device, scene, bvh)
-    vpls, _ = generate_vpls(device, dscene, vpl_count, scene.settings.max_bounces, seed)
-    w, h = scene.resolution
-    g = primary_gbuffer(device, dscene, scene, w, h)
-    pos, nrm = g.pos, g.normal
-    hit = np.flatnonzero(pos[:, 3] > 0.5)
-    if len(hit) == 0:
-        raise UserError(f"{scene.name}: the camera sees no surface, so there are no shadow rays")
-    rng = np.random.default_rng(seed)
-    px = hit[rng.integers(0, len(hit), n_rays)]
-    vp = rng.integers(0, len(vpls), n_rays)
-    origins = pos[px, :3] + dscene.eps * nrm[px, :3]
-    targets = vpls.position[vp, :3] + dscene.eps * vpls.normal[vp, :3]
-    rq = RayQueries(device, dscene, bvh)
-    rq.occluded(origins[:1024], targets[:1024], dscene.eps)          # build and warm up
-    times, occluded = [], None
-    for _ in range(repeats):
-        occluded, seconds = rq.occluded(origins, targets, dscene.eps)
-        times.append(seconds)
-    median = statistics.median(times)
-    result = {"scene": scene.name, "triangles": int(len(scene.triangles)), "device": device.name,
-              "rays": int(n_rays), "vpls": len(vpls), "repeats": repeats,
-              "kernel_seconds_median": median, "kernel_seconds": times,
-              "mrays_per_s": n_rays / median / 1e6, "occluded_fraction": float(occluded.mean()),
-              "bvh_build_s": bvh_s, "bvh_nodes": int(len(bvh.nodes))}
-    if embree:
-        result["embree"] = embree_occlusion(scene.triangles, origins, targets, dscene.eps,
-                                            repeats, occluded)
-        result["embree"]["our_speed_relative"] = result["mrays_per_s"] / result["embree"]["mrays_per_s"]
-    return result
+    say = progress or (lambda _msg: None)
+    dscenes = [DeviceScene.upload(d, scene, bvh) for d in devices]
+    all_sets = ray_sets(scene, devices[0], dscenes[0], n_rays, vpl_count, seed)
+    chosen = [s for s in all_sets if s.name in sets]
+    eps = dscenes[0].eps
+    peer = EmbreePeer(scene.triangles, eps) if embree else None
+    cores = os.cpu_count() or 1
+    rows = []
+    for rays in chosen:
+        base = {"scene": scene.name, "rays": rays.name, "query": rays.query, "n_rays": len(rays.origins)}
+        reference = None
+        if peer is not None:
+            e_med, e_times, reference = timed(peer.query(rays, cores), repeats)
+            e1_med, _, _ = timed(peer.query(rays, 1), max(1, repeats // 2))
+            base |= {"embree_mrays_per_s": len(rays.origins) / e_med / 1e6,
+                     "embree_seconds": e_times, "embree_threads": cores,
+                     "embree_1thread_mrays_per_s": len(rays.origins) / e1_med / 1e6}
+        for device, dscene in zip(devices, dscenes):
+            med, times, answer = timed(our_query(RayQueries(device, dscene, bvh), rays, eps), repeats)
+            row = {**base, "device": device.name, "seconds": times,
+                   "mrays_per_s": len(rays.origins) / med / 1e6}
+            if rays.query == "any-hit":
+                row["occluded_fraction"] = float(answer.mean())
+            else:
+                row["hit_fraction"] = float((answer >= 0).mean())
+            if reference is not None:
+                row["ours_over_embree"] = row["mrays_per_s"] / row["embree_mrays_per_s"]
+                row["agreement"] = float((answer == reference).mean())
+            rows.append(row)
+            say(ray_row_sentence(row))
+    return {"scene": scene.name, "triangles": int(len(scene.triangles)), "bvh_build_s": bvh_s,
+            "bvh_nodes": int(len(bvh.nodes)), "repeats": repeats, "rows": rows}
 
 
-def embree_occlusion(triangles, origins, targets, eps: float, repeats: int, ours) -> dict:
-    """The same segments (shortened by eps at both ends) against the same triangles with Embree
-    (embreex, `pip install 'wspd-cl[peer]'`): median seconds of `repeats` runs, M rays/s, and the
-    fraction of rays whose occlusion agrees with ours."""
-    try:
-        from embreex import rtcore_scene
-        from embreex.mesh_construction import TriangleMesh
-    except ImportError:
-        raise UserError("--embree needs embreex: pip install 'wspd-cl[peer]'") from None
-    scene = rtcore_scene.EmbreeScene()
-    TriangleMesh(scene, np.ascontiguousarray(triangles, dtype=np.float32))
-    w = (targets - origins).astype(np.float64)
-    length = np.linalg.norm(w, axis=1)
-    d = (w / length[:, None]).astype(np.float32)
-    o = (origins + eps * d).astype(np.float32)
-    tfar = np.maximum(length - 2 * eps, 0).astype(np.float32)
-    times, hit = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        hit = scene.run(o, d, dists=tfar.copy(), query="OCCLUDED") >= 0
-        times.append(time.perf_counter() - t0)
-    median = statistics.median(times)
-    return {"seconds_median": median, "seconds": times, "mrays_per_s": len(o) / median / 1e6,
-            "agreement": float((hit == ours).mean())}
+def ray_row_sentence(row: dict) -> str:
+    text = (f"{row['scene']} {row['rays']} {row['query']} on {row['device']}: "
+            f"{row['mrays_per_s']:.2f} M rays/s ({row['n_rays']} rays)")
+    if "embree_mrays_per_s" in row:
+        text += (f"; Embree {row['embree_mrays_per_s']:.2f} on {row['embree_threads']} threads "
+                 f"({row['embree_1thread_mrays_per_s']:.2f} on one): ours / Embree "
+                 f"{row['ours_over_embree']:.2f}, answers agree on {100 * row['agreement']:.3f}%")
+    return text

@@ -199,24 +199,46 @@ def _growth_table(recs) -> list[str]:
     return lines + [""]
 
 
-def _peer_lines(peers: list[dict]) -> list[str]:
-    """The Embree section: shadow-ray throughput of ours and Embree's per scene (none: no lines)."""
-    if not peers:
-        return []
-    lines = ["## The peer: shadow rays against Embree", "",
-             "The same surface-to-VPL segments (camera hits to the scene's VPLs) traced by our "
-             "any-hit kernel (median kernel time) and by Embree through embreex (median wall time "
-             "of its occlusion query, all cores):", ""]
+def ray_table(peers: list[dict]) -> list[str]:
+    """One row per scene, ray set and device: ours, Embree on all cores and on one thread,
+    ours / Embree and the agreement of the answers (ray_throughput's results)."""
     rows = []
     for p in peers:
-        e = p.get("embree")
-        rows.append([p["scene"], p["triangles"], p["rays"], f"{p['mrays_per_s']:.2f}",
-                     f"{e['mrays_per_s']:.2f}" if e else "not installed",
-                     f"{e['our_speed_relative']:.2f}x" if e else "-",
-                     f"{100 * e['agreement']:.3f}%" if e else "-"])
-    lines += markdown_table(["scene", "triangles", "rays", "ours M rays/s", "Embree M rays/s",
-                     "ours / Embree", "occlusion agrees"], rows)
-    return lines + [""]
+        for r in p["rows"]:
+            e = "embree_mrays_per_s" in r
+            rows.append([r["scene"], p["triangles"], r["rays"], r["query"], r["n_rays"],
+                         short_device(r["device"]), f"{r['mrays_per_s']:.2f}",
+                         f"{r['embree_mrays_per_s']:.2f}" if e else "not installed",
+                         f"{r['embree_1thread_mrays_per_s']:.2f}" if e else "-",
+                         f"{r['ours_over_embree']:.2f}x" if e else "-",
+                         f"{100 * r['agreement']:.3f}%" if e else "-"])
+    threads = next((r["embree_threads"] for p in peers for r in p["rows"] if "embree_threads" in r), "-")
+    return markdown_table(["scene", "triangles", "rays", "query", "count", "device", "ours M rays/s",
+                           f"Embree M rays/s ({threads} threads)", "Embree, 1 thread",
+                           "ours / Embree", "answers agree"], rows)
+
+
+def short_device(name: str) -> str:
+    """'PoCL' or 'Intel' for the two CPU runtimes, else the device name."""
+    if "Portable Computing Language" in name:
+        return "PoCL"
+    return "Intel" if "Intel(R) OpenCL" in name else name
+
+
+def _peer_lines(peers: list[dict]) -> list[str]:
+    """The Embree section: ray throughput of ours and Embree's per scene (none: no lines)."""
+    if not peers:
+        return []
+    lines = ["## The peer: rays against Embree", "",
+             "The same rays traced by our kernels and by Embree through embreex "
+             "(`wspd-cl bench-rays SCENE --embree` measures one scene). *renderer*: the shadow rays "
+             "brute force shoots, pixel after pixel, each pixel to every VPL that faces it; "
+             "*random*: the same segments shuffled; *camera*: one closest-hit ray per pixel centre. "
+             "Both sides timed the same way: wall time of the whole query for rays already in "
+             "memory (ours: kernel launch, run and read-back; Embree: its calls on as many Python "
+             "threads as cores, one contiguous chunk each), builds and uploads excluded, median of "
+             f"{peers[0]['repeats']} runs after a warm-up.", ""]
+    return lines + ray_table(peers) + [""]
 
 
 def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:

@@ -46,7 +46,7 @@ class Bench(Timed):
             if self.plan.growth_vpls:
                 result.records += self._growth(scene, bvh)
             if self.plan.peer_rays:
-                result.peers.append(self._peer(scene))
+                result.peers.append(self._peer(scene, bvh))
         result.meta["bench_s"] = time.perf_counter() - self.t0
         return result
 
@@ -112,19 +112,19 @@ class Bench(Timed):
                                                  common, ref)[0])
         return records
 
-    def _peer(self, scene: Scene) -> dict:
+    def _peer(self, scene: Scene, bvh) -> dict:
+        """Our ray kernels on every device found (the bench's own and the others), and Embree
+        when embreex is installed, on the scene's ray sets (bench/rays.py)."""
         import importlib.util
 
-        from .rays import shadow_ray_throughput
+        from ..device import found_devices
+        from .rays import ray_throughput
         embree = importlib.util.find_spec("embreex") is not None
-        r = shadow_ray_throughput(scene, self.device, self.plan.peer_rays,
-                                  repeats=max(3, self.plan.repeat), embree=embree)
-        msg = f"{scene.name}: our any-hit kernel {r['mrays_per_s']:.2f} M rays/s"
-        if embree:
-            msg += (f", Embree {r['embree']['mrays_per_s']:.2f} M rays/s (agreement "
-                    f"{100 * r['embree']['agreement']:.3f}%)")
-        self._log(msg)
-        return r
+        devices = [self.device] + [Device.open(i) for i in found_devices()
+                                   if i.device != self.device.context.devices[0]]
+        return ray_throughput(scene, devices, self.plan.peer_rays,
+                              repeats=max(5, self.plan.repeat), embree=embree, bvh=bvh,
+                              progress=self._log)
 
     def _measure(self, sweep: str, scene: Scene, method_name: str, knob, common: dict,
                  ref: Reference) -> tuple[dict, RenderResult]:

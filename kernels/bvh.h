@@ -40,76 +40,106 @@ inline float intersect_box(float3 o, float3 inv_d, float3 lo, float3 hi, float t
     return enter <= leave ? enter : INFINITY;
 }
 
-/* Closest hit along o + t d for t in (tmin, tmax); returns the triangle (BVH order) or -1. */
+/* The traversal layout (bvh.py: device_nodes): 8 float4 per entry, its 4 children in the
+ * lanes: lo.x, lo.y, lo.z, hi.x, hi.y, hi.z, ref, count; count > 0: a leaf over triangles
+ * [ref, ref + count); 0: the entry ref; < 0: no child. The four boxes are tested together. */
+
+/* Entry distances of the 4 children of entry k for t in [tmin, tmax] (INFINITY where missed or
+ * absent); ref and count of each. */
+inline float4 entry_boxes(__global const float4 *nodes, int k, float3 o, float3 inv_d,
+                          float tmin, float tmax, int4 *ref, int4 *count)
+{
+    __global const float4 *e = nodes + 8 * k;
+    float4 t0x = (e[0] - o.x) * inv_d.x, t1x = (e[3] - o.x) * inv_d.x;
+    float4 t0y = (e[1] - o.y) * inv_d.y, t1y = (e[4] - o.y) * inv_d.y;
+    float4 t0z = (e[2] - o.z) * inv_d.z, t1z = (e[5] - o.z) * inv_d.z;
+    float4 enter = fmax(fmax(fmin(t0x, t1x), fmin(t0y, t1y)), fmax(fmin(t0z, t1z), (float4)(tmin)));
+    float4 leave = fmin(fmin(fmax(t0x, t1x), fmax(t0y, t1y)), fmin(fmax(t0z, t1z), (float4)(tmax)));
+    *ref = as_int4(e[6]);
+    *count = as_int4(e[7]);
+    int4 hit = islessequal(enter, leave) & (*count >= 0);
+    return select((float4)(INFINITY), enter, hit);
+}
+
+/* Push children c (0..3) of an entry with entry distance t (inner, hit) onto the stack, each
+ * slid under the nearer ones already pushed by this entry (from `base`), so the nearest is on
+ * top. */
+#define BVH_PUSH_SORTED(t, r, stack, stack_t, top, base)                                    \
+    do {                                                                                    \
+        int j_ = (top)++;                                                                   \
+        while (j_ > (base) && stack_t[j_ - 1] < (t)) {                                      \
+            stack[j_] = stack[j_ - 1]; stack_t[j_] = stack_t[j_ - 1]; --j_;                 \
+        }                                                                                   \
+        stack[j_] = (r); stack_t[j_] = (t);                                                 \
+    } while (0)
+
+/* Closest hit along o + t d for t in (tmin, tmax); returns the triangle (BVH order) or -1.
+ * Leaves are tested as soon as their box is hit; inner children are visited near first, and the
+ * stack keeps their entry distances, so a pop past the closest hit so far needs no box test. */
 inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
                        __global const float4 *nodes, __global const float4 *tris, float *t_hit)
 {
     float3 inv_d = 1.0f / d;
     int stack[BVH_STACK_SIZE];
+    float stack_t[BVH_STACK_SIZE];
     int top = 0, hit = -1;
     float best = tmax;
-    int node = 0;
-    if (intersect_box(o, inv_d, nodes[0].xyz, nodes[1].xyz, tmin, best) == INFINITY)
-        return -1;
-    for (;;) {
-        float4 lo = nodes[2 * node], hi = nodes[2 * node + 1];
-        int a = as_int(lo.w), b = as_int(hi.w);
-        if (b < 0) {
-            for (int i = a; i < a - b; ++i) {
-                float t = intersect_triangle(o, d, tris, i, tmin, best);
-                if (t < best) { best = t; hit = i; }
-            }
-        } else {
-            float ta = intersect_box(o, inv_d, nodes[2 * a].xyz, nodes[2 * a + 1].xyz, tmin, best);
-            float tb = intersect_box(o, inv_d, nodes[2 * b].xyz, nodes[2 * b + 1].xyz, tmin, best);
-            if (ta != INFINITY && tb != INFINITY) {
-                int near_ = ta <= tb ? a : b, far_ = ta <= tb ? b : a;
-                stack[top++] = far_;
-                node = near_;
+    stack[top] = 0; stack_t[top++] = tmin;
+    while (top > 0) {
+        --top;
+        if (stack_t[top] > best)
+            continue;
+        int4 ref, count;
+        float4 t4 = entry_boxes(nodes, stack[top], o, inv_d, tmin, best, &ref, &count);
+        float t[4] = {t4.s0, t4.s1, t4.s2, t4.s3};
+        int r[4] = {ref.s0, ref.s1, ref.s2, ref.s3}, n[4] = {count.s0, count.s1, count.s2, count.s3};
+        int base = top;
+        for (int c = 0; c < 4; ++c) {
+            if (t[c] == INFINITY)
                 continue;
+            if (n[c] > 0) {
+                for (int i = r[c]; i < r[c] + n[c]; ++i) {
+                    float th = intersect_triangle(o, d, tris, i, tmin, best);
+                    if (th < best) { best = th; hit = i; }
+                }
+            } else {
+                BVH_PUSH_SORTED(t[c], r[c], stack, stack_t, top, base);
             }
-            if (ta != INFINITY) { node = a; continue; }
-            if (tb != INFINITY) { node = b; continue; }
-        }
-        /* pop the next node that can still hold a closer hit */
-        for (;;) {
-            if (top == 0) { *t_hit = best; return hit; }
-            node = stack[--top];
-            if (intersect_box(o, inv_d, nodes[2 * node].xyz, nodes[2 * node + 1].xyz, tmin, best)
-                != INFINITY)
-                break;
         }
     }
+    *t_hit = best;
+    return hit;
 }
 
-/* 1 when any triangle intersects o + t d for t in (tmin, tmax). */
+/* 1 when any triangle intersects o + t d for t in (tmin, tmax). Leaves are tested as soon as
+ * their box is hit, inner children visited near first. */
 inline int any_hit(float3 o, float3 d, float tmin, float tmax,
                    __global const float4 *nodes, __global const float4 *tris)
 {
     float3 inv_d = 1.0f / d;
     int stack[BVH_STACK_SIZE];
+    float stack_t[BVH_STACK_SIZE];
     int top = 0;
-    if (intersect_box(o, inv_d, nodes[0].xyz, nodes[1].xyz, tmin, tmax) == INFINITY)
-        return 0;
-    int node = 0;
-    for (;;) {
-        float4 lo = nodes[2 * node], hi = nodes[2 * node + 1];
-        int a = as_int(lo.w), b = as_int(hi.w);
-        if (b < 0) {
-            for (int i = a; i < a - b; ++i)
-                if (intersect_triangle(o, d, tris, i, tmin, tmax) != INFINITY)
-                    return 1;
-        } else {
-            int hit_a = intersect_box(o, inv_d, nodes[2 * a].xyz, nodes[2 * a + 1].xyz, tmin, tmax) != INFINITY;
-            int hit_b = intersect_box(o, inv_d, nodes[2 * b].xyz, nodes[2 * b + 1].xyz, tmin, tmax) != INFINITY;
-            if (hit_a && hit_b) { stack[top++] = b; node = a; continue; }
-            if (hit_a) { node = a; continue; }
-            if (hit_b) { node = b; continue; }
+    stack[top] = 0; stack_t[top++] = tmin;
+    while (top > 0) {
+        int4 ref, count;
+        float4 t4 = entry_boxes(nodes, stack[--top], o, inv_d, tmin, tmax, &ref, &count);
+        float t[4] = {t4.s0, t4.s1, t4.s2, t4.s3};
+        int r[4] = {ref.s0, ref.s1, ref.s2, ref.s3}, n[4] = {count.s0, count.s1, count.s2, count.s3};
+        int base = top;
+        for (int c = 0; c < 4; ++c) {
+            if (t[c] == INFINITY)
+                continue;
+            if (n[c] > 0) {
+                for (int i = r[c]; i < r[c] + n[c]; ++i)
+                    if (intersect_triangle(o, d, tris, i, tmin, tmax) != INFINITY)
+                        return 1;
+            } else {
+                BVH_PUSH_SORTED(t[c], r[c], stack, stack_t, top, base);
+            }
         }
-        if (top == 0)
-            return 0;
-        node = stack[--top];
     }
+    return 0;
 }
 
 #endif

@@ -153,3 +153,53 @@ def device_triangles(triangles: np.ndarray, bvh: BVH) -> np.ndarray:
     out[:, 1, :3] = t[:, 1] - t[:, 0]
     out[:, 2, :3] = t[:, 2] - t[:, 0]
     return out
+
+
+BVH_WIDTH = 4           # children per entry of the traversal layout (kernels/bvh.h)
+
+
+def device_nodes(bvh: BVH) -> np.ndarray:
+    """(k, 8, 4) float32, the 4-wide traversal layout kernels/bvh.h reads, collapsed from the
+    binary BVH: an entry per binary inner node that is the root or a grandchild-level node, whose
+    (up to 4) children are the binary node's children, each replaced by its own two children when
+    it is inner. Rows, one lane per child: lo.x, lo.y, lo.z, hi.x, hi.y, hi.z, ref, count (ref
+    and count int32 bit patterns): count > 0: a leaf over triangles [ref, ref + count) of the BVH
+    order; count == 0: the entry ref; count < 0: no child (its box is all zeros). Entry 0 is
+    the root's."""
+    ch = bvh.children
+    lo, hi = bvh.boxes
+    inner = ch[:, 1] >= 0
+    entries, lanes = [np.array([0])], []
+    frontier, next_id = np.array([0]), 1
+    while len(frontier):
+        kids = ch[frontier]                                       # (f, 2), or a leaf root
+        if not inner[frontier[0]]:
+            lane = np.array([[0, -1, -1, -1]])
+        else:
+            lane = np.full((len(frontier), 4), -1, np.int64)
+            for side in (0, 1):
+                c = kids[:, side]
+                ci = inner[c]
+                lane[:, 2 * side] = np.where(ci, ch[c, 0], c)
+                lane[:, 2 * side + 1] = np.where(ci, ch[c, 1], -1)
+        lanes.append(lane)
+        valid = lane >= 0
+        opened = valid & inner[np.maximum(lane, 0)]
+        frontier = lane[opened]
+        entries.append(frontier)
+        next_id += len(frontier)
+    lane = np.concatenate(lanes)                                 # (k, 4) binary node or -1
+    order = np.concatenate(entries[:-1])                         # entry id -> binary node
+    entry_of = np.full(len(ch), -1, np.int64)
+    entry_of[order] = np.arange(len(order))
+    valid = lane >= 0
+    node = np.maximum(lane, 0)
+    leaf = valid & ~inner[node]
+    out = np.zeros((len(lane), 8, 4), np.float32)
+    out[:, 0:3, :] = np.where(valid[:, None, :], lo[node].transpose(0, 2, 1), 0)
+    out[:, 3:6, :] = np.where(valid[:, None, :], hi[node].transpose(0, 2, 1), 0)
+    ref = np.where(leaf, ch[node, 0], np.where(valid, entry_of[node], 0))
+    count = np.where(leaf, -ch[node, 1], np.where(valid, 0, -1))
+    out[:, 6, :] = ref.astype(np.int32).view(np.float32)
+    out[:, 7, :] = count.astype(np.int32).view(np.float32)
+    return out

@@ -7,7 +7,7 @@ import numpy as np
 import pyopencl as cl
 
 from .arrays import LUMINANCE, padded4
-from .bvh import BVH, device_triangles
+from .bvh import BVH, device_nodes, device_triangles
 from .device import Device
 from .scene import Scene, triangle_areas
 
@@ -17,7 +17,7 @@ ULP_EPSILON = 1e-6    # ... and at least ~8 float32 ulps of the largest coordina
 
 @dataclass
 class DeviceScene:
-    """Buffers every kernel shares. nodes: BVH nodes (2 float4 each); tris: 3 float4 each (v0, e1,
+    """Buffers every kernel shares. nodes: BVH nodes in the traversal layout (bvh.device_nodes); tris: 3 float4 each (v0, e1,
     e2); albedo, emission: float4 per triangle; all in BVH order. emitter_cdf: (k,) float32
     inclusive CDF over the emitter triangles ∝ luminance power, emitter_tri: (k,) int32 their
     BVH-order indices, total_power: sum of luminance(Le) * area (scene units^2)."""
@@ -46,7 +46,7 @@ class DeviceScene:
         diag = scene.diagonal
         eps = max(RAY_EPSILON * diag, ULP_EPSILON * float(np.abs(scene.triangles).max()))
         return cls(
-            nodes=device.to_device(bvh.nodes),
+            nodes=device.to_device(device_nodes(bvh)),
             tris=device.to_device(device_triangles(scene.triangles, bvh)),
             albedo=device.to_device(padded4(scene.albedo[bvh.order])),
             emission=device.to_device(padded4(emission)),

@@ -8,26 +8,22 @@
 #define BVH_STACK_SIZE 64   /* the host refuses BVHs deeper than this */
 #endif
 
-/* Moller-Trumbore; returns t in (tmin, tmax) or INFINITY. */
-inline float intersect_triangle(float3 o, float3 d, __global const float4 *tris, int i,
-                                float tmin, float tmax)
+/* Moller-Trumbore on a leaf packet of 4 triangles (rows v0.x, v0.y, v0.z, e1.x .. e2.z, index;
+ * bvh.py: device_nodes): per lane, t in (tmin, tmax) or INFINITY (also for an empty lane). */
+inline float4 intersect_packet(float3 o, float3 d, __global const float4 *p, float tmin, float tmax)
 {
-    float3 v0 = tris[3 * i].xyz, e1 = tris[3 * i + 1].xyz, e2 = tris[3 * i + 2].xyz;
-    float3 p = cross(d, e2);
-    float det = dot(e1, p);
-    if (det == 0.0f)
-        return INFINITY;
-    float inv = 1.0f / det;
-    float3 s = o - v0;
-    float u = dot(s, p) * inv;
-    if (u < 0.0f || u > 1.0f)
-        return INFINITY;
-    float3 q = cross(s, e1);
-    float v = dot(d, q) * inv;
-    if (v < 0.0f || u + v > 1.0f)
-        return INFINITY;
-    float t = dot(e2, q) * inv;
-    return (t > tmin && t < tmax) ? t : INFINITY;
+    float4 e1x = p[3], e1y = p[4], e1z = p[5], e2x = p[6], e2y = p[7], e2z = p[8];
+    float4 px = d.y * e2z - d.z * e2y, py = d.z * e2x - d.x * e2z, pz = d.x * e2y - d.y * e2x;
+    float4 det = e1x * px + e1y * py + e1z * pz;
+    float4 inv = 1.0f / det;
+    float4 sx = o.x - p[0], sy = o.y - p[1], sz = o.z - p[2];
+    float4 u = (sx * px + sy * py + sz * pz) * inv;
+    float4 qx = sy * e1z - sz * e1y, qy = sz * e1x - sx * e1z, qz = sx * e1y - sy * e1x;
+    float4 v = (d.x * qx + d.y * qy + d.z * qz) * inv;
+    float4 t = (e2x * qx + e2y * qy + e2z * qz) * inv;
+    int4 hit = (det != 0.0f) & (u >= 0.0f) & (u <= 1.0f) & (v >= 0.0f) & (u + v <= 1.0f)
+             & (t > tmin) & (t < tmax);
+    return select((float4)(INFINITY), t, hit);
 }
 
 /* Slab test; returns the entry distance or INFINITY when the box is missed in [tmin, tmax]. */
@@ -44,12 +40,12 @@ inline float intersect_box(float3 o, float3 inv_d, float3 lo, float3 hi, float t
  * lanes: lo.x, lo.y, lo.z, hi.x, hi.y, hi.z, ref, count; count > 0: a leaf over triangles
  * [ref, ref + count); 0: the entry ref; < 0: no child. The four boxes are tested together. */
 
-/* Entry distances of the 4 children of entry k for t in [tmin, tmax] (INFINITY where missed or
+/* Entry distances of the 4 children of the entry at row k for t in [tmin, tmax] (INFINITY where missed or
  * absent); ref and count of each. */
 inline float4 entry_boxes(__global const float4 *nodes, int k, float3 o, float3 inv_d,
                           float tmin, float tmax, int4 *ref, int4 *count)
 {
-    __global const float4 *e = nodes + 8 * k;
+    __global const float4 *e = nodes + k;
     float4 t0x = (e[0] - o.x) * inv_d.x, t1x = (e[3] - o.x) * inv_d.x;
     float4 t0y = (e[1] - o.y) * inv_d.y, t1y = (e[4] - o.y) * inv_d.y;
     float4 t0z = (e[2] - o.z) * inv_d.z, t1z = (e[5] - o.z) * inv_d.z;
@@ -98,9 +94,13 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
             if (t[c] == INFINITY)
                 continue;
             if (n[c] > 0) {
-                for (int i = r[c]; i < r[c] + n[c]; ++i) {
-                    float th = intersect_triangle(o, d, tris, i, tmin, best);
-                    if (th < best) { best = th; hit = i; }
+                for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10) {
+                    float4 th = intersect_packet(o, d, nodes + q, tmin, best);
+                    float m = fmin(fmin(th.s0, th.s1), fmin(th.s2, th.s3));
+                    int4 pick = select((int4)(-1), as_int4(nodes[q + 9]), th == m);
+                    int h = max(max(pick.s0, pick.s1), max(pick.s2, pick.s3));
+                    hit = m < best ? h : hit;
+                    best = fmin(best, m);
                 }
             } else {
                 BVH_PUSH_SORTED(t[c], r[c], stack, stack_t, top, base);
@@ -131,8 +131,8 @@ inline int any_hit(float3 o, float3 d, float tmin, float tmax,
             if (t[c] == INFINITY)
                 continue;
             if (n[c] > 0) {
-                for (int i = r[c]; i < r[c] + n[c]; ++i)
-                    if (intersect_triangle(o, d, tris, i, tmin, tmax) != INFINITY)
+                for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10)
+                    if (any(intersect_packet(o, d, nodes + q, tmin, tmax) != INFINITY))
                         return 1;
             } else {
                 BVH_PUSH_SORTED(t[c], r[c], stack, stack_t, top, base);

@@ -155,51 +155,71 @@ def device_triangles(triangles: np.ndarray, bvh: BVH) -> np.ndarray:
     return out
 
 
-BVH_WIDTH = 4           # children per entry of the traversal layout (kernels/bvh.h)
+BVH_WIDTH = 4           # children per entry, and triangles per leaf packet, of kernels/bvh.h
+ENTRY_ROWS, PACKET_ROWS = 8, 10     # float4 rows of an entry and of a leaf packet
 
 
-def device_nodes(bvh: BVH) -> np.ndarray:
-    """(k, 8, 4) float32, the 4-wide traversal layout kernels/bvh.h reads, collapsed from the
-    binary BVH: an entry per binary inner node that is the root or a grandchild-level node, whose
-    (up to 4) children are the binary node's children, each replaced by its own two children when
-    it is inner. Rows, one lane per child: lo.x, lo.y, lo.z, hi.x, hi.y, hi.z, ref, count (ref
-    and count int32 bit patterns): count > 0: a leaf over triangles [ref, ref + count) of the BVH
-    order; count == 0: the entry ref; count < 0: no child (its box is all zeros). Entry 0 is
-    the root's."""
+def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
+    """(r, 4) float32, the traversal layout kernels/bvh.h reads: entries of 8 rows, then leaf
+    packets of 10 rows.
+
+    Entries are collapsed from the binary BVH: one per binary inner node that is the root or a
+    grandchild-level node, whose (up to 4) children are the binary node's children, each
+    replaced by its own two children when it is inner. Rows, one lane per child: lo.x, lo.y,
+    lo.z, hi.x, hi.y, hi.z, ref, count (ref and count int32 bit patterns): count > 0: a leaf of
+    count triangles whose packets start at row ref; count == 0: the entry ref (rows 8 ref ...);
+    count < 0: no child (its box is all zeros). Entry 0 is the root's.
+
+    A leaf's triangles, 4 to a packet, in rows, one lane per triangle: v0.x, v0.y, v0.z, e1.x,
+    e1.y, e1.z, e2.x, e2.y, e2.z (e1 = v1 - v0, e2 = v2 - v0, float32 as device_triangles), and
+    the BVH-order triangle index (int32 bit pattern; -1 and all-zero rows for an empty lane)."""
     ch = bvh.children
     lo, hi = bvh.boxes
     inner = ch[:, 1] >= 0
     entries, lanes = [np.array([0])], []
-    frontier, next_id = np.array([0]), 1
+    frontier = np.array([0])
     while len(frontier):
-        kids = ch[frontier]                                       # (f, 2), or a leaf root
-        if not inner[frontier[0]]:
+        if not inner[frontier[0]]:                               # a leaf root
             lane = np.array([[0, -1, -1, -1]])
         else:
             lane = np.full((len(frontier), 4), -1, np.int64)
             for side in (0, 1):
-                c = kids[:, side]
+                c = ch[frontier, side]
                 ci = inner[c]
                 lane[:, 2 * side] = np.where(ci, ch[c, 0], c)
                 lane[:, 2 * side + 1] = np.where(ci, ch[c, 1], -1)
         lanes.append(lane)
-        valid = lane >= 0
-        opened = valid & inner[np.maximum(lane, 0)]
-        frontier = lane[opened]
+        frontier = lane[(lane >= 0) & inner[np.maximum(lane, 0)]]
         entries.append(frontier)
-        next_id += len(frontier)
     lane = np.concatenate(lanes)                                 # (k, 4) binary node or -1
-    order = np.concatenate(entries[:-1])                         # entry id -> binary node
     entry_of = np.full(len(ch), -1, np.int64)
-    entry_of[order] = np.arange(len(order))
+    entry_of[np.concatenate(entries)] = np.arange(len(lane))
     valid = lane >= 0
     node = np.maximum(lane, 0)
     leaf = valid & ~inner[node]
-    out = np.zeros((len(lane), 8, 4), np.float32)
-    out[:, 0:3, :] = np.where(valid[:, None, :], lo[node].transpose(0, 2, 1), 0)
-    out[:, 3:6, :] = np.where(valid[:, None, :], hi[node].transpose(0, 2, 1), 0)
-    ref = np.where(leaf, ch[node, 0], np.where(valid, entry_of[node], 0))
-    count = np.where(leaf, -ch[node, 1], np.where(valid, 0, -1))
-    out[:, 6, :] = ref.astype(np.int32).view(np.float32)
-    out[:, 7, :] = count.astype(np.int32).view(np.float32)
-    return out
+    # leaf packets: each leaf's triangles [first, first + count) in ceil(count / 4) packets
+    first, count = ch[node[leaf], 0].astype(np.int64), -ch[node[leaf], 1].astype(np.int64)
+    n_packets = -(-count // BVH_WIDTH)
+    packet_start = np.concatenate([[0], np.cumsum(n_packets)[:-1]])
+    k = len(lane)
+    ref = np.where(valid, ENTRY_ROWS * entry_of[node], 0)
+    ref[leaf] = ENTRY_ROWS * k + PACKET_ROWS * packet_start
+    entries_out = np.zeros((k, ENTRY_ROWS, 4), np.float32)
+    entries_out[:, 0:3, :] = np.where(valid[:, None, :], lo[node].transpose(0, 2, 1), 0)
+    entries_out[:, 3:6, :] = np.where(valid[:, None, :], hi[node].transpose(0, 2, 1), 0)
+    entries_out[:, 6, :] = ref.astype(np.int32).view(np.float32)
+    cnt = np.where(valid, 0, -1)
+    cnt[leaf] = count
+    entries_out[:, 7, :] = cnt.astype(np.int32).view(np.float32)
+
+    packets = np.zeros((int(n_packets.sum()), PACKET_ROWS, 4), np.float32)
+    index = np.full((len(packets), 4), -1, np.int32)
+    within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    slot = np.repeat(packet_start * BVH_WIDTH, count) + within      # packet * 4 + lane
+    tri_index = np.repeat(first, count) + within
+    tri = device_triangles(triangles, bvh)[tri_index, :, :3]         # (t, 3 vectors, xyz)
+    p, lane_of = slot // BVH_WIDTH, slot % BVH_WIDTH
+    packets[p, 0:9, lane_of] = tri.reshape(len(tri), 9)
+    index[p, lane_of] = tri_index
+    packets[:, 9, :] = index.view(np.float32)
+    return np.concatenate([entries_out.reshape(-1, 4), packets.reshape(-1, 4)])

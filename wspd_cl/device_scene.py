@@ -46,7 +46,7 @@ class DeviceScene:
         diag = scene.diagonal
         eps = max(RAY_EPSILON * diag, ULP_EPSILON * float(np.abs(scene.triangles).max()))
         return cls(
-            nodes=device.to_device(device_nodes(bvh)),
+            nodes=device.to_device(device_nodes(bvh, scene.triangles)),
             tris=device.to_device(device_triangles(scene.triangles, bvh)),
             albedo=device.to_device(padded4(scene.albedo[bvh.order])),
             emission=device.to_device(padded4(emission)),

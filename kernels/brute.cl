@@ -10,7 +10,7 @@ __kernel void shade_brute(int offset, int n_pixels,
                           __global const float4 *vpl_pos, __global const float4 *vpl_normal,
                           __global const float4 *vpl_intensity, int n_vpls,
                           float dmin2, float ray_eps,
-                          __global const float4 *nodes, __global const float4 *tris,
+                          __global const float4 *nodes,
                           __global float4 *out, __global uint *rays, __global uint *clusters)
 {
     int i = offset + get_global_id(0);
@@ -26,7 +26,7 @@ __kernel void shade_brute(int offset, int n_pixels,
             if (c.x + c.y + c.z <= 0.0f)
                 continue;
             ++traced;
-            if (visible(&s, x, nx, ray_eps, nodes, tris))
+            if (visible(&s, x, nx, ray_eps, nodes))
                 sum += c;
         }
     }

@@ -5,7 +5,7 @@
 #include "common.h"
 
 #ifndef BVH_STACK_SIZE
-#define BVH_STACK_SIZE 64   /* the host refuses BVHs deeper than this */
+#error "BVH_STACK_SIZE is defined by the host (bvh.py), from the deepest BVH it builds"
 #endif
 
 /* Moller-Trumbore on a leaf packet of 4 triangles (rows v0.x, v0.y, v0.z, e1.x .. e2.z, index;
@@ -73,7 +73,7 @@ inline float4 entry_boxes(__global const float4 *nodes, int k, float3 o, float3 
  * Leaves are tested as soon as their box is hit; inner children are visited near first, and the
  * stack keeps their entry distances, so a pop past the closest hit so far needs no box test. */
 inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
-                       __global const float4 *nodes, __global const float4 *tris, float *t_hit)
+                       __global const float4 *nodes, float *t_hit)
 {
     float3 inv_d = 1.0f / d;
     int stack[BVH_STACK_SIZE];
@@ -113,8 +113,7 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
 
 /* 1 when any triangle intersects o + t d for t in (tmin, tmax). Leaves are tested as soon as
  * their box is hit, inner children visited near first. */
-inline int any_hit(float3 o, float3 d, float tmin, float tmax,
-                   __global const float4 *nodes, __global const float4 *tris)
+inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const float4 *nodes)
 {
     float3 inv_d = 1.0f / d;
     int stack[BVH_STACK_SIZE];

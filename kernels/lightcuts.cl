@@ -59,7 +59,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
                               __global const float4 *lt_lo, __global const float4 *lt_hi,
                               __global const float4 *lt_cone, __global const float4 *lt_power,
                               int root, float error, int max_cut, float dmin2, float ray_eps,
-                              __global const float4 *nodes, __global const float4 *tris,
+                              __global const float4 *nodes,
                               __global float4 *out, __global uint *rays, __global uint *clusters,
                               __global uint *truncated, __global float *bound_sum,
                               __global CutEntry *heaps,
@@ -99,7 +99,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
                         e.visible = parent_visible;          /* same light: same ray */
                     } else {
                         ++traced;
-                        e.visible = visible(&s, x, nx, ray_eps, nodes, tris);
+                        e.visible = visible(&s, x, nx, ray_eps, nodes);
                     }
                 }
                 if (!e.visible)

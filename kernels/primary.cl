@@ -20,7 +20,7 @@ __kernel void primary_rays(int width, int height,
     float sy = 1.0f - (2.0f * (y + 0.5f) / height);
     float3 d = normalize(forward.xyz + sx * right.xyz + sy * up.xyz);
     float t;
-    int tri = closest_hit(origin.xyz, d, 0.0f, INFINITY, nodes, tris, &t);
+    int tri = closest_hit(origin.xyz, d, 0.0f, INFINITY, nodes, &t);
     if (tri < 0) {
         g_pos[i] = (float4)(0.0f);
         g_normal[i] = (float4)(0.0f);

@@ -48,7 +48,7 @@ inline float3 unoccluded_contribution(const ShadingPoint *s, float3 x, float3 nx
  * Built with -DWSPD_CL_SKIP_SHADOW_RAYS every light counts as visible and no ray is traced: the
  * benchmark's measure of how much of a method's render time its shadow rays take. */
 inline int visible(const ShadingPoint *s, float3 x, float3 nx, float eps,
-                   __global const float4 *nodes, __global const float4 *tris)
+                   __global const float4 *nodes)
 {
 #ifdef WSPD_CL_SKIP_SHADOW_RAYS
     return 1;
@@ -58,7 +58,7 @@ inline int visible(const ShadingPoint *s, float3 x, float3 nx, float eps,
     float len = length(w);
     if (len <= eps)
         return 1;
-    return !any_hit(o, w / len, 0.0f, len - eps, nodes, tris);
+    return !any_hit(o, w / len, 0.0f, len - eps, nodes);
 }
 
 #endif

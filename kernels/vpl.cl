@@ -54,7 +54,7 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
     float3 d = cosine_direction(n, r1.x, r1.y);
     for (int bounce = 1; bounce <= max_bounces; ++bounce) {
         float t;
-        int hit = closest_hit(x + eps * n, d, 0.0f, INFINITY, nodes, tris, &t);
+        int hit = closest_hit(x + eps * n, d, 0.0f, INFINITY, nodes, &t);
         if (hit < 0)
             break;
         x = x + eps * n + t * d;

@@ -9,7 +9,7 @@ typedef struct {
     __global const float4 *vpl_pos, *vpl_normal, *vpl_intensity;
     __global const int4 *link;
     __global const float4 *power;
-    __global const float4 *nodes, *tris;
+    __global const float4 *nodes;
 } VisitState;
 
 /* Shadow-tests a light at x (normal nx) whose unoccluded contribution is c. */
@@ -18,7 +18,7 @@ inline void add_if_visible(VisitState *st, float3 c, float3 x, float3 nx)
     if (c.x + c.y + c.z <= 0.0f)
         return;
     ++st->rays;
-    if (visible(&st->s, x, nx, st->eps, st->nodes, st->tris))
+    if (visible(&st->s, x, nx, st->eps, st->nodes))
         st->sum += c;
 }
 
@@ -63,7 +63,7 @@ __kernel void shade_octree(int offset, int n_pixels, int cut, float sep_eps,
                            __global const float4 *power, __global const int *partner_offsets,
                            __global const int *partners,
                            float dmin2, float ray_eps,
-                           __global const float4 *nodes, __global const float4 *tris,
+                           __global const float4 *nodes,
                            __global float4 *out, __global uint *rays, __global uint *clusters)
 {
     int i = offset + get_global_id(0);
@@ -77,7 +77,7 @@ __kernel void shade_octree(int offset, int n_pixels, int cut, float sep_eps,
     st.dmin2 = dmin2;
     st.eps = ray_eps;
     st.vpl_pos = vpl_pos; st.vpl_normal = vpl_normal; st.vpl_intensity = vpl_intensity;
-    st.link = link; st.power = power; st.nodes = nodes; st.tris = tris;
+    st.link = link; st.power = power; st.nodes = nodes;
     if (st.s.hit) {
         Octree t = {ball, link, power, partner_offsets, partners};
         if (cut)

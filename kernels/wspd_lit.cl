@@ -36,7 +36,7 @@ typedef struct {
     const BoundFrame *f;
     LitTree t;
     float dmin2, ray_eps;
-    __global const float4 *nodes, *tris;
+    __global const float4 *nodes;
     float threshold, grow;        /* accept when bound <= max(threshold, grow * unoccluded) */
     __global const Entry *known;  /* rays to reuse, in preorder */
     int n_known, next_known;
@@ -51,12 +51,12 @@ typedef struct {
 } Cut;
 
 inline Cut new_cut(const ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
-                   float ray_eps, __global const float4 *nodes, __global const float4 *tris,
+                   float ray_eps, __global const float4 *nodes,
                    float threshold, float grow, __global const Entry *known, int n_known)
 {
     Cut c;
     c.s = s; c.f = f; c.t = t; c.dmin2 = dmin2; c.ray_eps = ray_eps; c.nodes = nodes;
-    c.tris = tris; c.threshold = threshold; c.grow = grow; c.known = known;
+    c.threshold = threshold; c.grow = grow; c.known = known;
     c.n_known = n_known; c.next_known = 0; c.keep = 0; c.capacity = 0; c.n_kept = 0;
     c.cut_nodes = 0; c.cut_capacity = 0; c.visible_sum = (float3)(0.0f); c.unoccluded = 0.0f;
     c.bounds = 0.0f; c.rays = 0; c.clusters = 0; c.entries = 0;
@@ -93,7 +93,7 @@ inline void accept(Cut *c, int x, int skip, float bound)
                 state = c->known[k].w;
         if (!state) {
             ++c->rays;
-            state = visible(c->s, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
+            state = visible(c->s, xr, nr, c->ray_eps, c->nodes) ? 1 : 2;
         }
         if (state == 1)
             c->visible_sum += l;
@@ -144,7 +144,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
                              __global const float4 *lit_nodes,
                              __global const int *top, int top_size, float error,
                              int given_estimate, float dmin2, float ray_eps,
-                             __global const float4 *nodes, __global const float4 *tris,
+                             __global const float4 *nodes,
                              __global float4 *out, __global uint *rays, __global uint *clusters,
                              __global float *estimate, __global float *bound_sum,
                              __global int *cut_nodes, __global uint *cut_entries,
@@ -157,7 +157,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
     LitTree t = {lit_nodes, vpl_pos, vpl_normal};
     BoundFrame f = bound_frame(&s);
     __global Entry *coarse_cut = scratch + (size_t)get_global_id(0) * coarse_capacity;
-    Cut coarse = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, 0.0f, 0.0f, coarse_cut, 0);
+    Cut coarse = new_cut(&s, &f, t, dmin2, ray_eps, nodes, 0.0f, 0.0f, coarse_cut, 0);
     Cut fine = coarse;
     float pixel_estimate = 0.0f;
     if (s.hit) {
@@ -170,7 +170,7 @@ __kernel void shade_wspd_lit(int offset, int n_pixels,
         pixel_estimate = given_estimate ? estimate[i]
                          : fmax(luminance(coarse.visible_sum),
                                 ESTIMATE_FLOOR * fmax(u, coarse.unoccluded));
-        fine = new_cut(&s, &f, t, dmin2, ray_eps, nodes, tris, error * pixel_estimate, 0.0f,
+        fine = new_cut(&s, &f, t, dmin2, ray_eps, nodes, error * pixel_estimate, 0.0f,
                        coarse_cut, coarse.n_kept);
         fine.cut_nodes = cut_nodes + (size_t)i * cut_capacity;
         fine.cut_capacity = cut_capacity;
@@ -207,7 +207,7 @@ __kernel void node_bounds(__global const float4 *points, __global const float4 *
     ShadingPoint s = shading_point_at(points[i].xyz, normals[i].xyz, albedos[i].xyz);
     BoundFrame f = bound_frame(&s);
     LitTree t = {lit_nodes, 0, 0};
-    Cut c = new_cut(&s, &f, t, dmin2, 0.0f, 0, 0, 0.0f, 0.0f, 0, 0);
+    Cut c = new_cut(&s, &f, t, dmin2, 0.0f, 0, 0.0f, 0.0f, 0, 0);
     int x = node_ids[i];
     out[i] = lit_bound(&c, LIT_LO(t, x), LIT_HI(t, x), x);
 }

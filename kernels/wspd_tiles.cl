@@ -62,7 +62,7 @@ typedef struct {
     int first;                    /* the tile's first slot */
     __global const float4 *s_pos, *s_normal, *s_albedo;   /* the G-buffer in slot order */
     float dmin2, ray_eps;
-    __global const float4 *nodes, *tris;
+    __global const float4 *nodes;
     __global const float *tau;    /* per pixel node: this pass's threshold */
     int shared_visibility, final_pass;
     __global float4 *sums;        /* pass 2 adds radiance to xyz; pass 1 luminance to w, its
@@ -95,7 +95,7 @@ inline int slot_visible(Tile *c, uchar *known, int i, float3 xr, float3 nr)
     if (!known[i]) {
         ShadingPoint s = load_shading_point(c->s_pos, c->s_normal, c->s_albedo, i);
         ++c->counts[i].x;
-        known[i] = visible(&s, xr, nr, c->ray_eps, c->nodes, c->tris) ? 1 : 2;
+        known[i] = visible(&s, xr, nr, c->ray_eps, c->nodes) ? 1 : 2;
     }
     return known[i] == 1;
 }
@@ -257,7 +257,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
                                __global const int *pix_corners,
                                __global const int4 *tiles, __global const int *order,
                                float error, int shared_visibility, float dmin2, float ray_eps,
-                               __global const float4 *nodes, __global const float4 *tris,
+                               __global const float4 *nodes,
                                __global float4 *out, __global uint *rays,
                                __global uint *clusters, __global float *estimate,
                                __global float *tau, __global float4 *slot_sums,
@@ -286,7 +286,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
         int root = info.x, end = PIX_SKIP(root);
         __global int2 *mine = stack + (size_t)get_global_id(0) * stack_size;
         Tile c = {t, pix_nodes, pix_corners, first, s_pos + first, s_normal + first,
-                  s_albedo + first, dmin2, ray_eps, nodes, tris, tau, shared_visibility, 0,
+                  s_albedo + first, dmin2, ray_eps, nodes, tau, shared_visibility, 0,
                   sums, counts, record + (size_t)tile * record_capacity, record_capacity, 0};
         set_thresholds(pix_nodes, root, end, first, u, 1, COARSE_ERROR, ESTIMATE_FLOOR, tau);
         traverse(&c, root, mine);

@@ -59,9 +59,9 @@ def test_kernel_signatures_parse_every_argument():
 
 def test_named_kernels_refuse_missing_unknown_and_mistyped_arguments(dev):
     kernel = dev.programs.kernel("trace.cl", "occluded_segments")
-    assert kernel.arg_names == ("origins", "targets", "eps", "n", "nodes", "tris", "occluded")
+    assert kernel.arg_names == ("origins", "targets", "eps", "n", "nodes", "occluded")
     buf = dev.empty(16)
-    args = dict(origins=buf, targets=buf, eps=1e-3, n=0, nodes=buf, tris=buf, occluded=buf)
+    args = dict(origins=buf, targets=buf, eps=1e-3, n=0, nodes=buf, occluded=buf)
     kernel(dev.queue, (1,), **args).wait()          # n = 0: every work-item returns
     with pytest.raises(TypeError, match=r"missing arguments \['occluded'\]"):
         kernel(dev.queue, (1,), **{k: v for k, v in args.items() if k != "occluded"})

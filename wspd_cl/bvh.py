@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import UserError
 
-MAX_DEPTH = 60          # kernels/bvh.h has a 64-entry traversal stack
+MAX_DEPTH = 60          # levels of the binary BVH; BVH_STACK_SIZE follows from it
 MEDIAN_DEPTH = 40       # below this depth nodes are halved, which bounds the depth
 SAH_BINS = 16
 
@@ -157,6 +157,10 @@ def device_triangles(triangles: np.ndarray, bvh: BVH) -> np.ndarray:
 
 BVH_WIDTH = 4           # children per entry, and triangles per leaf packet, of kernels/bvh.h
 ENTRY_ROWS, PACKET_ROWS = 8, 10     # float4 rows of an entry and of a leaf packet
+# The traversal stack of kernels/bvh.h (passed to every kernel build as -DBVH_STACK_SIZE): entries
+# sit at every second binary level, so at most MAX_DEPTH / 2 + 1 entry levels, each leaving at
+# most BVH_WIDTH - 1 children on the stack, plus the root.
+BVH_STACK_SIZE = 1 + (BVH_WIDTH - 1) * (MAX_DEPTH // 2 + 1)
 
 
 def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:

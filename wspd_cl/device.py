@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bvh import BVH_STACK_SIZE
 from .errors import UserError
 
 
@@ -252,7 +253,8 @@ class Programs:
 
     def __init__(self, context: cl.Context, options: tuple[str, ...] = ()):
         self.context = context
-        self.options = ([f"-I{d}" for d in _include_dirs()] + ["-cl-kernel-arg-info"]
+        self.options = ([f"-I{d}" for d in _include_dirs()] + ["-cl-kernel-arg-info",
+                                                                f"-DBVH_STACK_SIZE={BVH_STACK_SIZE}"]
                         + platform_build_options(context.devices[0]) + list(options))
         self._programs: dict[str, cl.Program] = {}
         self._kernels: dict[tuple, NamedKernel] = {}

@@ -31,7 +31,7 @@ class RayQueries:
 
         def run():
             self._closest(dev.queue, (n,), origins=o, dirs=d, tmax=tmax, n=n,
-                          nodes=self.dscene.nodes, tris=self.dscene.tris, hit=hit, t_hit=t)
+                          nodes=self.dscene.nodes, hit=hit, t_hit=t)
             return dev.from_device(hit, np.int32, n), dev.from_device(t, np.float32, n)
         return run
 
@@ -45,7 +45,7 @@ class RayQueries:
 
         def run():
             self._occluded(dev.queue, (n,), origins=o, targets=t, eps=eps, n=n,
-                           nodes=self.dscene.nodes, tris=self.dscene.tris, occluded=out)
+                           nodes=self.dscene.nodes, occluded=out)
             return dev.from_device(out, np.int32, n)
         return run
 

@@ -60,7 +60,7 @@ class ShadeInputs:
         return {"offset": offset, "n_pixels": self.n_pixels, "g_pos": self.g_pos,
                 "g_normal": self.g_normal, "g_albedo": self.g_albedo,
                 "g_emission": self.g_emission, "dmin2": self.dmin2, "ray_eps": s.eps,
-                "nodes": s.nodes, "tris": s.tris, "out": self.out, "rays": self.rays,
+                "nodes": s.nodes, "out": self.out, "rays": self.rays,
                 "clusters": self.clusters}
 
 

@@ -8,21 +8,45 @@
 #error "BVH_STACK_SIZE is defined by the host (bvh.py), from the deepest BVH it builds"
 #endif
 
-/* Moller-Trumbore on a leaf packet of 4 triangles (rows v0.x, v0.y, v0.z, e1.x .. e2.z, index;
- * bvh.py: device_nodes): per lane, t in (tmin, tmax) or INFINITY (also for an empty lane). */
-inline float4 intersect_packet(float3 o, float3 d, __global const float4 *p, float tmin, float tmax)
+/* Watertight ray-triangle test (Woop, Benthin and Wald, JCGT 2013): the ray is sheared so that
+ * it runs along +z from the origin; each triangle's vertices are transformed the same way
+ * whichever triangle they belong to and the edge functions are evaluated in 2-D, so a ray through
+ * a shared edge or vertex hits at least one of the triangles around it. Without contraction
+ * (fused multiply-adds) an edge function of a shared edge is exactly the negation of its
+ * neighbour's. */
+#pragma OPENCL FP_CONTRACT OFF
+
+typedef struct {
+    int kx, ky, kz;          /* kz: the dominant axis of d; kx, ky the others, swapped if d[kz] < 0 */
+    float sx, sy, sz;        /* shear: d[kx] / d[kz], d[ky] / d[kz], 1 / d[kz] */
+    float ox, oy, oz;        /* the origin, permuted */
+} ShearedRay;
+
+inline ShearedRay sheared_ray(float3 o, float3 d)
 {
-    float4 e1x = p[3], e1y = p[4], e1z = p[5], e2x = p[6], e2y = p[7], e2z = p[8];
-    float4 px = d.y * e2z - d.z * e2y, py = d.z * e2x - d.x * e2z, pz = d.x * e2y - d.y * e2x;
-    float4 det = e1x * px + e1y * py + e1z * pz;
-    float4 inv = 1.0f / det;
-    float4 sx = o.x - p[0], sy = o.y - p[1], sz = o.z - p[2];
-    float4 u = (sx * px + sy * py + sz * pz) * inv;
-    float4 qx = sy * e1z - sz * e1y, qy = sz * e1x - sx * e1z, qz = sx * e1y - sy * e1x;
-    float4 v = (d.x * qx + d.y * qy + d.z * qz) * inv;
-    float4 t = (e2x * qx + e2y * qy + e2z * qz) * inv;
-    int4 hit = (det != 0.0f) & (u >= 0.0f) & (u <= 1.0f) & (v >= 0.0f) & (u + v <= 1.0f)
-             & (t > tmin) & (t < tmax);
+    float3 a = fabs(d);
+    int kz = a.x > a.y ? (a.x > a.z ? 0 : 2) : (a.y > a.z ? 1 : 2);
+    int kx = kz == 2 ? 0 : kz + 1, ky = kx == 2 ? 0 : kx + 1;
+    float dv[3] = {d.x, d.y, d.z}, ov[3] = {o.x, o.y, o.z};
+    if (dv[kz] < 0.0f) { int k = kx; kx = ky; ky = k; }
+    ShearedRay r = {kx, ky, kz, dv[kx] / dv[kz], dv[ky] / dv[kz], 1.0f / dv[kz],
+                    ov[kx], ov[ky], ov[kz]};
+    return r;
+}
+
+/* A leaf packet of 4 triangles (rows v0.x, v0.y, v0.z, v1.x .. v2.z, index; bvh.py:
+ * device_nodes): per lane, t in (tmin, tmax) or INFINITY (also for an empty lane). */
+inline float4 intersect_packet(const ShearedRay *r, __global const float4 *p, float tmin, float tmax)
+{
+    float4 az = p[r->kz] - r->oz, bz = p[3 + r->kz] - r->oz, cz = p[6 + r->kz] - r->oz;
+    float4 ax = (p[r->kx] - r->ox) - r->sx * az, ay = (p[r->ky] - r->oy) - r->sy * az;
+    float4 bx = (p[3 + r->kx] - r->ox) - r->sx * bz, by = (p[3 + r->ky] - r->oy) - r->sy * bz;
+    float4 cx = (p[6 + r->kx] - r->ox) - r->sx * cz, cy = (p[6 + r->ky] - r->oy) - r->sy * cz;
+    float4 u = cx * by - cy * bx, v = ax * cy - ay * cx, w = bx * ay - by * ax;
+    int4 outside = ((u < 0.0f) | (v < 0.0f) | (w < 0.0f)) & ((u > 0.0f) | (v > 0.0f) | (w > 0.0f));
+    float4 det = u + v + w;
+    float4 t = (r->sz * (u * az + v * bz + w * cz)) / det;
+    int4 hit = !outside & (det != 0.0f) & (t > tmin) & (t < tmax);
     return select((float4)(INFINITY), t, hit);
 }
 
@@ -40,21 +64,31 @@ inline float intersect_box(float3 o, float3 inv_d, float3 lo, float3 hi, float t
  * lanes: lo.x, lo.y, lo.z, hi.x, hi.y, hi.z, ref, count; count > 0: a leaf over triangles
  * [ref, ref + count); 0: the entry ref; < 0: no child. The four boxes are tested together. */
 
-/* Entry distances of the 4 children of the entry at row k for t in [tmin, tmax] (INFINITY where missed or
- * absent); ref and count of each. */
-inline float4 entry_boxes(__global const float4 *nodes, int k, float3 o, float3 inv_d,
+/* Entry distances of the 4 children of the entry at row k for t in [tmin, tmax] (INFINITY where
+ * missed or absent); ref and count of each. near: per axis, the row offset (0: lo, 3: hi) of the
+ * slab plane the ray meets first. A ray in a slab's plane (d = 0 there, origin on the plane)
+ * gives 0 * inf = NaN for that plane, which fmin / fmax drop, as the slab then excludes nothing;
+ * the exit distance is widened by 2 gamma(3) (Ize 2013) so rounding cannot miss a box that the
+ * ray touches. */
+inline float4 entry_boxes(__global const float4 *nodes, int k, float3 o, float3 inv_d, int3 near,
                           float tmin, float tmax, int4 *ref, int4 *count)
 {
     __global const float4 *e = nodes + k;
-    float4 t0x = (e[0] - o.x) * inv_d.x, t1x = (e[3] - o.x) * inv_d.x;
-    float4 t0y = (e[1] - o.y) * inv_d.y, t1y = (e[4] - o.y) * inv_d.y;
-    float4 t0z = (e[2] - o.z) * inv_d.z, t1z = (e[5] - o.z) * inv_d.z;
-    float4 enter = fmax(fmax(fmin(t0x, t1x), fmin(t0y, t1y)), fmax(fmin(t0z, t1z), (float4)(tmin)));
-    float4 leave = fmin(fmin(fmax(t0x, t1x), fmax(t0y, t1y)), fmin(fmax(t0z, t1z), (float4)(tmax)));
+    float4 tnx = (e[near.x] - o.x) * inv_d.x, tfx = (e[3 - near.x] - o.x) * inv_d.x;
+    float4 tny = (e[1 + near.y] - o.y) * inv_d.y, tfy = (e[4 - near.y] - o.y) * inv_d.y;
+    float4 tnz = (e[2 + near.z] - o.z) * inv_d.z, tfz = (e[5 - near.z] - o.z) * inv_d.z;
+    float4 enter = fmax(fmax(tnx, tny), fmax(tnz, (float4)(tmin)));
+    float4 leave = fmin(fmin(tfx, tfy), fmin(tfz, (float4)(tmax))) * 1.0000004f;
     *ref = as_int4(e[6]);
     *count = as_int4(e[7]);
     int4 hit = islessequal(enter, leave) & (*count >= 0);
     return select((float4)(INFINITY), enter, hit);
+}
+
+/* The near slab planes of a ray with inverse direction inv_d (a -0 direction counts as negative). */
+inline int3 near_planes(float3 inv_d)
+{
+    return (int3)(signbit(inv_d.x) ? 3 : 0, signbit(inv_d.y) ? 3 : 0, signbit(inv_d.z) ? 3 : 0);
 }
 
 /* Push children c (0..3) of an entry with entry distance t (inner, hit) onto the stack, each
@@ -76,6 +110,8 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
                        __global const float4 *nodes, float *t_hit)
 {
     float3 inv_d = 1.0f / d;
+    ShearedRay sr = sheared_ray(o, d);
+    int3 near = near_planes(inv_d);
     int stack[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     int top = 0, hit = -1;
@@ -86,7 +122,7 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
         if (stack_t[top] > best)
             continue;
         int4 ref, count;
-        float4 t4 = entry_boxes(nodes, stack[top], o, inv_d, tmin, best, &ref, &count);
+        float4 t4 = entry_boxes(nodes, stack[top], o, inv_d, near, tmin, best, &ref, &count);
         float t[4] = {t4.s0, t4.s1, t4.s2, t4.s3};
         int r[4] = {ref.s0, ref.s1, ref.s2, ref.s3}, n[4] = {count.s0, count.s1, count.s2, count.s3};
         int base = top;
@@ -95,7 +131,7 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
                 continue;
             if (n[c] > 0) {
                 for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10) {
-                    float4 th = intersect_packet(o, d, nodes + q, tmin, best);
+                    float4 th = intersect_packet(&sr, nodes + q, tmin, best);
                     float m = fmin(fmin(th.s0, th.s1), fmin(th.s2, th.s3));
                     int4 pick = select((int4)(-1), as_int4(nodes[q + 9]), th == m);
                     int h = max(max(pick.s0, pick.s1), max(pick.s2, pick.s3));
@@ -116,13 +152,15 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
 inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const float4 *nodes)
 {
     float3 inv_d = 1.0f / d;
+    ShearedRay sr = sheared_ray(o, d);
+    int3 near = near_planes(inv_d);
     int stack[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     int top = 0;
     stack[top] = 0; stack_t[top++] = tmin;
     while (top > 0) {
         int4 ref, count;
-        float4 t4 = entry_boxes(nodes, stack[--top], o, inv_d, tmin, tmax, &ref, &count);
+        float4 t4 = entry_boxes(nodes, stack[--top], o, inv_d, near, tmin, tmax, &ref, &count);
         float t[4] = {t4.s0, t4.s1, t4.s2, t4.s3};
         int r[4] = {ref.s0, ref.s1, ref.s2, ref.s3}, n[4] = {count.s0, count.s1, count.s2, count.s3};
         int base = top;
@@ -131,7 +169,7 @@ inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const fl
                 continue;
             if (n[c] > 0) {
                 for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10)
-                    if (any(intersect_packet(o, d, nodes + q, tmin, tmax) != INFINITY))
+                    if (any(intersect_packet(&sr, nodes + q, tmin, tmax) != INFINITY))
                         return 1;
             } else {
                 BVH_PUSH_SORTED(t[c], r[c], stack, stack_t, top, base);

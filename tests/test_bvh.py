@@ -149,3 +149,67 @@ def test_shadow_segments_are_the_renderers():
     assert len(o) == 300 and np.all(np.diff(pixel) >= 0) and len(set(pixel)) > 6
     assert {(p, int(np.flatnonzero((vpl.astype(np.float32) == y).all(1))[0]))
             for p, y in zip(pixel, t)} <= set(faces)
+
+
+def _sphere_scene(subdivisions, centre):
+    import trimesh
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=3.0)
+    v = (m.vertices + centre).astype(np.float32)
+    tri = v[m.faces]
+    n = len(tri)
+    emission = np.zeros((n, 3), np.float32)
+    emission[0] = 1
+    scene = Scene("sphere", tri, np.full((n, 3), 0.5, np.float32), emission, Camera((0, 0, 0), (0, 0, 1)))
+    return scene, v, m.edges_unique
+
+
+@pytest.mark.parametrize("origin", [(0.3, -0.2, 0.1), (1.0, 0.5, -0.7), (0.0, 0.0, 0.0)])
+def test_no_ray_leaks_through_shared_edges_and_vertices(dev, origin):
+    """From inside a closed tessellated sphere, rays aimed exactly at its vertices, at its edges'
+    midpoints and at points along its edges all hit it (closest hit, at the target's distance)
+    and are occluded (any hit); the first origin is the centre, on the planes of many boxes."""
+    scene, v, edges = _sphere_scene(3, np.float32([0.3, -0.2, 0.1]))
+    a, b = v[edges[:, 0]], v[edges[:, 1]]
+    targets = np.concatenate([v, (a + b) / 2, a + (b - a) * np.float32(0.3)]).astype(np.float32)
+    bvh = build_bvh(scene.triangles)
+    rq = RayQueries(dev, DeviceScene.upload(dev, scene, bvh), bvh)
+    o = np.broadcast_to(np.float32(origin), targets.shape)
+    dist = np.linalg.norm(targets - o, axis=1)
+    hit, t = rq.closest(o, (targets - o) / dist[:, None])
+    assert (hit >= 0).all(), f"{(hit < 0).sum()} of {len(hit)} rays leak"
+    np.testing.assert_allclose(t, dist, rtol=1e-3)      # flat facets: slightly inside the sphere
+    assert rq.occluded(o, o + 2 * (targets - o), 1e-6).all()
+
+
+def test_deep_bvh_fits_the_traversal_stack(dev):
+    """Triangles of halving size nested at one corner make the SAH build as deep as it goes (the
+    halving fallback bounds it); the stack the kernels are built with covers the collapsed
+    layout's worst case, and traversal still agrees with numpy."""
+    from wspd_cl.bvh import BVH_STACK_SIZE, BVH_WIDTH, ENTRY_ROWS, MAX_DEPTH, device_nodes
+    k = np.arange(300)
+    size = (0.85 ** k)[:, None, None]
+    base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float64)
+    tri = (size * base + (0.85 ** k)[:, None, None] * 0.2).astype(np.float32)
+    scene = Scene("deep", tri, np.full((len(tri), 3), 0.5, np.float32),
+                  np.eye(1, len(tri), dtype=np.float32).T.repeat(3, 1), Camera((0, 0, -5), (0, 0, 0)))
+    bvh = build_bvh(tri)
+    assert bvh.depth >= 30 and bvh.depth <= MAX_DEPTH
+    rows = device_nodes(bvh, tri)
+    levels, frontier = 0, [0]
+    while frontier:                                   # entry levels of the collapsed layout
+        levels += 1
+        nxt = []
+        for r in frontier:
+            ref, cnt = rows[r + 6].view(np.int32), rows[r + 7].view(np.int32)
+            nxt += [int(x) for x, c in zip(ref, cnt) if c == 0]
+        frontier = nxt
+    assert 1 + (BVH_WIDTH - 1) * levels <= BVH_STACK_SIZE and rows[6].view(np.int32)[0] % ENTRY_ROWS == 0
+    rng = np.random.default_rng(5)
+    origins = rng.random((3000, 3)) * 0.4 - 0.1
+    origins[:, 2] = -1
+    dirs = np.tile([0.0, 0.0, 1.0], (3000, 1)) + rng.normal(size=(3000, 3)) * 0.05
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    rq = RayQueries(dev, DeviceScene.upload(dev, scene, bvh), bvh)
+    hit, t = rq.closest(origins, dirs)
+    ref_hit, ref_t = closest_hits(origins, dirs, tri)
+    assert ((hit >= 0) == (ref_hit >= 0)).mean() > 0.999 and (hit >= 0).sum() > 100

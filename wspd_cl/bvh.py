@@ -174,9 +174,9 @@ def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
     count triangles whose packets start at row ref; count == 0: the entry ref (rows 8 ref ...);
     count < 0: no child (its box is all zeros). Entry 0 is the root's.
 
-    A leaf's triangles, 4 to a packet, in rows, one lane per triangle: v0.x, v0.y, v0.z, e1.x,
-    e1.y, e1.z, e2.x, e2.y, e2.z (e1 = v1 - v0, e2 = v2 - v0, float32 as device_triangles), and
-    the BVH-order triangle index (int32 bit pattern; -1 and all-zero rows for an empty lane)."""
+    A leaf's triangles, 4 to a packet, in rows, one lane per triangle: v0.x, v0.y, v0.z, v1.x ..
+    v2.z (float32, the scene's own vertices, so that shared vertices are bit-identical), and the
+    BVH-order triangle index (int32 bit pattern; -1 and all-zero rows for an empty lane)."""
     ch = bvh.children
     lo, hi = bvh.boxes
     inner = ch[:, 1] >= 0
@@ -221,7 +221,7 @@ def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
     within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
     slot = np.repeat(packet_start * BVH_WIDTH, count) + within      # packet * 4 + lane
     tri_index = np.repeat(first, count) + within
-    tri = device_triangles(triangles, bvh)[tri_index, :, :3]         # (t, 3 vectors, xyz)
+    tri = np.asarray(triangles, np.float32)[bvh.order[tri_index]]    # (t, 3 vertices, xyz)
     p, lane_of = slot // BVH_WIDTH, slot % BVH_WIDTH
     packets[p, 0:9, lane_of] = tri.reshape(len(tri), 9)
     index[p, lane_of] = tri_index

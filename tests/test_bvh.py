@@ -213,3 +213,16 @@ def test_deep_bvh_fits_the_traversal_stack(dev):
     hit, t = rq.closest(origins, dirs)
     ref_hit, ref_t = closest_hits(origins, dirs, tri)
     assert ((hit >= 0) == (ref_hit >= 0)).mean() > 0.999 and (hit >= 0).sum() > 100
+
+
+def test_sah_cost_and_bins():
+    """sah_cost is area-weighted node tests per root area (a single leaf costs its triangle count);
+    the adaptive build stays within 10 % of a 64-bin build on the hall and a random soup."""
+    from wspd_cl.bvh import sah_bins, sah_cost
+    rng = np.random.default_rng(2)
+    tri = (rng.random((3, 3, 3))).astype(np.float32)
+    assert sah_cost(build_bvh(tri)) == pytest.approx(3.0)
+    assert sah_bins(np.array([5, 16, 32, 64, 100, 10**6])).tolist() == [4, 4, 8, 16, 16, 16]
+    for t in (_soup_scene(20000).triangles, load_scene(SCENES / "sphere_hall.toml").triangles):
+        ours, ref = sah_cost(build_bvh(t)), sah_cost(build_bvh(t, bins=64, adaptive=False))
+        assert ref * 0.9 < ours < ref * 1.1

@@ -1,10 +1,12 @@
 """Bounding volume hierarchy over triangles, built with numpy and flattened for OpenCL.
 
 Binned SAH, top-down and breadth-first: all nodes of a level are split at once. Each triangle's
-centroid is binned along the three axes of its node's centroid box, bin counts and boxes are
-gathered by sorting on (node, axis, bin) and reducing, prefix and suffix sweeps give the SAH cost of every split
-plane, and each node's triangles are partitioned with one stable argsort per level. Node boxes
-are min/max reductions over each node's contiguous range of the final triangle order.
+centroid is binned along the three axes of its node's centroid box (a quarter as many bins as the
+node has triangles, 4 to SAH_BINS), bin counts and boxes are gathered by sorting on (node, axis,
+bin) and reducing, prefix and suffix sweeps give the SAH cost of every split plane, and each
+node's triangles are partitioned with one stable argsort per level. Node boxes are min/max
+reductions over each node's contiguous range of the final triangle order. device_nodes collapses
+the binary tree into the 4-wide layout the kernels traverse.
 """
 from __future__ import annotations
 
@@ -40,66 +42,85 @@ class BVH:
 
 
 def _half_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    d = np.maximum(hi - lo, 0.0)          # empty boxes (inf, -inf) have area 0
-    return d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2] + d[..., 2] * d[..., 0]
+    d = np.maximum(hi - lo, np.float32(0))       # empty boxes (inf, -inf) have area 0
+    return d[..., 0] * (d[..., 1] + d[..., 2]) + d[..., 1] * d[..., 2]
 
 
-def _sah_split(perm, start, count, centroid, tri_lo, tri_hi, median: bool) -> np.ndarray:
+def _sah_split(perm, start, count, centroid, tri_lo, tri_hi, bins: int, median: bool) -> np.ndarray:
     """Partition perm in place for the nodes [start, start + count) (count > 1, disjoint ranges
-    in increasing order); returns the size of each node's left part."""
+    in increasing order) at the best of the bins - 1 planes per axis by SAH; returns the size of
+    each node's left part."""
     k = len(start)
     offsets = np.concatenate([[0], np.cumsum(count)[:-1]])
-    node_of = np.repeat(np.arange(k), count)
-    pos = start[node_of] + (np.arange(len(node_of)) - offsets[node_of])
+    node_of = np.repeat(np.arange(k, dtype=np.int32), count)
+    local = np.arange(len(node_of)) - offsets[node_of]
+    pos = start[node_of] + local
     prims = perm[pos]
-    local = pos - start[node_of]
     right = local >= (count // 2)[node_of]                        # fallback: halve the range
     if not median:
         c = centroid[prims]
         cmin = np.minimum.reduceat(c, offsets, axis=0)
-        cmax = np.maximum.reduceat(c, offsets, axis=0)
-        extent = cmax - cmin
-        scale = np.where(extent > 0, SAH_BINS / np.where(extent > 0, extent, 1.0), 0.0)
-        bins = np.clip(((c - cmin[node_of]) * scale[node_of]).astype(np.int64), 0, SAH_BINS - 1)
-        nb = k * 3 * SAH_BINS
-        blo = np.full((nb, 3), np.inf)
-        bhi = np.full((nb, 3), -np.inf)
+        extent = np.maximum.reduceat(c, offsets, axis=0) - cmin
+        scale = np.where(extent > 0, bins / np.where(extent > 0, extent, 1), 0).astype(np.float32)
+        bin_of = np.clip(((c - cmin[node_of]) * scale[node_of]).astype(np.int32), 0, bins - 1)
+        nb = k * 3 * bins
+        blo = np.full((nb, 3), np.inf, np.float32)
+        bhi = np.full((nb, 3), -np.inf, np.float32)
         lo, hi = tri_lo[prims], tri_hi[prims]
         counts = np.zeros(nb, np.int64)
-        for axis in range(3):
-            key = (node_of * 3 + axis) * SAH_BINS + bins[:, axis]
-            by_key = np.argsort(key, kind="stable")
+        for axis in range(3):        # group by (node, axis, bin): min / max need no stable order
+            key = (node_of * 3 + axis) * bins + bin_of[:, axis]
+            by_key = np.argsort(key)
             sorted_key = key[by_key]
             first = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
             used = sorted_key[first]
             counts[used] = np.diff(np.r_[first, len(key)])
             blo[used] = np.minimum.reduceat(lo[by_key], first, axis=0)
             bhi[used] = np.maximum.reduceat(hi[by_key], first, axis=0)
-        counts = counts.reshape(k, 3, SAH_BINS)
-        blo, bhi = blo.reshape(k, 3, SAH_BINS, 3), bhi.reshape(k, 3, SAH_BINS, 3)
+        counts = counts.reshape(k, 3, bins)
+        blo, bhi = blo.reshape(k, 3, bins, 3), bhi.reshape(k, 3, bins, 3)
         n_left = np.cumsum(counts, axis=2)[:, :, :-1]
-        a_left = _half_area(np.minimum.accumulate(blo, axis=2), np.maximum.accumulate(bhi, axis=2))
-        a_right = _half_area(np.minimum.accumulate(blo[:, :, ::-1], axis=2)[:, :, ::-1],
-                             np.maximum.accumulate(bhi[:, :, ::-1], axis=2)[:, :, ::-1])
+        a_left = _half_area(np.minimum.accumulate(blo, axis=2)[:, :, :-1],
+                            np.maximum.accumulate(bhi, axis=2)[:, :, :-1])
+        a_right = _half_area(np.minimum.accumulate(blo[:, :, ::-1], axis=2)[:, :, -2::-1],
+                             np.maximum.accumulate(bhi[:, :, ::-1], axis=2)[:, :, -2::-1])
         n_right = count[:, None, None] - n_left
-        cost = a_left[:, :, :-1] * n_left + a_right[:, :, 1:] * n_right
+        cost = a_left * n_left + a_right * n_right
         cost = np.where((n_left > 0) & (n_right > 0), cost, np.inf).reshape(k, -1)
         best = cost.argmin(axis=1)
         valid = np.isfinite(cost[np.arange(k), best])
-        axis, plane = best // (SAH_BINS - 1), best % (SAH_BINS - 1)
-        sah_right = bins[np.arange(len(prims)), axis[node_of]] > plane[node_of]
+        axis, plane = best // (bins - 1), best % (bins - 1)
+        sah_right = bin_of[np.arange(len(prims)), axis[node_of]] > plane[node_of]
         right = np.where(valid[node_of], sah_right, right)
-    order = np.argsort(node_of * 2 + right, kind="stable")
+    order = np.argsort(node_of.astype(np.int64) * 2 + right, kind="stable")
     perm[pos] = prims[order]
     return count - np.bincount(node_of, weights=right, minlength=k).astype(np.int64)
 
 
-def build_bvh(triangles: np.ndarray, leaf_size: int = 4) -> BVH:
-    """Binned-SAH BVH over (n, 3, 3) triangles; nodes of <= leaf_size triangles are leaves."""
+def sah_bins(count: np.ndarray, most: int = SAH_BINS) -> np.ndarray:
+    """Bins per node: a quarter of its triangles, a power of two from 4 to `most`."""
+    return np.minimum(2 ** np.clip(np.floor(np.log2(np.maximum(count, 1) / 4)), 2, None), most).astype(np.int64)
+
+
+def sah_cost(bvh: BVH) -> float:
+    """The SAH cost of the binary BVH: (sum over inner nodes of their box area + sum over leaves of
+    area x triangle count) / root area, i.e. expected box tests + triangle tests of a random ray
+    that hits the root (unit costs)."""
+    ch = bvh.children
+    area = _half_area(*bvh.boxes).astype(np.float64)
+    leaf = ch[:, 1] < 0
+    return float((area[~leaf].sum() + (area[leaf] * -ch[leaf, 1]).sum()) / area[0])
+
+
+def build_bvh(triangles: np.ndarray, leaf_size: int = 4, bins: int = SAH_BINS,
+              adaptive: bool = True) -> BVH:
+    """Binned-SAH BVH over (n, 3, 3) triangles; nodes of <= leaf_size triangles are leaves.
+    adaptive: a node of c triangles is binned into sah_bins(c, bins) bins per axis, else into
+    `bins` (the reference build sah_cost is compared with)."""
     n = len(triangles)
     tri = triangles.astype(np.float32)
     tri_lo, tri_hi = tri.min(axis=1), tri.max(axis=1)
-    centroid = (tri_lo.astype(np.float64) + tri_hi) / 2
+    centroid = (tri_lo + tri_hi) / np.float32(2)
     perm = np.arange(n)
 
     starts, ends, a_out, b_out = [], [], [], []      # per level, in node-id order
@@ -110,9 +131,12 @@ def build_bvh(triangles: np.ndarray, leaf_size: int = 4) -> BVH:
         leaf = count <= leaf_size
         inner = np.flatnonzero(~leaf)
         split = np.zeros(len(inner), np.int64)
-        if len(inner):
-            split = lvl_start[inner] + _sah_split(perm, lvl_start[inner], count[inner], centroid,
-                                                  tri_lo, tri_hi, median=depth >= MEDIAN_DEPTH)
+        node_bins = sah_bins(count[inner], bins) if adaptive else np.full(len(inner), bins)
+        for b in np.unique(node_bins):           # one vectorised split per bin count
+            group = node_bins == b
+            node = inner[group]
+            split[group] = lvl_start[node] + _sah_split(perm, lvl_start[node], count[node], centroid,
+                                                        tri_lo, tri_hi, int(b), median=depth >= MEDIAN_DEPTH)
         a = np.where(leaf, lvl_start, 0).astype(np.int64)
         b = np.where(leaf, -count, 0).astype(np.int64)
         a[inner] = next_id + 2 * np.arange(len(inner))

@@ -19,6 +19,7 @@ inline ShadingPoint shading_point_at(float3 pos, float3 normal, float3 albedo)
     s.normal = normal;
     s.albedo = albedo;
     s.hit = 1;
+    s.occluder = -1;
     return s;
 }
 
@@ -107,7 +108,8 @@ inline float pair_bound(float3 plo, float3 phi, float4 pcone, float3 llo, float3
     float z_max = dot(c, n) + dot(h, fabs(n));
     if (z_max <= 0.0f && pcone.w >= 1.0f)
         return 0.0f;
-    float3 gap = fmax(fabs(c) - h, (float3)(0.0f));
+    /* the gap between the boxes from direct differences, so boxes that touch give exactly 0 */
+    float3 gap = fmax(fmax(llo - phi, plo - lhi), (float3)(0.0f));
     float g2 = dot(gap, gap);
     float cos_a;
     if (z_max > 0.0f) {

@@ -14,7 +14,6 @@
  * a shared edge or vertex hits at least one of the triangles around it. Without contraction
  * (fused multiply-adds) an edge function of a shared edge is exactly the negation of its
  * neighbour's. */
-#pragma OPENCL FP_CONTRACT OFF
 
 typedef struct {
     int kx, ky, kz;          /* kz: the dominant axis of d; kx, ky the others, swapped if d[kz] < 0 */
@@ -38,6 +37,7 @@ inline ShearedRay sheared_ray(float3 o, float3 d)
  * device_nodes): per lane, t in (tmin, tmax) or INFINITY (also for an empty lane). */
 inline float4 intersect_packet(const ShearedRay *r, __global const float4 *p, float tmin, float tmax)
 {
+#pragma OPENCL FP_CONTRACT OFF
     float4 az = p[r->kz] - r->oz, bz = p[3 + r->kz] - r->oz, cz = p[6 + r->kz] - r->oz;
     float4 ax = (p[r->kx] - r->ox) - r->sx * az, ay = (p[r->ky] - r->oy) - r->sy * az;
     float4 bx = (p[3 + r->kx] - r->ox) - r->sx * bz, by = (p[3 + r->ky] - r->oy) - r->sy * bz;
@@ -148,12 +148,17 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
 }
 
 /* 1 when any triangle intersects o + t d for t in (tmin, tmax). Leaves are tested as soon as
- * their box is hit, inner children visited near first. */
-inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const float4 *nodes)
+ * their box is hit, inner children visited near first. *occluder: the row of a leaf packet to
+ * test first (-1: none), e.g. the one that occluded the previous ray from the same point; set to
+ * the packet that occludes this ray. */
+inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const float4 *nodes,
+                   int *occluder)
 {
     float3 inv_d = 1.0f / d;
     ShearedRay sr = sheared_ray(o, d);
     int3 near = near_planes(inv_d);
+    if (*occluder >= 0 && any(intersect_packet(&sr, nodes + *occluder, tmin, tmax) != INFINITY))
+        return 1;
     int stack[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     int top = 0;
@@ -169,8 +174,10 @@ inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const fl
                 continue;
             if (n[c] > 0) {
                 for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10)
-                    if (any(intersect_packet(&sr, nodes + q, tmin, tmax) != INFINITY))
+                    if (any(intersect_packet(&sr, nodes + q, tmin, tmax) != INFINITY)) {
+                        *occluder = q;
                         return 1;
+                    }
             } else {
                 BVH_PUSH_SORTED(t[c], r[c], stack, stack_t, top, base);
             }

@@ -29,5 +29,6 @@ __kernel void occluded_segments(__global const float4 *origins, __global const f
     float3 o = origins[i].xyz;
     float3 w = targets[i].xyz - o;
     float len = length(w);
-    occluded[i] = len > 2.0f * eps ? any_hit(o, w / len, eps, len - eps, nodes) : 0;
+    int occluder = -1;
+    occluded[i] = len > 2.0f * eps ? any_hit(o, w / len, eps, len - eps, nodes, &occluder) : 0;
 }

@@ -32,7 +32,7 @@ typedef int4 Entry;
 
 /* One cut being walked: its inputs and what it has gathered. */
 typedef struct {
-    const ShadingPoint *s;
+    ShadingPoint *s;
     const BoundFrame *f;
     LitTree t;
     float dmin2, ray_eps;
@@ -50,7 +50,7 @@ typedef struct {
     uint rays, clusters, entries;
 } Cut;
 
-inline Cut new_cut(const ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
+inline Cut new_cut(ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
                    float ray_eps, __global const float4 *nodes,
                    float threshold, float grow, __global const Entry *known, int n_known)
 {

@@ -19,7 +19,6 @@ inline ShadingPoint shading_point_at(float3 pos, float3 normal, float3 albedo)
     s.normal = normal;
     s.albedo = albedo;
     s.hit = 1;
-    s.occluder = -1;
     return s;
 }
 

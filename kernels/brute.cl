@@ -17,6 +17,7 @@ __kernel void shade_brute(int offset, int n_pixels,
     if (i >= n_pixels)
         return;
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
+    int occluder = -1;                 /* bvh.h: any_hit's occluder cache */
     float3 sum = g_emission[i].xyz;
     uint traced = 0;
     if (s.hit) {
@@ -26,7 +27,7 @@ __kernel void shade_brute(int offset, int n_pixels,
             if (c.x + c.y + c.z <= 0.0f)
                 continue;
             ++traced;
-            if (visible(&s, x, nx, ray_eps, nodes))
+            if (visible(&s, x, nx, ray_eps, nodes, &occluder))
                 sum += c;
         }
     }

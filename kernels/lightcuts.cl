@@ -69,6 +69,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
     if (i >= n_pixels)
         return;
     ShadingPoint s = load_shading_point(g_pos, g_normal, g_albedo, i);
+    int occluder = -1;                 /* bvh.h: any_hit's occluder cache */
     BoundFrame f = bound_frame(&s);
     float3 emitted = g_emission[i].xyz;
     float3 sum = emitted;
@@ -99,7 +100,7 @@ __kernel void shade_lightcuts(int offset, int n_pixels,
                         e.visible = parent_visible;          /* same light: same ray */
                     } else {
                         ++traced;
-                        e.visible = visible(&s, x, nx, ray_eps, nodes);
+                        e.visible = visible(&s, x, nx, ray_eps, nodes, &occluder);
                     }
                 }
                 if (!e.visible)

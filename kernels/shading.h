@@ -8,12 +8,11 @@
 
 #include "bvh.h"
 
-/* G-buffer of one pixel: pos.w = 1 where the camera ray hit, normal faces the camera; occluder:
- * the leaf packet that blocked this point's last shadow ray (-1: none yet), tested first by the
- * next (bvh.h: any_hit). Functions take it by pointer to private memory. */
+/* G-buffer of one pixel: pos.w = 1 where the camera ray hit, normal faces the camera. Functions
+ * take it by pointer to private memory. */
 typedef struct {
     float3 pos, normal, albedo;
-    int hit, occluder;
+    int hit;
 } ShadingPoint;
 
 inline ShadingPoint load_shading_point(__global const float4 *g_pos, __global const float4 *g_normal,
@@ -25,7 +24,6 @@ inline ShadingPoint load_shading_point(__global const float4 *g_pos, __global co
     s.hit = p.w > 0.5f;
     s.normal = g_normal[i].xyz;
     s.albedo = g_albedo[i].xyz;
-    s.occluder = -1;
     return s;
 }
 
@@ -49,8 +47,8 @@ inline float3 unoccluded_contribution(const ShadingPoint *s, float3 x, float3 nx
 /* 1 when the segment between s (lifted by eps along its normal) and x (lifted along nx) is free.
  * Built with -DWSPD_CL_SKIP_SHADOW_RAYS every light counts as visible and no ray is traced: the
  * benchmark's measure of how much of a method's render time its shadow rays take. */
-inline int visible(ShadingPoint *s, float3 x, float3 nx, float eps,
-                   __global const float4 *nodes)
+inline int visible(const ShadingPoint *s, float3 x, float3 nx, float eps,
+                   __global const float4 *nodes, int *occluder)
 {
 #ifdef WSPD_CL_SKIP_SHADOW_RAYS
     return 1;
@@ -60,7 +58,7 @@ inline int visible(ShadingPoint *s, float3 x, float3 nx, float eps,
     float len = length(w);
     if (len <= eps)
         return 1;
-    return !any_hit(o, w / len, 0.0f, len - eps, nodes, &s->occluder);
+    return !any_hit(o, w / len, 0.0f, len - eps, nodes, occluder);
 }
 
 #endif

@@ -32,3 +32,22 @@ __kernel void occluded_segments(__global const float4 *origins, __global const f
     int occluder = -1;
     occluded[i] = len > 2.0f * eps ? any_hit(o, w / len, eps, len - eps, nodes, &occluder) : 0;
 }
+
+/* The same for segments grouped by origin, traced as a shading kernel traces them: one work-item
+ * per group [first[g], first[g + 1]) (one pixel's rays), in order, each ray testing first the leaf
+ * packet that blocked the group's previous one. */
+__kernel void occluded_segment_groups(__global const float4 *origins, __global const float4 *targets,
+                                      __global const int *first, float eps, int n_groups,
+                                      __global const float4 *nodes, __global int *occluded)
+{
+    int g = get_global_id(0);
+    if (g >= n_groups)
+        return;
+    int occluder = -1;
+    for (int i = first[g]; i < first[g + 1]; ++i) {
+        float3 o = origins[i].xyz;
+        float3 w = targets[i].xyz - o;
+        float len = length(w);
+        occluded[i] = len > 2.0f * eps ? any_hit(o, w / len, eps, len - eps, nodes, &occluder) : 0;
+    }
+}

@@ -10,6 +10,7 @@ typedef struct {
     __global const int4 *link;
     __global const float4 *power;
     __global const float4 *nodes;
+    int occluder;                 /* bvh.h: any_hit's occluder cache */
 } VisitState;
 
 /* Shadow-tests a light at x (normal nx) whose unoccluded contribution is c. */
@@ -18,7 +19,7 @@ inline void add_if_visible(VisitState *st, float3 c, float3 x, float3 nx)
     if (c.x + c.y + c.z <= 0.0f)
         return;
     ++st->rays;
-    if (visible(&st->s, x, nx, st->eps, st->nodes))
+    if (visible(&st->s, x, nx, st->eps, st->nodes, &st->occluder))
         st->sum += c;
 }
 
@@ -77,7 +78,7 @@ __kernel void shade_octree(int offset, int n_pixels, int cut, float sep_eps,
     st.dmin2 = dmin2;
     st.eps = ray_eps;
     st.vpl_pos = vpl_pos; st.vpl_normal = vpl_normal; st.vpl_intensity = vpl_intensity;
-    st.link = link; st.power = power; st.nodes = nodes;
+    st.link = link; st.power = power; st.nodes = nodes; st.occluder = -1;
     if (st.s.hit) {
         Octree t = {ball, link, power, partner_offsets, partners};
         if (cut)

@@ -32,7 +32,7 @@ typedef int4 Entry;
 
 /* One cut being walked: its inputs and what it has gathered. */
 typedef struct {
-    ShadingPoint *s;
+    const ShadingPoint *s;
     const BoundFrame *f;
     LitTree t;
     float dmin2, ray_eps;
@@ -48,9 +48,10 @@ typedef struct {
     float unoccluded;             /* luminance of their unoccluded sum */
     float bounds;                 /* sum of their error bounds (luminance; exact nodes 0) */
     uint rays, clusters, entries;
+    int occluder;                 /* bvh.h: any_hit's occluder cache */
 } Cut;
 
-inline Cut new_cut(ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
+inline Cut new_cut(const ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
                    float ray_eps, __global const float4 *nodes,
                    float threshold, float grow, __global const Entry *known, int n_known)
 {
@@ -59,7 +60,7 @@ inline Cut new_cut(ShadingPoint *s, const BoundFrame *f, LitTree t, float dmin2,
     c.threshold = threshold; c.grow = grow; c.known = known;
     c.n_known = n_known; c.next_known = 0; c.keep = 0; c.capacity = 0; c.n_kept = 0;
     c.cut_nodes = 0; c.cut_capacity = 0; c.visible_sum = (float3)(0.0f); c.unoccluded = 0.0f;
-    c.bounds = 0.0f; c.rays = 0; c.clusters = 0; c.entries = 0;
+    c.bounds = 0.0f; c.rays = 0; c.clusters = 0; c.entries = 0; c.occluder = -1;
     return c;
 }
 
@@ -93,7 +94,7 @@ inline void accept(Cut *c, int x, int skip, float bound)
                 state = c->known[k].w;
         if (!state) {
             ++c->rays;
-            state = visible(c->s, xr, nr, c->ray_eps, c->nodes) ? 1 : 2;
+            state = visible(c->s, xr, nr, c->ray_eps, c->nodes, &c->occluder) ? 1 : 2;
         }
         if (state == 1)
             c->visible_sum += l;

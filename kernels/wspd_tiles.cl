@@ -71,6 +71,7 @@ typedef struct {
     __global int4 *record;        /* pass 2's pairs: (P, L, 1 accepted / 0 dropped, bound bits) */
     int record_capacity;
     uint n_pairs;
+    int occluder;                 /* bvh.h: any_hit's occluder cache, shared by the tile's rays */
 } Tile;
 
 inline void add_light(Tile *c, int i, float3 l)
@@ -95,7 +96,7 @@ inline int slot_visible(Tile *c, uchar *known, int i, float3 xr, float3 nr)
     if (!known[i]) {
         ShadingPoint s = load_shading_point(c->s_pos, c->s_normal, c->s_albedo, i);
         ++c->counts[i].x;
-        known[i] = visible(&s, xr, nr, c->ray_eps, c->nodes) ? 1 : 2;
+        known[i] = visible(&s, xr, nr, c->ray_eps, c->nodes, &c->occluder) ? 1 : 2;
     }
     return known[i] == 1;
 }
@@ -287,7 +288,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
         __global int2 *mine = stack + (size_t)get_global_id(0) * stack_size;
         Tile c = {t, pix_nodes, pix_corners, first, s_pos + first, s_normal + first,
                   s_albedo + first, dmin2, ray_eps, nodes, tau, shared_visibility, 0,
-                  sums, counts, record + (size_t)tile * record_capacity, record_capacity, 0};
+                  sums, counts, record + (size_t)tile * record_capacity, record_capacity, 0, -1};
         set_thresholds(pix_nodes, root, end, first, u, 1, COARSE_ERROR, ESTIMATE_FLOOR, tau);
         traverse(&c, root, mine);
         for (int i = 0; i < hits; ++i) {

@@ -141,12 +141,14 @@ def test_shadow_segments_are_the_renderers():
     nrm, vnrm = rng.normal(size=(50, 3)), rng.normal(size=(40, 3))
     faces = [(p, v) for p in range(50) for v in range(40)
              if (vpl[v] - pos[p]) @ nrm[p] > 0 and (vpl[v] - pos[p]) @ vnrm[v] < 0]
-    o, t = shadow_segments(pos, nrm, vpl, vnrm, 0.0, 5000)         # more than there are: all
+    o, t, first = shadow_segments(pos, nrm, vpl, vnrm, 0.0, 5000)  # more than there are: all
     np.testing.assert_array_equal(o, np.array([pos[p] for p, _ in faces], np.float32))
     np.testing.assert_array_equal(t, np.array([vpl[v] for _, v in faces], np.float32))
-    o, t = shadow_segments(pos, nrm, vpl, vnrm, 0.0, 300)          # evenly spaced pixels
+    o, t, first = shadow_segments(pos, nrm, vpl, vnrm, 0.0, 300)   # evenly spaced pixels
     pixel = [int(np.flatnonzero((pos.astype(np.float32) == x).all(1))[0]) for x in o]
     assert len(o) == 300 and np.all(np.diff(pixel) >= 0) and len(set(pixel)) > 6
+    assert first[0] == 0 and first[-1] == 300 and len(first) == len(set(pixel)) + 1
+    assert all(len({pixel[i] for i in range(a, b)}) == 1 for a, b in zip(first[:-1], first[1:]))
     assert {(p, int(np.flatnonzero((vpl.astype(np.float32) == y).all(1))[0]))
             for p, y in zip(pixel, t)} <= set(faces)
 

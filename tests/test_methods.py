@@ -105,7 +105,8 @@ def test_every_method_is_consistent(dev, occluders, name):
     assert r.stats["shadow_rays"] == int(r.rays.sum()) and r.stats["method"] == name
     assert (r.stats["host_build_s"] > 0) == (name != "brute")    # what the bench counts as build
     hit = brute.clusters > 0                        # brute force evaluates every VPL where it hits
-    assert 0 < hit.mean() < 1 and (r.clusters[hit] >= 1).all() and (r.clusters[~hit] == 0).all()
+    lit = brute.rays > 0                            # ... and traces a ray where one faces the pixel
+    assert 0 < hit.mean() < 1 and (r.clusters[lit] >= 1).all() and (r.clusters[~hit] == 0).all()
     assert (r.rays[~hit] == 0).all()
     assert (r.image[~hit] == 0).all()               # no surface seen: nothing to shade
     assert relative_rmse(r.image, brute.image) <= DEFAULT_RMSE[name]

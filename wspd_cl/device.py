@@ -213,6 +213,20 @@ def kernel_signatures(source: str) -> dict[str, tuple[KernelArg, ...]]:
     return out
 
 
+CPU_WORK_GROUP = 4    # work-items per work-group on CPU devices (at most; see work_group_size)
+
+
+def work_group_size(device: cl.Device, global_size: tuple[int, ...]) -> tuple[int, ...] | None:
+    """The local size of a launch: on a CPU device the largest divisor of the (1-D) global size
+    up to CPU_WORK_GROUP, so that the cores share work-items whose cost varies (a pixel's rays, a
+    tile's pairs) in small pieces — PoCL's own choice puts them in a few large work-groups
+    (measured: 2.8x slower shadow-ray loops on the sphere hall); elsewhere the runtime's choice."""
+    if len(global_size) != 1 or not device.type & cl.device_type.CPU:
+        return None
+    n = int(global_size[0])
+    return (next(k for k in range(min(CPU_WORK_GROUP, max(n, 1)), 0, -1) if n % k == 0),)
+
+
 class NamedKernel:
     """A cl.Kernel whose arguments are bound by name: `kernel(queue, (n,), offset=0, g_pos=buf,
     ...)`. The names and types come from the kernel's signature in its .cl file, checked against
@@ -242,7 +256,7 @@ class NamedKernel:
         unknown = [k for k in values if k not in self.arg_names]
         if missing or unknown:
             raise TypeError(f"{self.where}: missing arguments {missing}, unknown arguments {unknown}")
-        return self.kernel(queue, global_size, None,
+        return self.kernel(queue, global_size, work_group_size(queue.device, global_size),
                            *(a.value(values[a.name], self.where) for a in self.args))
 
 

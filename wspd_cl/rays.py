@@ -20,6 +20,7 @@ class RayQueries:
         self.device, self.dscene, self.bvh = device, dscene, bvh
         self._closest = device.programs.kernel("trace.cl", "closest_hit_rays")
         self._occluded = device.programs.kernel("trace.cl", "occluded_segments")
+        self._grouped = device.programs.kernel("trace.cl", "occluded_segment_groups")
 
     def closest_query(self, origins: np.ndarray, dirs: np.ndarray,
                       tmax: float = np.inf) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
@@ -35,19 +36,28 @@ class RayQueries:
             return dev.from_device(hit, np.int32, n), dev.from_device(t, np.float32, n)
         return run
 
-    def occluded_query(self, origins: np.ndarray, targets: np.ndarray,
-                       eps: float) -> Callable[[], np.ndarray]:
+    def occluded_query(self, origins: np.ndarray, targets: np.ndarray, eps: float,
+                       first: np.ndarray | None = None) -> Callable[[], np.ndarray]:
         """(R, 3) segment ends, uploaded now -> a function returning (R,) int32, 1 where a
-        triangle crosses the segment shortened by eps at both ends."""
+        triangle crosses the segment shortened by eps at both ends. first: (G + 1,) offsets of
+        groups of segments with one origin each, traced one work-item per group as the shading
+        kernels do (bvh.h's occluder cache then carries from ray to ray); None: one per ray."""
         dev, n = self.device, len(origins)
         out = dev.empty(4 * n)
         o, t = dev.to_device(padded4(origins)), dev.to_device(padded4(targets))
+        if first is None:
+            def run():
+                self._occluded(dev.queue, (n,), origins=o, targets=t, eps=eps, n=n,
+                               nodes=self.dscene.nodes, occluded=out)
+                return dev.from_device(out, np.int32, n)
+            return run
+        groups, f = len(first) - 1, dev.to_device(np.asarray(first, np.int32))
 
-        def run():
-            self._occluded(dev.queue, (n,), origins=o, targets=t, eps=eps, n=n,
-                           nodes=self.dscene.nodes, occluded=out)
+        def run_groups():
+            self._grouped(dev.queue, (groups,), origins=o, targets=t, first=f, eps=eps,
+                          n_groups=groups, nodes=self.dscene.nodes, occluded=out)
             return dev.from_device(out, np.int32, n)
-        return run
+        return run_groups
 
     def closest(self, origins: np.ndarray, dirs: np.ndarray, tmax: float = np.inf):
         """(R, 3) origins and directions -> (hit (R,) int64 scene triangle index or -1,

@@ -2,10 +2,11 @@
 peer section of `wspd-cl bench`).
 
 Three ray sets per scene, traced by every device given and by Embree (embreex):
-- `renderer` (any-hit): the shadow rays brute force shoots, in the order it shoots them — pixel
-  after pixel (evenly spaced camera hits, lifted along their normals), each to every VPL of the
-  scene's VPL set that faces it and that it faces;
-- `random` (any-hit): the same segments in a random order;
+- `renderer` (any-hit): the shadow rays brute force shoots, as it shoots them — pixel after
+  pixel (evenly spaced camera hits, lifted along their normals), each to every VPL of the scene's
+  VPL set that faces it and that it faces; ours traces them as the shading kernels do, one
+  work-item per pixel looping over its rays (with bvh.h's occluder cache), Embree in this order;
+- `random` (any-hit): the same segments in a random order, one work-item per ray;
 - `camera` (closest hit): one ray through each pixel centre of the scene's camera, at an image of
   about as many pixels as there are shadow rays.
 
@@ -42,11 +43,13 @@ RAY_SETS = ("renderer", "random", "camera")
 @dataclass
 class RaySet:
     """name: one of RAY_SETS; query: "any-hit" or "closest-hit"; origins: (R, 3) float32;
-    ends: (R, 3) float32, segment ends (any-hit) or unit directions (closest hit)."""
+    ends: (R, 3) float32, segment ends (any-hit) or unit directions (closest hit); first:
+    (G + 1,) int64 offsets of the rays of each pixel (renderer order), or None."""
     name: str
     query: str
     origins: np.ndarray
     ends: np.ndarray
+    first: np.ndarray | None = None
 
 
 def timed(run: Callable[[], object], repeats: int) -> tuple[float, list[float], object]:
@@ -60,11 +63,12 @@ def timed(run: Callable[[], object], repeats: int) -> tuple[float, list[float], 
     return statistics.median(times), times, answer
 
 
-def shadow_segments(pos: np.ndarray, normal: np.ndarray, vpl_pos: np.ndarray,
-                    vpl_normal: np.ndarray, eps: float, n_rays: int) -> tuple[np.ndarray, np.ndarray]:
+def shadow_segments(pos: np.ndarray, normal: np.ndarray, vpl_pos: np.ndarray, vpl_normal: np.ndarray,
+                    eps: float, n_rays: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Brute force's shadow rays in its order: (n_rays, 3) float32 origins and targets, pixel
     after pixel of evenly spaced hits ((P, 3) pos / normal), each to every VPL ((V, 3)) with both
-    cosines positive; origins and targets lifted by eps along their normals."""
+    cosines positive; origins and targets lifted by eps along their normals; and (G + 1,) offsets
+    of each pixel's rays."""
     hits = len(pos)
     pixels = min(hits, max(1, math.ceil(n_rays / len(vpl_pos))))
     while True:
@@ -80,7 +84,8 @@ def shadow_segments(pos: np.ndarray, normal: np.ndarray, vpl_pos: np.ndarray,
     px, vp = px[:n_rays], vp[:n_rays]
     origins = pos[take[px]] + eps * normal[take[px]]
     targets = vpl_pos[vp] + eps * vpl_normal[vp]
-    return origins.astype(np.float32), targets.astype(np.float32)
+    first = np.flatnonzero(np.r_[True, px[1:] != px[:-1], True])
+    return origins.astype(np.float32), targets.astype(np.float32), first
 
 
 def camera_rays(scene: Scene, n_rays: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
@@ -107,11 +112,11 @@ def ray_sets(scene: Scene, device: Device, dscene: DeviceScene, n_rays: int, vpl
     hit = np.flatnonzero(g.pos[:, 3] > 0.5)
     if len(hit) == 0:
         raise UserError(f"{scene.name}: the camera sees no surface, so there are no shadow rays")
-    o, t = shadow_segments(g.pos[hit, :3], g.normal[hit, :3], vpls.position[:, :3],
-                           vpls.normal[:, :3], dscene.eps, n_rays)
+    o, t, first = shadow_segments(g.pos[hit, :3], g.normal[hit, :3], vpls.position[:, :3],
+                                  vpls.normal[:, :3], dscene.eps, n_rays)
     shuffle = np.random.default_rng(seed).permutation(len(o))
     co, cd, _ = camera_rays(scene, n_rays)
-    return [RaySet("renderer", "any-hit", o, t),
+    return [RaySet("renderer", "any-hit", o, t, first),
             RaySet("random", "any-hit", o[shuffle], t[shuffle]),
             RaySet("camera", "closest-hit", co, cd)]
 
@@ -161,7 +166,7 @@ class EmbreePeer:
 def our_query(rq: RayQueries, rays: RaySet, eps: float) -> Callable[[], np.ndarray]:
     """Our kernel on rays, uploaded now: (R,) bool occluded, or (R,) int64 scene triangle or -1."""
     if rays.query == "any-hit":
-        run = rq.occluded_query(rays.origins, rays.ends, eps)
+        run = rq.occluded_query(rays.origins, rays.ends, eps, rays.first)
         return lambda: run().astype(bool)
     run = rq.closest_query(rays.origins, rays.ends)
     order = rq.bvh.order

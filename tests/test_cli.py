@@ -183,6 +183,25 @@ def test_device_selected_by_environment(monkeypatch, tmp_path):
     assert "portable computing language" in select_device(None).platform.lower()
 
 
+def test_bench_rays_reports_every_set_device_and_embree(capsys):
+    """bench-rays on every device by default: one table row per ray set and device, Embree's
+    columns with --embree, the answers agreeing; JSON with --json; a bad --sets is refused."""
+    assert main(["bench-rays", str(SCENES / "cornell_box.toml"), "--rays", "3000", "--vpls", "64",
+                 "--repeat", "1", "--embree", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    from wspd_cl.device import list_devices
+    assert len(r["rows"]) == 3 * len(list_devices())
+    assert {row["rays"] for row in r["rows"]} == {"renderer", "random", "camera"}
+    assert all(row["agreement"] > 0.999 and row["mrays_per_s"] > 0 for row in r["rows"])
+    assert r["bvh_sah_cost"] > 1
+    assert main(["bench-rays", str(SCENES / "cornell_box.toml"), "--rays", "3000", "--vpls", "64",
+                 "--repeat", "1", "--sets", "camera", "--device", "pocl"]) == 0
+    out = capsys.readouterr().out
+    assert "| cornell_box | 32 | camera | closest-hit |" in out and "Embree" not in out
+    assert "SAH cost" in out
+    assert exit_code(["bench-rays", str(SCENES / "cornell_box.toml"), "--sets", "rnd"]) == 2
+
+
 def test_bench_rays_refuses_a_camera_that_sees_nothing(tmp_path, capsys):
     toml = tmp_path / "s.toml"
     toml.write_text(f"""[camera]

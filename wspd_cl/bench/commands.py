@@ -155,4 +155,7 @@ def run_bench_rays(args) -> int:
         print(json.dumps(r, indent=2))
     else:
         print("\n".join(ray_table([r])))
+        built = f"built in {r['bvh_build_s']:.2f} s, " if r["bvh_build_s"] else ""
+        print(f"\nBVH of {r['triangles']} triangles: {built}depth {r['bvh_depth']}, "
+              f"SAH cost {r['bvh_sah_cost']:.2f}")
     return 0

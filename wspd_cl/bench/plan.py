@@ -24,7 +24,8 @@ class BenchPlan:
     reference); eps / errors: the knob values (each method's default is always added); repeat:
     renders per setting, medians reported; growth_vpls: VPL counts of the cost-growth sweep at the
     defaults, at growth_resolution (width, height in pixels); peer_rays: rays of the Embree
-    comparison (0: none)."""
+    comparison (0: none); bvh_scale: with it, also the BVH build of the stress suite's million
+    triangles against the reference build."""
     methods: tuple[str, ...] = METHOD_NAMES
     vpls: tuple[int, ...] = (100_000,)
     resolution: tuple[int, int] = (128, 128)
@@ -35,6 +36,7 @@ class BenchPlan:
     growth_vpls: tuple[int, ...] = (1000, 10_000, 100_000, 1_000_000)
     growth_resolution: tuple[int, int] = (32, 32)
     peer_rays: int = 1 << 21
+    bvh_scale: bool = True
 
     def knobs(self, method: str) -> list[float | None]:
         """The knob values of method's sweep, ascending ([None] for brute force)."""
@@ -54,7 +56,7 @@ class BenchPlan:
 
 QUICK_PLAN = BenchPlan(vpls=(2000,), resolution=(24, 24), eps=(0.25, 2.0), errors=(0.005, 0.1),
                        repeat=1, growth_vpls=(500, 2000, 8000), growth_resolution=(12, 12),
-                       peer_rays=1 << 16)
+                       peer_rays=1 << 16, bvh_scale=False)
 
 
 def plan_with(base: BenchPlan, **overrides) -> BenchPlan:

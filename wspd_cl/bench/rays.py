@@ -28,7 +28,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..bvh import build_bvh
+from ..bvh import build_bvh, sah_cost
 from ..device import Device
 from ..device_scene import DeviceScene
 from ..errors import UserError
@@ -219,7 +219,24 @@ def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
             rows.append(row)
             say(ray_row_sentence(row))
     return {"scene": scene.name, "triangles": int(len(scene.triangles)), "bvh_build_s": bvh_s,
-            "bvh_nodes": int(len(bvh.nodes)), "repeats": repeats, "rows": rows}
+            "bvh_nodes": int(len(bvh.nodes)), "bvh_sah_cost": sah_cost(bvh), "bvh_depth": bvh.depth,
+            "repeats": repeats, "rows": rows}
+
+
+REFERENCE_BINS = 64     # the reference build: this many bins at every node
+
+
+def bvh_quality(name: str, triangles: np.ndarray) -> dict:
+    """Build time and SAH cost of our BVH (bvh.py) and of the reference build with
+    REFERENCE_BINS bins at every node, for the same triangles."""
+    t0 = time.perf_counter()
+    ours = build_bvh(triangles)
+    t1 = time.perf_counter()
+    ref = build_bvh(triangles, bins=REFERENCE_BINS, adaptive=False)
+    t2 = time.perf_counter()
+    return {"scene": name, "triangles": int(len(triangles)), "build_s": t1 - t0,
+            "sah_cost": sah_cost(ours), "depth": ours.depth, "reference_bins": REFERENCE_BINS,
+            "reference_build_s": t2 - t1, "reference_sah_cost": sah_cost(ref)}
 
 
 def ray_row_sentence(row: dict) -> str:

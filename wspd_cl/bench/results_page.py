@@ -93,7 +93,7 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
     for name, file in names.items():
         if name.startswith("maps:"):
             lines += [f"![{name[5:]}: images, clusters and error per pixel]({assets}/{file})", ""]
-    lines += _peer_lines(result.peers)
+    lines += _peer_lines(result.peers, result.meta.get("bvh_scale"))
     lines += ["## All knob settings", ""]
     lines += markdown_table(["scene", "VPLs", "method", "knob", "render s", "speedup", "build s",
                      "rays/pixel", "rel. RMSE", "p99 rel. error", "shadow-ray share",
@@ -200,22 +200,28 @@ def _growth_table(recs) -> list[str]:
 
 
 def ray_table(peers: list[dict]) -> list[str]:
-    """One row per scene, ray set and device: ours, Embree on all cores and on one thread,
-    ours / Embree and the agreement of the answers (ray_throughput's results)."""
+    """One row per scene, ray set and device: ours, and where Embree ran, Embree on all cores and
+    on one thread, ours / Embree and the agreement of the answers (ray_throughput's results)."""
+    every = [r for p in peers for r in p["rows"]]
+    embree = any("embree_mrays_per_s" in r for r in every)
+    head = ["scene", "triangles", "rays", "query", "count", "device", "ours M rays/s"]
     rows = []
     for p in peers:
         for r in p["rows"]:
-            e = "embree_mrays_per_s" in r
-            rows.append([r["scene"], p["triangles"], r["rays"], r["query"], r["n_rays"],
-                         short_device(r["device"]), f"{r['mrays_per_s']:.2f}",
-                         f"{r['embree_mrays_per_s']:.2f}" if e else "not installed",
-                         f"{r['embree_1thread_mrays_per_s']:.2f}" if e else "-",
-                         f"{r['ours_over_embree']:.2f}x" if e else "-",
-                         f"{100 * r['agreement']:.3f}%" if e else "-"])
-    threads = next((r["embree_threads"] for p in peers for r in p["rows"] if "embree_threads" in r), "-")
-    return markdown_table(["scene", "triangles", "rays", "query", "count", "device", "ours M rays/s",
-                           f"Embree M rays/s ({threads} threads)", "Embree, 1 thread",
-                           "ours / Embree", "answers agree"], rows)
+            row = [r["scene"], p["triangles"], r["rays"], r["query"], r["n_rays"],
+                   short_device(r["device"]), f"{r['mrays_per_s']:.2f}"]
+            if embree:
+                e = "embree_mrays_per_s" in r
+                row += [f"{r['embree_mrays_per_s']:.2f}" if e else "not installed",
+                        f"{r['embree_1thread_mrays_per_s']:.2f}" if e else "-",
+                        f"{r['ours_over_embree']:.2f}x" if e else "-",
+                        f"{100 * r['agreement']:.3f}%" if e else "-"]
+            rows.append(row)
+    if embree:
+        threads = next(r["embree_threads"] for r in every if "embree_threads" in r)
+        head += [f"Embree M rays/s ({threads} threads)", "Embree, 1 thread", "ours / Embree",
+                 "answers agree"]
+    return markdown_table(head, rows)
 
 
 def short_device(name: str) -> str:
@@ -225,8 +231,9 @@ def short_device(name: str) -> str:
     return "Intel" if "Intel(R) OpenCL" in name else name
 
 
-def _peer_lines(peers: list[dict]) -> list[str]:
-    """The Embree section: ray throughput of ours and Embree's per scene (none: no lines)."""
+def _peer_lines(peers: list[dict], scale: dict | None = None) -> list[str]:
+    """The Embree section: ray throughput of ours and Embree's per scene, then the BVH build and
+    its SAH cost against the reference build (none: no lines)."""
     if not peers:
         return []
     lines = ["## The peer: rays against Embree", "",
@@ -238,7 +245,23 @@ def _peer_lines(peers: list[dict]) -> list[str]:
              "memory (ours: kernel launch, run and read-back; Embree: its calls on as many Python "
              "threads as cores, one contiguous chunk each), builds and uploads excluded, median of "
              f"{peers[0]['repeats']} runs after a warm-up.", ""]
-    return lines + ray_table(peers) + [""]
+    lines += ray_table(peers) + [""]
+    builds = [p["bvh"] for p in peers if "bvh" in p] + ([scale] if scale else [])
+    if builds:
+        ref = builds[0]["reference_bins"]
+        lines += ["**The BVH** (bvh.py, numpy on one core): build time and SAH cost (expected box and "
+                  "triangle tests of a ray through the root, unit costs, of the binary tree before it "
+                  f"is collapsed to 4 wide) against a reference build with {ref} bins at every node. "
+                  "A lower SAH cost did not always trace faster here: sampled binning lowered it "
+                  "and slowed the hall's rays by 10 %.", ""]
+        lines += markdown_table(["scene", "triangles", "build s", "SAH cost", "depth",
+                                 f"{ref}-bin build s", f"{ref}-bin SAH cost", "SAH / reference"],
+                                [[b["scene"], b["triangles"], f"{b['build_s']:.2f}",
+                                  f"{b['sah_cost']:.2f}", b["depth"], f"{b['reference_build_s']:.2f}",
+                                  f"{b['reference_sah_cost']:.2f}",
+                                  f"{b['sah_cost'] / b['reference_sah_cost']:.3f}"] for b in builds])
+        lines += [""]
+    return lines
 
 
 def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:

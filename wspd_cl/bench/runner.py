@@ -47,6 +47,14 @@ class Bench(Timed):
                 result.records += self._growth(scene, bvh)
             if self.plan.peer_rays:
                 result.peers.append(self._peer(scene, bvh))
+        if self.plan.peer_rays and self.plan.bvh_scale:
+            from ..scene import load_scene
+            from .commands import bundled_scenes
+            from .rays import bvh_quality
+            big = load_scene(bundled_scenes("bench") / "stress" / "million_triangles.toml")
+            result.meta["bvh_scale"] = bvh_quality("million_triangles (stress)", big.triangles)
+            self._log(f"BVH of {len(big.triangles)} triangles: "
+                      f"{result.meta['bvh_scale']['build_s']:.1f} s")
         result.meta["bench_s"] = time.perf_counter() - self.t0
         return result
 
@@ -118,13 +126,15 @@ class Bench(Timed):
         import importlib.util
 
         from ..device import found_devices
-        from .rays import ray_throughput
+        from .rays import bvh_quality, ray_throughput
         embree = importlib.util.find_spec("embreex") is not None
         devices = [self.device] + [Device.open(i) for i in found_devices()
                                    if i.device != self.device.context.devices[0]]
-        return ray_throughput(scene, devices, self.plan.peer_rays,
-                              repeats=max(5, self.plan.repeat), embree=embree, bvh=bvh,
-                              progress=self._log)
+        result = ray_throughput(scene, devices, self.plan.peer_rays,
+                                repeats=max(5, self.plan.repeat), embree=embree, bvh=bvh,
+                                progress=self._log)
+        result["bvh"] = bvh_quality(scene.name, scene.triangles)
+        return result
 
     def _measure(self, sweep: str, scene: Scene, method_name: str, knob, common: dict,
                  ref: Reference) -> tuple[dict, RenderResult]:

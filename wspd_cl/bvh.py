@@ -181,19 +181,19 @@ def device_triangles(triangles: np.ndarray, bvh: BVH) -> np.ndarray:
 
 BVH_WIDTH = 4           # children per entry, and triangles per leaf packet, of kernels/bvh.h
 ENTRY_ROWS, PACKET_ROWS = 8, 10     # float4 rows of an entry and of a leaf packet
-# The traversal stack of kernels/bvh.h (passed to every kernel build as -DBVH_STACK_SIZE): entries
-# sit at every second binary level, so at most MAX_DEPTH / 2 + 1 entry levels, each leaving at
-# most BVH_WIDTH - 1 children on the stack, plus the root.
-BVH_STACK_SIZE = 1 + (BVH_WIDTH - 1) * (MAX_DEPTH // 2 + 1)
+# The traversal stack of kernels/bvh.h (passed to every kernel build as -DBVH_STACK_SIZE): an
+# entry's inner lanes lie at least one binary level below it, so at most MAX_DEPTH entry levels,
+# each leaving at most BVH_WIDTH - 1 children on the stack, plus the root.
+BVH_STACK_SIZE = 1 + (BVH_WIDTH - 1) * MAX_DEPTH
 
 
 def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
     """(r, 4) float32, the traversal layout kernels/bvh.h reads: entries of 8 rows, then leaf
     packets of 10 rows.
 
-    Entries are collapsed from the binary BVH: one per binary inner node that is the root or a
-    grandchild-level node, whose (up to 4) children are the binary node's children, each
-    replaced by its own two children when it is inner. Rows, one lane per child: lo.x, lo.y,
+    Entries are collapsed from the binary BVH: the root's entry starts from its two children and
+    twice replaces the inner one of largest box area by its own two children; every inner node
+    left in a lane gets its entry the same way. Rows, one lane per child: lo.x, lo.y,
     lo.z, hi.x, hi.y, hi.z, ref, count (ref and count int32 bit patterns): count > 0: a leaf of
     count triangles whose packets start at row ref; count == 0: the entry ref (rows 8 ref ...);
     count < 0: no child (its box is all zeros). Entry 0 is the root's.
@@ -204,18 +204,27 @@ def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
     ch = bvh.children
     lo, hi = bvh.boxes
     inner = ch[:, 1] >= 0
+    area = _half_area(lo, hi)
     entries, lanes = [np.array([0])], []
     frontier = np.array([0])
     while len(frontier):
         if not inner[frontier[0]]:                               # a leaf root
             lane = np.array([[0, -1, -1, -1]])
-        else:
+        else:                       # the two children, then twice: open the largest inner lane
             lane = np.full((len(frontier), 4), -1, np.int64)
-            for side in (0, 1):
-                c = ch[frontier, side]
-                ci = inner[c]
-                lane[:, 2 * side] = np.where(ci, ch[c, 0], c)
-                lane[:, 2 * side + 1] = np.where(ci, ch[c, 1], -1)
+            lane[:, 0], lane[:, 1] = ch[frontier, 0], ch[frontier, 1]
+            used = np.full(len(frontier), 2)
+            rows = np.arange(len(frontier))
+            for _ in range(BVH_WIDTH - 2):
+                can = (lane >= 0) & inner[np.maximum(lane, 0)]
+                by_area = np.where(can, area[np.maximum(lane, 0)], -np.inf)
+                pick = by_area.argmax(axis=1)
+                go = np.isfinite(by_area[rows, pick])
+                r, k = rows[go], pick[go]
+                opened = lane[r, k]
+                lane[r, k] = ch[opened, 0]
+                lane[r, used[go]] = ch[opened, 1]
+                used[go] += 1
         lanes.append(lane)
         frontier = lane[(lane >= 0) & inner[np.maximum(lane, 0)]]
         entries.append(frontier)

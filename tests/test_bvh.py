@@ -228,3 +228,54 @@ def test_sah_cost_and_bins():
     for t in (_soup_scene(20000).triangles, load_scene(SCENES / "sphere_hall.toml").triangles):
         ours, ref = sah_cost(build_bvh(t)), sah_cost(build_bvh(t, bins=64, adaptive=False))
         assert ref * 0.9 < ours < ref * 1.1
+
+
+@pytest.mark.parametrize("name", ["cornell_box", "sphere_hall"])
+def test_device_layout_holds_every_triangle_once_inside_its_boxes(name):
+    """The 4-wide layout: every BVH-order triangle in exactly one packet lane, with the scene's
+    own vertices; every inner lane refers to an entry whose children's boxes lie inside its box;
+    every leaf box holds its packets' triangles; empty lanes have count -1."""
+    from wspd_cl.bvh import ENTRY_ROWS, PACKET_ROWS, device_nodes
+    tri = load_scene(SCENES / f"{name}.toml").triangles
+    bvh = build_bvh(tri)
+    rows = device_nodes(bvh, tri)
+    seen = np.zeros(len(tri), int)
+    todo, entries = [0], 0
+    while todo:
+        k = todo.pop()
+        entries += 1
+        lo, hi = rows[k:k + 3].T, rows[k + 3:k + 6].T            # (4, 3) per lane
+        ref, cnt = rows[k + 6].view(np.int32), rows[k + 7].view(np.int32)
+        for lane in range(4):
+            if cnt[lane] < 0:
+                continue
+            if cnt[lane] == 0:                                   # an inner lane
+                c = int(ref[lane])
+                assert c % ENTRY_ROWS == 0 and c < ENTRY_ROWS * len(bvh.nodes)
+                child_lo, child_hi = rows[c:c + 3].T, rows[c + 3:c + 6].T
+                used = rows[c + 7].view(np.int32) >= 0
+                assert (child_lo[used] >= lo[lane]).all() and (child_hi[used] <= hi[lane]).all()
+                todo.append(c)
+                continue
+            for q in range(int(ref[lane]), int(ref[lane]) + -(-int(cnt[lane]) // 4) * PACKET_ROWS,
+                           PACKET_ROWS):
+                index = rows[q + 9].view(np.int32)
+                for j in np.flatnonzero(index >= 0):
+                    t = index[j]
+                    seen[t] += 1
+                    verts = rows[q:q + 9, j].reshape(3, 3)
+                    np.testing.assert_array_equal(verts, tri[bvh.order[t]])
+                    assert (verts >= lo[lane]).all() and (verts <= hi[lane]).all()
+    assert (seen == 1).all() and entries > 0
+
+
+def test_cpu_work_groups_divide_the_launch(dev):
+    """On a CPU device a launch runs in work-groups of the largest divisor of its size up to
+    CPU_WORK_GROUP (no padding, so kernels need no extra bounds); 2-D launches are left alone."""
+    from wspd_cl.device import CPU_WORK_GROUP, work_group_size
+    device = dev.context.devices[0]
+    for n in (1, 6, 7, 421, 16384):
+        got = work_group_size(device, (n,))
+        assert got is not None and n % got[0] == 0 and got[0] <= CPU_WORK_GROUP
+        assert got[0] == max(k for k in range(1, CPU_WORK_GROUP + 1) if n % k == 0)
+    assert work_group_size(device, (8, 8)) is None

@@ -115,6 +115,8 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     text = page.read_text()
     assert "Kernel build" in text and "run `wspd-cl bench --devices`" not in text
     assert "| slat_comb |" in text and "\nwords of a person\n" in text
+    if len(_infos_default_first()) > 1:       # runs on several devices share the first G-buffer
+        assert "A device alone traces its own camera rays" in text
     header, rows = _rows(assets / "devices.csv")
     assert header == DEVICES_COLUMNS
     data = json.loads((assets / "devices.json").read_text())

@@ -74,6 +74,15 @@ def devices_block(result, assets: str, command: str) -> str:
                   "differing by more than 0.1 % of the image's maximum); at most "
                   f"{most['pixels_differing']} of {w * h} pixels differ that much ({most['scene']}, "
                   f"{most['method']}, {most['label']}); per run in the CSV."]
+        together = [r for r in others if r["n_devices"] > 1]
+        if together:
+            same = all(r["rel_rmse_vs_first_device"] == 0 for r in together)
+            lines += ["", "A device alone traces its own camera rays (the G-buffer); devices "
+                      "rendering together all shade the first device's G-buffer, so those runs "
+                      "differ from the first device's only where the shading kernels do"
+                      + (": here not at all — the runtimes shade identical inputs to identical "
+                         "pixels, and a device's differences alone come from its camera rays."
+                         if same else ".")]
     return "\n".join(lines) + "\n"
 
 

@@ -150,7 +150,9 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
 /* 1 when any triangle intersects o + t d for t in (tmin, tmax). Leaves are tested as soon as
  * their box is hit, inner children visited near first. *occluder: the row of a leaf packet to
  * test first (-1: none), e.g. the one that occluded the previous ray from the same point; set to
- * the packet that occludes this ray. */
+ * the packet that occludes this ray.
+ * Its lane loop mirrors closest_hit's on purpose: unpacking the lanes in a shared helper (arrays
+ * written by entry_boxes) measured 4-10 % slower on PoCL. */
 inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const float4 *nodes,
                    int *occluder)
 {

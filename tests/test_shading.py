@@ -9,7 +9,7 @@ from wspd_cl.bvh import build_bvh
 from wspd_cl.device import Device
 from wspd_cl.device_scene import DeviceScene
 from wspd_cl.methods import make_method
-from wspd_cl.render import camera_vectors, primary_gbuffer, render
+from wspd_cl.render import camera_rays, primary_gbuffer, render
 from wspd_cl.vpl import generate_vpls
 
 
@@ -18,22 +18,13 @@ def scene():
     return occluder_scene()
 
 
-def _camera_rays(scene, w, h):
-    origin, forward, right, up = (v[:3].astype(np.float64) for v in camera_vectors(scene, w, h))
-    y, x = np.mgrid[0:h, 0:w]
-    sx = 2 * (x.ravel() + 0.5) / w - 1
-    sy = 1 - 2 * (y.ravel() + 0.5) / h
-    d = forward + sx[:, None] * right + sy[:, None] * up
-    return np.broadcast_to(origin, d.shape), d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
 def test_gbuffer_matches_numpy_ray_casting(dev, scene):
     w, h = 40, 30
     bvh = build_bvh(scene.triangles)
     dscene = DeviceScene.upload(dev, scene, bvh)
     g = primary_gbuffer(dev, dscene, scene, w, h)
     pos, nrm, alb, emi = g.pos, g.normal, g.albedo, g.emission
-    o, d = _camera_rays(scene, w, h)
+    o, d = camera_rays(scene, w, h)
     hit, t = closest_hits(o, d, scene.triangles)
     assert ((pos[:, 3] > 0.5) == (hit >= 0)).mean() > 0.995
     both = (pos[:, 3] > 0.5) & (hit >= 0)

@@ -99,7 +99,8 @@ def _sah_split(perm, start, count, centroid, tri_lo, tri_hi, bins: int, median: 
 
 def sah_bins(count: np.ndarray, most: int = SAH_BINS) -> np.ndarray:
     """Bins per node: a quarter of its triangles, a power of two from 4 to `most`."""
-    return np.minimum(2 ** np.clip(np.floor(np.log2(np.maximum(count, 1) / 4)), 2, None), most).astype(np.int64)
+    power = np.clip(np.floor(np.log2(np.maximum(count, 1) / 4)), 2, None)
+    return np.minimum(2 ** power, most).astype(np.int64)
 
 
 def sah_cost(bvh: BVH) -> float:

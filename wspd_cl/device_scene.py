@@ -17,8 +17,9 @@ ULP_EPSILON = 1e-6    # ... and at least ~8 float32 ulps of the largest coordina
 
 @dataclass
 class DeviceScene:
-    """Buffers every kernel shares. nodes: BVH nodes in the traversal layout (bvh.device_nodes); tris: 3 float4 each (v0, e1,
-    e2); albedo, emission: float4 per triangle; all in BVH order. emitter_cdf: (k,) float32
+    """Buffers every kernel shares. nodes: the BVH in the traversal layout (bvh.device_nodes, its
+    leaves' triangles included); tris: 3 float4 each (v0, e1, e2), for normals and sampling;
+    albedo, emission: float4 per triangle; all in BVH order. emitter_cdf: (k,) float32
     inclusive CDF over the emitter triangles ∝ luminance power, emitter_tri: (k,) int32 their
     BVH-order indices, total_power: sum of luminance(Le) * area (scene units^2)."""
     nodes: cl.Buffer

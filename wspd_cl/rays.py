@@ -24,8 +24,8 @@ class RayQueries:
 
     def closest_query(self, origins: np.ndarray, dirs: np.ndarray,
                       tmax: float = np.inf) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
-        """(R, 3) origins and directions, uploaded now -> a function returning (hit (R,) int32
-        BVH-order triangle or -1, t (R,) float32, inf on a miss)."""
+        """(R, 3) origins and directions, uploaded now -> a function returning (hit (R,) int64
+        scene triangle index or -1, t (R,) float32, inf on a miss)."""
         dev, n = self.device, len(origins)
         hit, t = dev.empty(4 * n), dev.empty(4 * n)
         o, d = dev.to_device(padded4(origins)), dev.to_device(padded4(dirs))
@@ -33,7 +33,9 @@ class RayQueries:
         def run():
             self._closest(dev.queue, (n,), origins=o, dirs=d, tmax=tmax, n=n,
                           nodes=self.dscene.nodes, hit=hit, t_hit=t)
-            return dev.from_device(hit, np.int32, n), dev.from_device(t, np.float32, n)
+            h = dev.from_device(hit, np.int32, n)
+            return np.where(h >= 0, order[np.maximum(h, 0)], -1), dev.from_device(t, np.float32, n)
+        order = self.bvh.order
         return run
 
     def occluded_query(self, origins: np.ndarray, targets: np.ndarray, eps: float,
@@ -62,8 +64,7 @@ class RayQueries:
     def closest(self, origins: np.ndarray, dirs: np.ndarray, tmax: float = np.inf):
         """(R, 3) origins and directions -> (hit (R,) int64 scene triangle index or -1,
         t (R,) float32, inf on a miss)."""
-        h, t = self.closest_query(origins, dirs, tmax)()
-        return np.where(h >= 0, self.bvh.order[np.maximum(h, 0)], -1), t
+        return self.closest_query(origins, dirs, tmax)()
 
     def occluded(self, origins: np.ndarray, targets: np.ndarray, eps: float) -> np.ndarray:
         """(R, 3) segment ends -> (R,) bool: a triangle crosses the segment shortened by eps at

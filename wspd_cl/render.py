@@ -61,6 +61,18 @@ def camera_vectors(scene: Scene, width: int, height: int) -> tuple[np.ndarray, .
     return tuple(np.append(v, 0.0).astype(np.float32) for v in vecs)
 
 
+def camera_rays(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """One ray through each pixel centre, row-major from the top, as kernels/primary.cl forms
+    them: (n, 3) float64 origins and unit directions."""
+    origin, forward, right, up = (v[:3].astype(np.float64)
+                                  for v in camera_vectors(scene, width, height))
+    y, x = np.mgrid[0:height, 0:width]
+    sx = 2 * (x.ravel() + 0.5) / width - 1
+    sy = 1 - 2 * (y.ravel() + 0.5) / height
+    d = forward + sx[:, None] * right + sy[:, None] * up
+    return np.broadcast_to(origin, d.shape), d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
 def primary_gbuffer(device: Device, dscene: DeviceScene, scene: Scene, width: int, height: int) -> GBuffer:
     """The G-buffer traced on device (kernels/primary.cl), kept there and read back."""
     n = width * height

@@ -33,7 +33,7 @@ from ..device import Device
 from ..device_scene import DeviceScene
 from ..errors import UserError
 from ..rays import RayQueries
-from ..render import camera_vectors, primary_gbuffer
+from ..render import camera_rays, primary_gbuffer
 from ..scene import Scene
 from ..vpl import generate_vpls
 
@@ -88,24 +88,23 @@ def shadow_segments(pos: np.ndarray, normal: np.ndarray, vpl_pos: np.ndarray, vp
     return origins.astype(np.float32), targets.astype(np.float32), first
 
 
-def camera_rays(scene: Scene, n_rays: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-    """Pixel-centre rays of the scene's camera at about n_rays pixels (its aspect ratio):
-    (R, 3) float32 origins and unit directions as kernels/primary.cl forms them, and (w, h)."""
+def camera_image(scene: Scene, n_rays: int) -> tuple[int, int]:
+    """(w, h) of an image of about n_rays pixels in the scene's aspect ratio."""
     aspect = scene.resolution[0] / scene.resolution[1]
     h = max(1, round(math.sqrt(n_rays / aspect)))
-    w = max(1, round(h * aspect))
-    origin, forward, right, up = (v[:3].astype(np.float64) for v in camera_vectors(scene, w, h))
-    x, y = np.meshgrid(np.arange(w), np.arange(h))
-    sx = (2 * (x.ravel() + 0.5) / w - 1)[:, None]
-    sy = (1 - 2 * (y.ravel() + 0.5) / h)[:, None]
-    d = forward + sx * right + sy * up
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return np.broadcast_to(origin, d.shape).astype(np.float32), d.astype(np.float32), (w, h)
+    return max(1, round(h * aspect)), h
 
 
 def ray_sets(scene: Scene, device: Device, dscene: DeviceScene, n_rays: int, vpl_count: int,
-             seed: int) -> list[RaySet]:
-    """The three RAY_SETS of a scene (the VPLs and camera hits traced on device)."""
+             seed: int, sets: tuple[str, ...] = RAY_SETS) -> list[RaySet]:
+    """The scene's ray sets named in sets, in RAY_SETS order (the VPLs and camera hits traced on
+    device)."""
+    out = []
+    if "camera" in sets:
+        co, cd = camera_rays(scene, *camera_image(scene, n_rays))
+        out.append(RaySet("camera", "closest-hit", co.astype(np.float32), cd.astype(np.float32)))
+    if not {"renderer", "random"} & set(sets):
+        return out
     vpls, _ = generate_vpls(device, dscene, vpl_count, scene.settings.max_bounces, seed)
     w, h = scene.resolution
     g = primary_gbuffer(device, dscene, scene, w, h)
@@ -115,10 +114,9 @@ def ray_sets(scene: Scene, device: Device, dscene: DeviceScene, n_rays: int, vpl
     o, t, first = shadow_segments(g.pos[hit, :3], g.normal[hit, :3], vpls.position[:, :3],
                                   vpls.normal[:, :3], dscene.eps, n_rays)
     shuffle = np.random.default_rng(seed).permutation(len(o))
-    co, cd, _ = camera_rays(scene, n_rays)
-    return [RaySet("renderer", "any-hit", o, t, first),
-            RaySet("random", "any-hit", o[shuffle], t[shuffle]),
-            RaySet("camera", "closest-hit", co, cd)]
+    shadow = [RaySet("renderer", "any-hit", o, t, first),
+              RaySet("random", "any-hit", o[shuffle], t[shuffle])]
+    return [r for r in shadow if r.name in sets] + out
 
 
 class EmbreePeer:
@@ -134,6 +132,7 @@ class EmbreePeer:
         self.scene = rtcore_scene.EmbreeScene()
         TriangleMesh(self.scene, np.ascontiguousarray(triangles, dtype=np.float32))
         self.eps = eps
+        self.pools: dict[int, ThreadPoolExecutor] = {}
 
     def query(self, rays: RaySet, threads: int) -> Callable[[], np.ndarray]:
         """A function answering rays on `threads` threads: (R,) bool occluded (any-hit:
@@ -150,7 +149,9 @@ class EmbreePeer:
         cuts = np.linspace(0, len(o), threads + 1).astype(np.int64)
         chunks = [(o[a:b], d[a:b], None if tfar is None else tfar[a:b])
                   for a, b in zip(cuts[:-1], cuts[1:])]
-        pool = ThreadPoolExecutor(threads)
+        if threads not in self.pools:
+            self.pools[threads] = ThreadPoolExecutor(threads)
+        pool = self.pools[threads]
 
         def one(chunk):
             co, cd, ct = chunk
@@ -169,12 +170,7 @@ def our_query(rq: RayQueries, rays: RaySet, eps: float) -> Callable[[], np.ndarr
         run = rq.occluded_query(rays.origins, rays.ends, eps, rays.first)
         return lambda: run().astype(bool)
     run = rq.closest_query(rays.origins, rays.ends)
-    order = rq.bvh.order
-
-    def closest():
-        h, _ = run()
-        return np.where(h >= 0, order[np.maximum(h, 0)], -1)
-    return closest
+    return lambda: run()[0]
 
 
 def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
@@ -190,8 +186,7 @@ def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
     bvh_s = time.perf_counter() - t0
     say = progress or (lambda _msg: None)
     dscenes = [DeviceScene.upload(d, scene, bvh) for d in devices]
-    all_sets = ray_sets(scene, devices[0], dscenes[0], n_rays, vpl_count, seed)
-    chosen = [s for s in all_sets if s.name in sets]
+    chosen = ray_sets(scene, devices[0], dscenes[0], n_rays, vpl_count, seed, sets)
     eps = dscenes[0].eps
     peer = EmbreePeer(scene.triangles, eps) if embree else None
     cores = os.cpu_count() or 1

@@ -32,6 +32,7 @@ class Bench(Timed):
         super().__init__(progress)
         self.device, self.plan, self.cache = device, plan, cache
         self.no_rays = Device(device.context, (SKIP_SHADOW_RAYS,))
+        self.peer_devices: list[Device] | None = None
 
     def __call__(self, scenes: list[Scene]) -> BenchResult:
         result = BenchResult(meta=run_meta(self.device, scenes, self.plan))
@@ -128,9 +129,10 @@ class Bench(Timed):
         from ..device import found_devices
         from .rays import bvh_quality, ray_throughput
         embree = importlib.util.find_spec("embreex") is not None
-        devices = [self.device] + [Device.open(i) for i in found_devices()
-                                   if i.device != self.device.context.devices[0]]
-        result = ray_throughput(scene, devices, self.plan.peer_rays,
+        if self.peer_devices is None:         # opened (and their kernels built) once per run
+            self.peer_devices = [self.device] + [Device.open(i) for i in found_devices()
+                                                 if i.device != self.device.context.devices[0]]
+        result = ray_throughput(scene, self.peer_devices, self.plan.peer_rays,
                                 repeats=max(5, self.plan.repeat), embree=embree, bvh=bvh,
                                 progress=self._log)
         result["bvh"] = bvh_quality(scene.name, scene.triangles)

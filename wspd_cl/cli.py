@@ -106,6 +106,39 @@ def add_compare_parser(sub) -> None:
                    help="write a false-colour map of the per-pixel relative error with a colour bar")
 
 
+DEFAULT_TRUTH_SPP = 1024
+
+
+def add_truth_parser(sub) -> None:
+    """`wspd-cl truth SCENE`: the path-traced truth, by Mitsuba 3."""
+    t = sub.add_parser("truth", help="the path-traced truth of a scene, by Mitsuba 3",
+                       description="Render the scene with Mitsuba 3's path tracer (pip install "
+                       "'wspd-cl[truth]'), converted to the same triangles, Lambertian albedos, "
+                       "one-sided emitters and camera, one ray through each pixel centre like "
+                       "`wspd-cl render`, and max_depth = bounces + 2 without Russian roulette: "
+                       "the solution the VPL image approximates. Uses Mitsuba's llvm_ad_rgb "
+                       "variant when the system's LLVM allows (Debian: libllvm19), else "
+                       "scalar_rgb (one core; said so). Cached on disk like the bench's references.")
+    t.add_argument("scene", help="scene file (.toml) or mesh file")
+    t.add_argument("-o", "--output", help="output image, .exr or .png (default: "
+                   "SCENE_NAME-truth.exr in the current folder)")
+    t.add_argument("--spp", type=cli_types.positive_int, default=DEFAULT_TRUTH_SPP, metavar="N",
+                   help=f"samples per pixel, even, at least 2 (default: {DEFAULT_TRUTH_SPP})")
+    t.add_argument("--resolution", type=cli_types.resolution, metavar="WxH",
+                   help="image size in pixels (scene default: 256x256)")
+    t.add_argument("--max-bounces", type=cli_types.nonneg_int, metavar="B",
+                   help="diffuse bounces, as in `render` (0 = direct light only; scene default: 2)")
+    t.add_argument("--seed", type=cli_types.seed, default=0, metavar="S",
+                   help="seed of the samples (default: 0)")
+    t.add_argument("--stats", metavar="F.json", help="write the noise estimate and timings as JSON")
+    t.add_argument("--cache", metavar="DIR", help="folder of cached truths (default: "
+                   "$XDG_CACHE_HOME/wspd-cl/truth or ~/.cache/wspd-cl/truth)")
+    t.add_argument("--no-cache", action="store_true", help="render afresh and keep nothing")
+    t.add_argument("--exposure", type=cli_types.exposure, default=0.0, metavar="EV",
+                   help="PNG only: scale radiance by 2^EV before tonemapping (default: 0)")
+    t.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+
+
 def add_devices_parser(sub) -> None:
     """`wspd-cl devices`: the OpenCL devices and their specs."""
     sub.add_parser("devices", help="list OpenCL devices and the --device spec of each",
@@ -244,6 +277,49 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_truth(args) -> int:
+    """`wspd-cl truth`: the outputs and options checked, the extra found, the truth rendered
+    (or read from the cache) and written with its statistics."""
+    from .image import atomic_outputs, check_output_path, write_image
+    from .scene import check_resolution, load_scene
+    from .truth import choose_variant, default_truth_folder, render_truth
+
+    out = check_output_path(args.output or f"{Path(args.scene).stem}-truth.exr")
+    stats_path = check_output_path(args.stats, (".json",), "--stats")
+    if stats_path is not None and stats_path.resolve() == out.resolve():
+        raise UserError("two outputs name the same file")
+    if args.cache and args.no_cache:
+        raise UserError("--cache and --no-cache exclude each other")
+    if args.spp < 2 or args.spp % 2:
+        raise UserError(f"--spp {args.spp}: use an even count of at least 2 (the noise estimate "
+                        "compares two halves)")
+    variant, why = choose_variant()          # the missing extra is an error before the scene
+    scene = load_scene(args.scene)
+    resolution = (check_resolution(args.resolution, "--resolution") if args.resolution
+                  else scene.resolution)
+    bounces = scene.settings.max_bounces if args.max_bounces is None else args.max_bounces
+    if variant != "llvm_ad_rgb" and not args.quiet:
+        warnings.warn(f"Mitsuba's {variant} variant on one core ({why})", stacklevel=1)
+    folder = None if args.no_cache else Path(args.cache) if args.cache else default_truth_folder()
+    truth, cached = render_truth(scene, resolution, args.spp, bounces, args.seed, folder,
+                                 progress=not args.quiet)
+    stats = {"scene": scene.name, "resolution": list(resolution), **truth.stats(),
+             "cached": cached, "output": str(out)}
+    try:
+        with atomic_outputs(out, stats_path) as (t_out, t_stats):
+            write_image(t_out, truth.image, exposure=args.exposure)
+            if t_stats:
+                t_stats.write_text(json.dumps(stats, indent=2) + "\n")
+    except OSError as exc:
+        raise UserError(f"cannot write the outputs: {exc}") from None
+    if not args.quiet:
+        origin = "from the cache" if cached else f"{truth.seconds:.1f} s"
+        print(f"{out}: {resolution[0]}x{resolution[1]}, {truth.spp} spp, {bounces} bounces, "
+              f"noise {truth.noise:.2%} rel. RMSE (two halves), {origin}, Mitsuba {variant}",
+              file=sys.stderr)
+    return 0
+
+
 def cmd_devices(args) -> int:
     """`wspd-cl devices`: one line per device, the default marked."""
     import os
@@ -271,6 +347,7 @@ COMMANDS = {  # name: (adds its parser to the subparsers, runs it on the parsed 
     "bench-rays": (bench_options.add_bench_rays_parser, bench_commands.run_bench_rays),
     "bench": (bench_options.add_bench_parser, bench_commands.run_bench),
     "bench-build": (bench_options.add_bench_build_parser, bench_commands.run_bench_build),
+    "truth": (add_truth_parser, cmd_truth),
     "compare": (add_compare_parser, cmd_compare),
     "devices": (add_devices_parser, cmd_devices),
 }

@@ -1,0 +1,313 @@
+"""The path-traced truth: a scene converted to Mitsuba 3 and rendered with its `path` integrator,
+one ray through each pixel centre (the rays our camera shoots), so that pixels align.
+
+The conversion (see ../shared/DESIGN.md §13): the same triangles, one mesh per material (a PLY
+written by trimesh, face normals from the winding); each surface a `twosided` `diffuse` BSDF with
+the same albedo (ours are two-sided Lambertian); each emitter a one-sided `area` emitter with
+the same radiance on the side of the winding normal, keeping its BSDF; a `perspective` sensor
+with the same pose and vertical fov; `path` with max_depth = B + 2 for B diffuse bounces and no
+Russian roulette. Mitsuba is an optional extra (`pip install 'wspd-cl[truth]'`).
+
+The fastest variant available is used: `llvm_ad_rgb` (vectorised, every core) needs the
+system's LLVM (Debian's libllvm19); it is probed once per process in a subprocess, because an
+unusable LLVM aborts the process rather than raising. Otherwise `scalar_rgb`, much slower.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+from .scene import Scene
+
+FAST_VARIANT, SLOW_VARIANT = "llvm_ad_rgb", "scalar_rgb"
+LLVM_LIBRARIES = ("libLLVM.so.19.1", "libLLVM-19.so", "libLLVM-18.so", "libLLVM-17.so",
+                  "libLLVM-16.so", "libLLVM-15.so")
+LIBRARY_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib64", "/usr/lib")
+SAMPLES_PER_LAUNCH = 1 << 22     # pixel samples traced together by the vectorised variant
+
+
+def require_mitsuba():
+    """The mitsuba module, or a one-line error naming the extra to install."""
+    try:
+        import mitsuba
+    except ImportError:
+        raise UserError("the path-traced truth needs Mitsuba 3: pip install 'wspd-cl[truth]'") from None
+    return mitsuba
+
+
+_PROBE = """
+import mitsuba as mi
+mi.set_variant("llvm_ad_rgb")
+scene = mi.load_dict({"type": "scene", "integrator": {"type": "path"}, "s": {"type": "sphere"},
+                      "e": {"type": "constant"},
+                      "c": {"type": "perspective", "film": {"type": "hdrfilm", "width": 8, "height": 8}}})
+img = mi.render(scene, spp=1)
+print(float(mi.TensorXf(img).numpy().mean()))
+"""
+
+
+def _llvm_library() -> str | None:
+    """A system LLVM that Dr.Jit can use ($DRJIT_LIBLLVM_PATH first), or None."""
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return os.environ["DRJIT_LIBLLVM_PATH"]
+    for folder in LIBRARY_DIRS:
+        for name in LLVM_LIBRARIES:
+            if (Path(folder) / name).is_file():
+                return str(Path(folder) / name)
+    return None
+
+
+@functools.lru_cache(maxsize=1)
+def choose_variant() -> tuple[str, str]:
+    """(variant, why): `llvm_ad_rgb` when a probe render in a subprocess succeeds, else
+    `scalar_rgb` with the reason. Sets DRJIT_LIBLLVM_PATH for this process when it found the
+    library itself (Dr.Jit's own search may pick an older LLVM it cannot use)."""
+    require_mitsuba()
+    forced = os.environ.get("WSPD_CL_MITSUBA_VARIANT")
+    if forced:
+        if forced not in (FAST_VARIANT, SLOW_VARIANT):
+            raise UserError(f"WSPD_CL_MITSUBA_VARIANT={forced}: use {FAST_VARIANT} or {SLOW_VARIANT}")
+        return forced, "set by WSPD_CL_MITSUBA_VARIANT"
+    library = _llvm_library()
+    if library is None:
+        return SLOW_VARIANT, ("no LLVM 15-19 library found for Mitsuba's llvm_ad_rgb variant "
+                              "(Debian: apt-get install libllvm19)")
+    env = dict(os.environ, DRJIT_LIBLLVM_PATH=library)
+    try:
+        probe = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
+                               text=True, timeout=300)
+        ok = probe.returncode == 0
+        detail = (probe.stderr.strip().splitlines() or [f"exit status {probe.returncode}"])[-1]
+    except subprocess.TimeoutExpired:
+        ok, detail = False, "the probe render timed out"
+    if not ok:
+        return SLOW_VARIANT, f"Mitsuba's llvm_ad_rgb variant fails with {library} ({detail})"
+    os.environ["DRJIT_LIBLLVM_PATH"] = library
+    return FAST_VARIANT, f"LLVM from {library}"
+
+
+# --------------------------------------------------------------------------- conversion
+
+def material_groups(scene: Scene) -> list[np.ndarray]:
+    """Triangle indices of each distinct (albedo, emission) pair, in order of first use."""
+    keys = np.concatenate([scene.albedo, scene.emission], axis=1)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    return [np.flatnonzero(inverse == g) for g in np.argsort(first)]
+
+
+def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, int],
+                       folder: Path) -> dict:
+    """The scene as a dict for mitsuba.load_dict; its meshes are written as PLY files into
+    folder (which must outlive the load). Call after mitsuba.set_variant."""
+    import mitsuba as mi
+    import trimesh
+
+    width, height = resolution
+    cam = scene.camera
+    d = {"type": "scene",
+         "integrator": {"type": "path", "max_depth": max_bounces + 2,
+                        "rr_depth": max_bounces + 3, "hide_emitters": False},
+         "sensor": {"type": "perspective", "fov_axis": "y", "fov": float(cam.fov),
+                    "near_clip": 1e-6 * scene.diagonal, "far_clip": 1e3 * scene.diagonal,
+                    "to_world": mi.ScalarTransform4f().look_at(
+                        origin=list(map(float, cam.position)), target=list(map(float, cam.look_at)),
+                        up=list(map(float, cam.up))),
+                    "film": {"type": "hdrfilm", "width": width, "height": height,
+                             "pixel_format": "rgb", "rfilter": {"type": "box"}}}}
+    for g, tris in enumerate(material_groups(scene)):
+        vertices = scene.triangles[tris].reshape(-1, 3).astype(np.float64)
+        faces = np.arange(len(vertices)).reshape(-1, 3)
+        path = folder / f"material_{g}.ply"
+        trimesh.Trimesh(vertices, faces, process=False).export(path)
+        albedo, emission = scene.albedo[tris[0]], scene.emission[tris[0]]
+        shape = {"type": "ply", "filename": str(path), "face_normals": True,
+                 "bsdf": {"type": "twosided",
+                          "bsdf": {"type": "diffuse",
+                                   "reflectance": {"type": "rgb", "value": albedo.tolist()}}}}
+        if (emission > 0).any():
+            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": emission.tolist()}}
+        d[f"material_{g}"] = shape
+    return d
+
+
+@dataclass
+class Truth:
+    """image: (height, width, 3) float32 linear radiance, the mean of spp pixel-centre samples;
+    noise: relative RMSE of image against the exact solution, estimated from its two
+    independent halves a, b of spp / 2 samples each (|a - b| / 2 |image|); seconds: render wall
+    time (the scene loaded, the kernels compiled); variant: the Mitsuba variant."""
+    image: np.ndarray
+    noise: float
+    seconds: float
+    spp: int
+    max_bounces: int
+    variant: str
+
+    def stats(self) -> dict:
+        return {"spp": self.spp, "max_bounces": self.max_bounces, "noise": self.noise,
+                "render_s": self.seconds, "variant": self.variant}
+
+    @classmethod
+    def from_stats(cls, image: np.ndarray, stats: dict) -> "Truth":
+        return cls(image, stats["noise"], stats["render_s"], stats["spp"], stats["max_bounces"],
+                   stats["variant"])
+
+
+def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, variant: str) -> str:
+    """The cache key of a truth: the scene's arrays and camera, the settings, the variant,
+    Mitsuba's version and this module's source (a changed conversion makes entries stale)."""
+    import mitsuba as mi
+    h = hashlib.sha256()
+    for a in (scene.triangles, scene.albedo, scene.emission):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((scene.camera, tuple(resolution), spp, max_bounces, seed, variant,
+                   mi.__version__)).encode())
+    h.update(Path(__file__).read_bytes())
+    return h.hexdigest()[:32]
+
+
+def default_truth_folder() -> Path:
+    """$XDG_CACHE_HOME/wspd-cl/truth (default ~/.cache/wspd-cl/truth)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "wspd-cl" / "truth"
+
+
+class MitsubaTruth:
+    """A scene loaded into Mitsuba once, rendered at any spp with pixel-centre rays:
+    `__call__(spp, seed)` -> Truth. The samples of each pixel are split into two halves with
+    independent seeds (whose difference estimates the noise)."""
+
+    def __init__(self, scene: Scene, resolution: tuple[int, int], max_bounces: int):
+        mi = require_mitsuba()
+        self.variant, self.why = choose_variant()
+        mi.set_variant(self.variant)
+        self.scene, self.resolution, self.max_bounces = scene, tuple(resolution), max_bounces
+        self.groups = material_groups(scene)
+        with tempfile.TemporaryDirectory(prefix="wspd-cl-truth-") as folder:
+            self.mscene = mi.load_dict(mitsuba_scene_dict(scene, max_bounces, resolution,
+                                                          Path(folder)))
+        self.sensor = self.mscene.sensors()[0]
+        self.integrator = self.mscene.integrator()
+        self.mi = mi
+
+    @property
+    def vectorised(self) -> bool:
+        return self.variant != SLOW_VARIANT
+
+    def _rays(self, pix: np.ndarray):
+        """The sensor's rays through the centres of pixels pix (row-major indices from the top):
+        one Ray3f of len(pix) lanes (vectorised variants) or a list of Ray3f (scalar)."""
+        mi = self.mi
+        width, height = self.resolution
+        u = ((pix % width + 0.5) / width).astype(np.float32)
+        v = ((pix // width + 0.5) / height).astype(np.float32)
+        if self.vectorised:
+            ray, _ = self.sensor.sample_ray(0.0, 0.5, mi.Point2f(mi.Float(u), mi.Float(v)),
+                                            mi.Point2f(0.5, 0.5))
+            return ray
+        return [self.sensor.sample_ray(0.0, 0.5, mi.Point2f(float(a), float(b)),
+                                       mi.Point2f(0.5, 0.5))[0] for a, b in zip(u, v)]
+
+    def camera_rays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3) float64 origins and unit directions of the sensor's pixel-centre rays,
+        row-major from the top (compare render.camera_rays)."""
+        width, height = self.resolution
+        rays = self._rays(np.arange(width * height))
+        if self.vectorised:
+            o = np.stack([np.asarray(c, dtype=np.float64) for c in rays.o], axis=1)
+            d = np.stack([np.asarray(c, dtype=np.float64) for c in rays.d], axis=1)
+        else:
+            o = np.array([list(r.o) for r in rays], dtype=np.float64)
+            d = np.array([list(r.d) for r in rays], dtype=np.float64)
+        return np.broadcast_to(o, d.shape), d
+
+    def primary_hits(self) -> np.ndarray:
+        """(n,) int64: the scene triangle each pixel-centre ray hits first in Mitsuba (-1: none)."""
+        mi = self.mi
+        width, height = self.resolution
+        rays = self._rays(np.arange(width * height))
+        ids = {f"material_{g}": tris for g, tris in enumerate(self.groups)}
+        if not self.vectorised:
+            out = []
+            for r in rays:
+                si = self.mscene.ray_intersect(r)
+                out.append(ids[si.shape.id()][si.prim_index] if si.is_valid() else -1)
+            return np.array(out, dtype=np.int64)
+        si = self.mscene.ray_intersect(rays)
+        out = np.full(width * height, -1, np.int64)
+        prim = np.asarray(si.prim_index).astype(np.int64)
+        for shape in self.mscene.shapes():
+            mine = np.asarray(si.shape == mi.ShapePtr(shape)) & np.asarray(si.is_valid())
+            out[mine] = ids[shape.id()][prim[mine]]
+        return out
+
+    def _radiance(self, seed: int, spp: int, bar) -> np.ndarray:
+        """(n_pixels, 3) float64: the sum of spp samples per pixel, seeded with seed."""
+        mi = self.mi
+        width, height = self.resolution
+        n = width * height
+        total = np.zeros((n, 3))
+        sampler = mi.load_dict({"type": "independent"})
+        if not self.vectorised:
+            sampler.seed(seed)
+            for p, ray in enumerate(self._rays(np.arange(n))):
+                for _ in range(spp):
+                    spec, _, _ = self.integrator.sample(self.mscene, sampler, ray)
+                    sampler.advance()
+                    total[p] += list(spec)
+                bar.update(spp)
+            return total
+        step = max(1, SAMPLES_PER_LAUNCH // spp)         # pixels per launch
+        for launch, start in enumerate(range(0, n, step)):
+            pix = np.repeat(np.arange(start, min(n, start + step)), spp)
+            sampler.seed(seed * 1_000_003 + launch, len(pix))
+            spec, _, _ = self.integrator.sample(self.mscene, sampler, self._rays(pix))
+            rgb = np.stack([np.asarray(c, dtype=np.float64) for c in spec], axis=1)
+            total[start:start + len(pix) // spp] = rgb.reshape(-1, spp, 3).sum(axis=1)
+            bar.update(len(pix))
+        return total
+
+    def __call__(self, spp: int, seed: int = 0, progress: bool = False) -> Truth:
+        from tqdm import tqdm
+        if spp < 2:
+            raise UserError(f"--spp {spp}: the truth needs at least 2 samples per pixel")
+        width, height = self.resolution
+        half = spp // 2
+        t0 = time.perf_counter()
+        with tqdm(total=width * height * 2 * half, unit="sample", unit_scale=True,
+                  disable=not progress, leave=False, desc=f"mitsuba {self.variant}") as bar:
+            a = self._radiance(2 * seed, half, bar)
+            b = self._radiance(2 * seed + 1, half, bar)
+        seconds = time.perf_counter() - t0
+        image = (a + b) / (2 * half)
+        norm = float(np.linalg.norm(image))
+        noise = float(np.linalg.norm(a - b)) / (2 * half) / (2 * norm) if norm > 0 else 0.0
+        return Truth(image.reshape(height, width, 3).astype(np.float32), noise, seconds,
+                     2 * half, self.max_bounces, self.variant)
+
+
+def render_truth(scene: Scene, resolution, spp: int, max_bounces: int, seed: int = 0,
+                 cache_folder: Path | None = None, progress: bool = False) -> tuple[Truth, bool]:
+    """The truth of scene, from the cache when it holds it (cache_folder None: no cache).
+    Returns (truth, whether it came from the cache). spp is rounded down to an even count."""
+    from .bench.cache import ReferenceCache
+    cache = ReferenceCache(cache_folder)
+    variant, _ = choose_variant()
+    key = truth_key(scene, resolution, spp // 2 * 2, max_bounces, seed, variant)
+    hit = cache.load(key)
+    if hit is not None:
+        return Truth.from_stats(*hit), True
+    truth = MitsubaTruth(scene, resolution, max_bounces)(spp, seed, progress)
+    cache.store(key, truth.image, truth.stats())
+    return truth, False

@@ -144,8 +144,9 @@ def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, in
 @dataclass
 class Truth:
     """image: (height, width, 3) float32 linear radiance, the mean of spp pixel-centre samples;
-    noise: relative RMSE of image against the exact solution, estimated from its two
-    independent halves a, b of spp / 2 samples each (|a - b| / 2 |image|); seconds: render wall
+    noise: relative RMSE of image against the exact solution, estimated from the means a, b of
+    its two independent halves of spp / 2 samples each (|a - b| / 2 |image|: each half has
+    twice the image's variance); seconds: render wall
     time (the scene loaded, the kernels compiled); variant: the Mitsuba variant."""
     image: np.ndarray
     noise: float
@@ -292,7 +293,7 @@ class MitsubaTruth:
         seconds = time.perf_counter() - t0
         image = (a + b) / (2 * half)
         norm = float(np.linalg.norm(image))
-        noise = float(np.linalg.norm(a - b)) / (2 * half) / (2 * norm) if norm > 0 else 0.0
+        noise = float(np.linalg.norm(a - b)) / half / (2 * norm) if norm > 0 else 0.0
         return Truth(image.reshape(height, width, 3).astype(np.float32), noise, seconds,
                      2 * half, self.max_bounces, self.variant)
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .options import bench_plan, check_bench_options, device_plan, results_page_path
+from .options import bench_plan, check_bench_options, device_plan, results_page_path, truth_plan
 
 BUNDLED_SCENES = ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml")
 
@@ -57,6 +57,8 @@ def run_bench(args) -> int:
 
     if args.devices:
         return _run_device_bench(out, device_plan(args, plan), scenes, infos)
+    if args.truth:
+        return _run_truth_bench(out, args, scenes, infos[0])
     info = infos[0]
     cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
     import pyopencl as cl
@@ -105,6 +107,24 @@ def _run_device_bench(out: Path, plan, scenes, infos) -> int:
     except cl.Error as exc:
         raise opencl_error(", ".join(i.name for i in infos), exc) from None
     return _write_bench_page(write_devices, out, result)
+
+
+def _run_truth_bench(out: Path, args, scenes, info) -> int:
+    """`bench --truth`: the extras checked, the TruthPlan on info, the truth section of out.
+    --cache / --no-cache name the truths' cache here."""
+    import pyopencl as cl
+
+    from ..device import Device, opencl_error
+    from ..truth import default_truth_folder
+    from .truth_bench import TruthBench, check_truth_extras
+    from .truth_section import write_truth
+    check_truth_extras()
+    folder = None if args.no_cache else Path(args.cache) if args.cache else default_truth_folder()
+    try:
+        result = TruthBench(Device.open(info), truth_plan(args), folder, say)(scenes)
+    except cl.Error as exc:
+        raise opencl_error(info.name, exc) from None
+    return _write_bench_page(write_truth, out, result)
 
 
 def _write_bench_page(writer, out: Path, result) -> int:

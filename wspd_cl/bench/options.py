@@ -80,6 +80,16 @@ def add_bench_parser(sub) -> None:
                    "throughput per device; writes the 'Devices' section of the results page (the "
                    "rest is kept) and devices.csv / .json; 128x128 pixels and each scene's own "
                    "VPL count unless --resolution / --vpls")
+    p.add_argument("--truth", action="store_true", help="against the path-traced truth "
+                   "instead (needs the truth and metrics extras): per scene a Mitsuba truth "
+                   "(cached), brute force against it as the VPL count (1k-1M, or --vpls) and the "
+                   "clamp vary, every method at its defaults over those VPL counts and Mitsuba's "
+                   "path tracer at 4-4096 spp, FLIP against time; writes the 'Against the "
+                   "path-traced truth' section of the results page (the rest is kept) and "
+                   "truth.csv / .json; 64x64 pixels unless --resolution; about 45 minutes on 2 "
+                   "cores, 30 with the truths cached")
+    p.add_argument("--truth-spp", type=positive_int, metavar="N",
+                   help="--truth: samples per pixel of the truth (default: 32768)")
     p.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
                    "(2000 VPLs, 24x24 pixels, 3 knob values, growth 500-8000 VPLs, one repeat); "
                    "the other options override it")
@@ -159,8 +169,21 @@ def check_bench_options(args) -> None:
     from ..scene import check_resolution
     if args.cache and args.no_cache:
         raise UserError("--cache and --no-cache exclude each other")
-    if args.stress and args.devices:
-        raise UserError("--stress and --devices exclude each other")
+    modes = [f"--{m}" for m in ("stress", "devices", "truth") if getattr(args, m)]
+    if len(modes) > 1:
+        raise UserError(f"{' and '.join(modes)} exclude each other")
+    if args.truth_spp is not None and not args.truth:
+        raise UserError("--truth-spp applies to --truth only")
+    if args.truth:
+        if args.truth_spp is not None and (args.truth_spp < 2 or args.truth_spp % 2):
+            raise UserError(f"--truth-spp {args.truth_spp}: use an even count of at least 2")
+        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "repeat",
+                                                         "growth_vpls", "growth_resolution",
+                                                         "peer_rays")
+                  if getattr(args, k) is not None]
+        if unused:
+            raise UserError(f"--truth renders each method at its defaults once: "
+                            f"{', '.join(unused)} do not apply")
     if args.devices:
         if args.vpls and len(args.vpls) > 1:
             raise UserError("--devices takes one --vpls count")
@@ -197,6 +220,23 @@ def device_plan(args, plan):
     return DevicePlan(methods=plan.methods, vpls=plan.vpls[0] if args.vpls or args.quick else None,
                       resolution=plan.resolution if args.resolution or args.quick else (128, 128),
                       repeat=plan.repeat, rays=plan.peer_rays)
+
+
+def truth_plan(args):
+    """The TruthPlan of `bench --truth`: QUICK_TRUTH_PLAN with --quick, else the full plan;
+    --methods, --vpls (the VPL-count sweep), --resolution and --truth-spp replace its values."""
+    from dataclasses import replace
+
+    from .truth_bench import QUICK_TRUTH_PLAN, TruthPlan
+    base = QUICK_TRUTH_PLAN if args.quick else TruthPlan()
+    given = {k: v for k, v in (("methods", args.methods), ("vpls", _tuple(args.vpls)),
+                               ("resolution", args.resolution), ("truth_spp", args.truth_spp))
+             if v is not None}
+    plan = replace(base, **given)
+    if plan.clamp_vpls not in plan.vpls:       # the clamp sweep at the largest count up to it
+        below = [n for n in plan.vpls if n <= base.clamp_vpls]
+        plan = replace(plan, clamp_vpls=max(below) if below else min(plan.vpls))
+    return plan
 
 
 def _tuple(values):

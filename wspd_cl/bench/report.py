@@ -15,6 +15,10 @@ STABILITY_END = "<!-- /stability -->"
 DEVICES_START = ("<!-- devices: written by wspd-cl bench --devices, kept by wspd-cl bench and "
                  "bench --stress -->")
 DEVICES_END = "<!-- /devices -->"
+TRUTH_START = "<!-- truth: written by wspd-cl bench --truth, kept by the other benches -->"
+TRUTH_END = "<!-- /truth -->"
+NO_TRUTH = ("\n## Against the path-traced truth (Mitsuba 3)\n\n(Not measured yet: run "
+            "`wspd-cl bench --truth`.)\n")
 NO_DEVICES = "\n## Devices\n\n(Not measured yet: run `wspd-cl bench --devices`.)\n"
 NO_DISCUSSION = "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
 NO_STABILITY = "\n## Stability\n\n(Not measured yet: run `wspd-cl bench --stress`.)\n"

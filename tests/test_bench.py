@@ -165,6 +165,10 @@ def _infos_default_first():
     (["--devices", "--vpls", "10", "20"], "one --vpls count"),
     (["--devices", "--device", "pocl,nosuchdevice"], "no such OpenCL device"),
     (["--devices", "--eps", "0.3", "--no-cache"], "--eps, --no-cache do not apply"),
+    (["--truth", "--stress"], "--stress and --truth exclude each other"),
+    (["--truth-spp", "64"], "--truth-spp applies to --truth only"),
+    (["--truth", "--truth-spp", "3"], "--truth-spp 3: use an even count"),
+    (["--truth", "--eps", "0.3", "--repeat", "2"], "--eps, --repeat do not apply"),
 ])
 def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)

@@ -73,15 +73,19 @@ def run_bench(args) -> int:
     return status
 
 
-def _update_readme(page: Path) -> None:
+def _update_readme(page: Path, truth: bool = False) -> None:
     """After a results page at <checkout>/docs/results.md: the figures block of the checkout's
-    README.md from the page's runs.json (a page anywhere else leaves the README alone)."""
+    README.md from the page's runs.json, or with truth its truth block from truth.json (a page
+    anywhere else leaves the README alone)."""
     from .readme_figures import write_readme_figures
+    from .truth_section import TRUTH_JSON, write_readme_truth
     page = page.resolve()
     readme = page.parent.parent / "README.md"
     if page.name == "results.md" and page.parent.name == "docs" and readme.is_file():
-        if write_readme_figures(readme, page.with_suffix("") / "runs.json"):
-            say(f"wrote the figures block of {readme}")
+        write, name, what = ((write_readme_truth, TRUTH_JSON, "truth") if truth else
+                             (write_readme_figures, "runs.json", "figures"))
+        if write(readme, page.with_suffix("") / name):
+            say(f"wrote the {what} block of {readme}")
 
 
 def bench_device_list(spec: str | None) -> list:
@@ -124,7 +128,9 @@ def _run_truth_bench(out: Path, args, scenes, info) -> int:
         result = TruthBench(Device.open(info), truth_plan(args), folder, say)(scenes)
     except cl.Error as exc:
         raise opencl_error(info.name, exc) from None
-    return _write_bench_page(write_truth, out, result)
+    status = _write_bench_page(write_truth, out, result)
+    _update_readme(out, truth=True)
+    return status
 
 
 def _write_bench_page(writer, out: Path, result) -> int:

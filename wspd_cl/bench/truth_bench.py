@@ -37,7 +37,8 @@ FLIP_AIM = 0.05          # the issue's aim: FLIP (HDR) against the truth at most
 class TruthPlan:
     """resolution of every image; truth_spp: samples per pixel of the truth; vpls: VPL counts of
     the count sweep (brute force and every method at its default, scene's clamp); clamps: of the
-    clamp sweep (brute force at clamp_vpls VPLs); spp: Mitsuba's path tracer's runs."""
+    clamp sweep (brute force at clamp_vpls VPLs); spp: Mitsuba's path tracer's runs; direct_spp,
+    direct_vpls: the direct-light check (bounces 0, the smallest clamp)."""
     methods: tuple[str, ...] = METHOD_NAMES
     resolution: tuple[int, int] = (64, 64)
     truth_spp: int = 32768
@@ -45,15 +46,19 @@ class TruthPlan:
     clamps: tuple[float, ...] = (1e-4, 1e-3, 0.01, 0.05)
     clamp_vpls: int = 100_000
     spp: tuple[int, ...] = (4, 16, 64, 256, 1024, 4096)
+    direct_spp: int = 8192
+    direct_vpls: int = 100_000
 
 
 QUICK_TRUTH_PLAN = TruthPlan(resolution=(16, 16), truth_spp=256, vpls=(500, 2000),
-                             clamps=(1e-3, 0.01), clamp_vpls=2000, spp=(4, 16))
+                             clamps=(1e-3, 0.01), clamp_vpls=2000, spp=(4, 16), direct_spp=256,
+                             direct_vpls=2000)
 
 
 @dataclass
 class TruthBenchResult:
-    """records: one flat dict per image (sweep "vpls", "clamp", "method" or "mitsuba");
+    """records: one flat dict per image (sweep "direct", "vpls", "clamp", "method" or
+    "mitsuba");
     truths: per scene, the truth's statistics (spp, noise, seconds, variant); images: per
     scene, the truth and the default-count images, for the page's picture; meta."""
     records: list[dict] = field(default_factory=list)
@@ -96,6 +101,7 @@ class TruthBench(Timed):
             result.images[scene.name] = {"truth": truth.image}
             self._log(f"{scene.name}: truth noise {truth.noise:.2%} rel. RMSE"
                       + (" (cached)" if cached else f", {truth.seconds:.0f} s"))
+            result.records.append(self._direct(scene))
             result.records += self._vpl_runs(scene, truth, result.images[scene.name])
             mt = MitsubaTruth(scene, self.plan.resolution, bounces)
             mt(self.plan.spp[0], seed=999)                # compiles Mitsuba's kernels
@@ -115,6 +121,22 @@ class TruthBench(Timed):
         result.meta["bench_s"] = time.perf_counter() - self.t0
         return result
 
+    def _direct(self, scene: Scene) -> dict:
+        """Direct light only: brute force over direct_vpls VPLs at the smallest clamp against a
+        direct-light truth of direct_spp (sweep "direct")."""
+        from ..truth import render_truth
+        plan, s = self.plan, scene.settings
+        truth, _ = render_truth(scene, plan.resolution, plan.direct_spp, 0, 0, self.truth_cache)
+        clamp = min(plan.clamps)
+        r = render(scene, self.device, make_method("brute", seed=s.seed),
+                   resolution=plan.resolution, vpl_count=plan.direct_vpls, max_bounces=0,
+                   seed=s.seed, clamp=clamp)
+        rec = self._record(scene, "direct", "brute", plan.direct_vpls, clamp, None,
+                           r.stats["render_s"], r.image, truth, render_s=r.stats["render_s"])
+        self._log(f"{scene.name}: direct light, brute {plan.direct_vpls} VPLs: rel. RMSE "
+                  f"{rec['rel_rmse']:.2e}, truth noise {truth.noise:.2e} ({truth.spp} spp)")
+        return rec
+
     def _vpl_runs(self, scene: Scene, truth, images: dict) -> list[dict]:
         """Per VPL count (one VPL set each): every method at its default at the scene's clamp
         (brute force's records: sweep "vpls", the others' "method"); at clamp_vpls, brute force
@@ -123,6 +145,7 @@ class TruthBench(Timed):
         bvh = build_bvh(scene.triangles)
         dscene = DeviceScene.upload(self.device, scene, bvh)
         methods = ("brute",) + tuple(m for m in plan.methods if m != "brute")
+        self.device.programs.program("vpl.cl")         # built before the VPL generation is timed
         out = []
         for n in sorted(set(plan.vpls) | {plan.clamp_vpls}):
             t0 = time.perf_counter()

@@ -118,6 +118,17 @@ def truth_block(result: TruthBenchResult, assets: str, command: str) -> str:
                             [[s, f"{t['spp']:,}", f"{t['noise']:.2%}",
                               f"{t['render_s']:.0f}" + (" (cached)" if t["cached"] else "")]
                              for s, t in result.truths.items()])
+    direct = [r for r in recs if r["sweep"] == "direct"]
+    if direct:
+        lines += ["", f"Direct light only (bounces 0): brute force over {direct[0]['vpls']:,} VPLs "
+                  f"at clamp {direct[0]['clamp']:g} against a direct-light truth of "
+                  f"{plan['direct_spp']:,} spp (aim: rel. RMSE ≤ 2 × the truth's noise):", ""]
+        lines += markdown_table(["scene", "rel. RMSE", "truth noise", "ratio", "FLIP",
+                                 "energy / truth"],
+                                [[r["scene"], f"{r['rel_rmse']:.2e}", f"{r['truth_noise']:.2e}",
+                                  f"{r['rel_rmse'] / r['truth_noise']:.2f}"
+                                  if r["truth_noise"] else "-", number(r["flip"]),
+                                  f"{r['energy_ratio']:.4f}"] for r in direct])
     lines += ["", "### The VPL method's own bias: brute force against the truth", "",
               "How many VPLs and which clamp a scene needs (brute force, no clustering error; "
               f"aim FLIP ≤ {FLIP_AIM}):", ""]
@@ -219,6 +230,42 @@ def truth_images(result: TruthBenchResult, path) -> None:
                         f"Mitsuba {m['spp']} spp: {m['seconds']:.1f} s, FLIP {m['flip']:.3f}")
     fig.tight_layout()
     fig.savefig(path, format="png", bbox_inches="tight")
+
+
+README_START = ("<!-- truth figures: written by wspd-cl bench --truth from "
+                "docs/results/truth.json; do not edit by hand -->")
+README_END = "<!-- /truth figures -->"
+
+
+def readme_block(data: dict, page: str = "docs/results.md") -> str:
+    """The README's truth lines from truth.json's content: per scene, the VPLs and clamp the
+    scene needs and who is faster at equal FLIP against the truth."""
+    meta, recs = data["meta"], data["records"]
+    w, h = meta["plan"]["resolution"]
+    lines = ["", f"Against Mitsuba 3's path-traced truth (`wspd-cl bench --truth`, {meta['date']}, "
+             f"{w}x{h} pixels, FLIP against the truth; [{page}]({page}#against-the-path-traced-"
+             "truth-mitsuba-3) has the chart and every run):", ""]
+    for scene, t in data["truths"].items():
+        rows = equal_flip(recs, scene)
+        lines += [f"- **{scene}** (truth noise {t['noise']:.2%} at {t['spp']:,} spp): "
+                  f"{vpl_needs(recs, scene)}. {_verdict(recs, scene, rows).split(': ', 1)[1]}."]
+    return "\n".join(lines) + "\n\n"
+
+
+def write_readme_truth(readme: Path, truth_json: Path) -> bool:
+    """Rewrite the README's truth block from truth_json, atomically; False when it has none."""
+    import json
+
+    from ..image import atomic_outputs
+    from .report import with_block
+    text = readme.read_text()
+    if README_START not in text or README_END not in text:
+        return False
+    data = json.loads(truth_json.read_text())
+    page = truth_json.parent.with_suffix(".md").relative_to(readme.parent).as_posix()
+    with atomic_outputs(readme) as (tmp,):
+        tmp.write_text(with_block(text, README_START, README_END, readme_block(data, page)))
+    return True
 
 
 def write_truth(path: Path, result: TruthBenchResult, command: str) -> list[Path]:

@@ -80,6 +80,15 @@ def add_render_parser(sub) -> None:
                    "'all' or a comma list renders on several devices at once, sharing the pixel "
                    "batches (default: $WSPD_CL_DEVICE, else the first PoCL CPU device); see "
                    "`wspd-cl devices`")
+    r.add_argument("--scheduler", metavar="ADDR", help="shade pixel batches on a Dask cluster "
+                   "(pip install 'wspd-cl[dask]'): tcp://HOST:PORT of a running `dask scheduler` "
+                   "with `dask worker` processes, each on its own OpenCL device ($WSPD_CL_DEVICE "
+                   "on that worker), or local:N for N worker processes on this machine; the "
+                   "VPLs, the G-buffer and the method's structures are made here (on --device) "
+                   "and sent to each worker once")
+    r.add_argument("--scheduler-timeout", type=cli_types.positive_float, metavar="S",
+                   help="seconds to reach the scheduler and for a first worker to join "
+                   "(default: 30)")
     r.add_argument("--save-vpls", metavar="F.npz", help="write the VPL set used to F.npz")
     r.add_argument("--load-vpls", metavar="F.npz", help="use the VPL set in F.npz instead of "
                    "generating one (--vpls, --seed and --max-bounces are then ignored)")
@@ -167,6 +176,14 @@ def cmd_render(args) -> int:
                                     shared_visibility=args.shared_visibility)
     method_with(seed=0)     # an option the method does not take fails before the devices
     infos = select_devices(args.device)
+    if args.scheduler is None and args.scheduler_timeout is not None:
+        raise UserError("--scheduler-timeout applies to --scheduler only")
+    if args.scheduler is not None:
+        from .distributed import require_distributed
+        require_distributed()
+        if len(infos) > 1:
+            raise UserError("--scheduler: --device names one device, the client's (VPLs, "
+                            "G-buffer); the workers pick theirs with WSPD_CL_DEVICE")
 
     t0 = time.perf_counter()
     scene = load_scene(args.scene)
@@ -192,10 +209,16 @@ def cmd_render(args) -> int:
     import pyopencl as cl
     try:
         devices = [Device.open(info) for info in infos]
-        result = render(scene, devices, method_with(seed=settings.seed),
-                        resolution=resolution, vpl_count=settings.vpls,
-                        max_bounces=settings.max_bounces, seed=settings.seed,
-                        clamp=settings.clamp, vpls=vpls, progress=not args.quiet)
+        params = dict(resolution=resolution, vpl_count=settings.vpls,
+                      max_bounces=settings.max_bounces, seed=settings.seed,
+                      clamp=settings.clamp, vpls=vpls, progress=not args.quiet)
+        if args.scheduler is None:
+            result = render(scene, devices, method_with(seed=settings.seed), **params)
+        else:
+            from .distributed import DEFAULT_TIMEOUT, connect, render_distributed
+            with connect(args.scheduler, args.scheduler_timeout or DEFAULT_TIMEOUT) as client:
+                result = render_distributed(scene, client, devices[0],
+                                            method_with(seed=settings.seed), **params)
     except cl.Error as exc:
         raise opencl_error(", ".join(i.name for i in infos), exc) from None
     if result.stats.get("cut_truncated_pixels"):
@@ -219,9 +242,14 @@ def cmd_render(args) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the outputs: {exc}") from None
     if not args.quiet:
+        where = " + ".join(i.name for i in infos)
+        if "distributed" in stats:
+            d = stats["distributed"]
+            where = (f"{d['workers']} Dask workers ({d['tasks']} tiles, "
+                     f"{d['bytes_to_each_worker'] / 2**20:.1f} MiB sent to each)")
         print(f"{out}: {resolution[0]}x{resolution[1]}, {stats['vpls']} VPLs, "
               f"{stats['shadow_rays_per_pixel']:.0f} shadow rays/pixel, render "
-              f"{stats['render_s']:.2f} s on {' + '.join(i.name for i in infos)}", file=sys.stderr)
+              f"{stats['render_s']:.2f} s on {where}", file=sys.stderr)
     return 0
 
 

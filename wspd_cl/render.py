@@ -40,6 +40,10 @@ class GBuffer:
         """(n,) bool: the pixels whose camera ray hits a surface."""
         return self.pos[:, 3] > 0.5
 
+    def __getstate__(self) -> dict:
+        """Pickled without its device copies."""
+        return {**self.__dict__, "buffers": {}}
+
     def on(self, device: Device) -> dict[str, cl.Buffer]:
         """The G-buffer on device (uploaded there once)."""
         if device not in self.buffers:
@@ -102,18 +106,54 @@ class RenderResult:
     diagnostics: dict = field(default_factory=dict)
 
 
-def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[int, int],
-           vpl_count: int, max_bounces: int, seed: int, clamp: float,
-           vpls: VPLs | None = None, bvh: BVH | None = None, progress: bool = False,
-           ray_budget: int = RAYS_PER_BATCH) -> RenderResult:
-    """Render scene with method on one Device or a list of them. Pass vpls to reuse a VPL set
-    (then vpl_count, max_bounces and seed are not used) and bvh to reuse a BVH; ray_budget: the
-    shadow rays one kernel launch aims at (the batch size of pixels follows from it).
+@dataclass
+class PreparedRender:
+    """What a render shades from, traced and built on the first device: the VPLs, the BVH, the
+    G-buffer, the squared clamp distance dmin2 (scene units^2), the method with its structures
+    built, its pixel groups (order: (n,) pixel ids; bounds: (k + 1,) boundaries of group g =
+    order[bounds[g]:bounds[g + 1]]), the batch size in groups one launch shades, and the
+    statistics so far."""
+    scene: Scene
+    method: ShadingMethod
+    vpls: VPLs
+    bvh: BVH
+    gbuf: GBuffer
+    dmin2: float
+    order: np.ndarray
+    bounds: np.ndarray
+    batch: int
+    stats: dict
 
-    With several devices the VPLs and the G-buffer are traced on the first one and every device
-    shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
-    shaded by exactly one device, from the same shading point, VPLs, BVH and clamp."""
-    devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
+    @property
+    def n_pixels(self) -> int:
+        return self.gbuf.width * self.gbuf.height
+
+    def shade_inputs(self, device: Device, dscene: DeviceScene) -> ShadeInputs:
+        """The method's inputs on device (the G-buffer uploaded there once, empty outputs)."""
+        n = self.n_pixels
+        return ShadeInputs(device=device, scene=dscene, n_pixels=n, **self.gbuf.on(device),
+                           vpls=self.vpls, dmin2=self.dmin2, out=device.empty(n * 16),
+                           rays=device.empty(n * 4), clusters=device.empty(n * 4))
+
+    def batches(self) -> list[tuple[int, int]]:
+        """(offset, count) of every launch, in groups, in order."""
+        k = len(self.bounds) - 1
+        return [(o, min(self.batch, k - o)) for o in range(0, k, self.batch)]
+
+    def pixels(self, offset: int, count: int) -> np.ndarray:
+        """The pixel ids of groups [offset, offset + count)."""
+        return self.order[self.bounds[offset]:self.bounds[offset + count]]
+
+
+def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
+                   resolution: tuple[int, int], vpl_count: int, max_bounces: int, seed: int,
+                   clamp: float, vpls: VPLs | None = None, bvh: BVH | None = None,
+                   ray_budget: int = RAYS_PER_BATCH, shading_devices: int | None = None,
+                   ) -> tuple[PreparedRender, list[ShadeInputs]]:
+    """The first half of `render`: kernels built on every device, the BVH, the VPLs and the
+    G-buffer traced on the first device, the method built for every device; returns the
+    PreparedRender and each device's ShadeInputs. shading_devices: how many devices will share
+    the batches (default len(devices)), which sizes them."""
     stats: dict = {"scene": scene.name, "method": method.name,
                    "device": " + ".join(d.name for d in devices),
                    "resolution": list(resolution), "triangles": int(len(scene.triangles))}
@@ -148,44 +188,65 @@ def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[in
                           f"--resolution {width}x{height}")
     gbuf = primary_gbuffer(devices[0], dscenes[0], scene, width, height)
     dmin2 = float((clamp * dscenes[0].diagonal) ** 2)
-    inputs = [ShadeInputs(device=device, scene=dscene, n_pixels=n, **gbuf.on(device), vpls=vpls,
-                          dmin2=dmin2, out=device.empty(n * 16), rays=device.empty(n * 4),
-                          clusters=device.empty(n * 4))
-              for device, dscene in zip(devices, dscenes)]
-    stats["gbuffer_s"] = time.perf_counter() - t0
+    gbuffer_s = time.perf_counter() - t0
     stats["gbuffer_kernel_s"] = gbuf.seconds
 
     t0 = time.perf_counter()
     groups = method.pixel_groups(gbuf)
-    for device in devices:
-        stats.update(method.build(device, vpls))
-    stats["method_build_s"] = time.perf_counter() - t0
-
     order, bounds = groups if groups is not None else (np.arange(n), np.arange(n + 1))
     k = len(bounds) - 1
     per_pixel = max(1.0, method.rays_per_pixel(len(vpls), ray_budget))
     batch = int(min(n, max(256, ray_budget // per_pixel)))
-    if len(devices) > 1:      # enough batches in the queue for the devices to balance the load
-        batch = max(64, min(batch, n // (8 * len(devices))))
+    sharing = len(devices) if shading_devices is None else shading_devices
+    if sharing > 1:           # enough batches in the queue for the devices to balance the load
+        batch = max(64, min(batch, n // (8 * sharing)))
     batch = max(1, min(k, round(batch * k / n)))                     # in groups
+    prep = PreparedRender(scene, method, vpls, bvh, gbuf, dmin2, order, bounds, batch, stats)
+    for device in devices:
+        stats.update(method.build(device, vpls))
+    stats["method_build_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    owner, events = _shade_batches(devices, inputs, method, order, bounds, batch, progress)
-    stats["render_s"] = time.perf_counter() - t0
+    inputs = [prep.shade_inputs(device, dscene) for device, dscene in zip(devices, dscenes)]
+    stats["gbuffer_s"] = gbuffer_s + time.perf_counter() - t0
+    return prep, inputs
 
+
+@dataclass
+class ShadedPixels:
+    """Pixels shaded somewhere, by id: pixels (m,) int64, image (m, 3) float32, rays and
+    clusters (m,) uint32; stats: the method's `finish` counts for them."""
+    pixels: np.ndarray
+    image: np.ndarray
+    rays: np.ndarray
+    clusters: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+def read_shaded(device: Device, inp: ShadeInputs, method: ShadingMethod,
+                pixels: np.ndarray) -> ShadedPixels:
+    """The outputs of pixels (ids) on device, with the method's statistics of them."""
+    n = inp.n_pixels
+    owned = np.zeros(n, bool)
+    owned[pixels] = True
+    return ShadedPixels(pixels, device.from_device(inp.out, np.float32, (n, 4))[pixels, :3],
+                        device.from_device(inp.rays, np.uint32, n)[pixels],
+                        device.from_device(inp.clusters, np.uint32, n)[pixels],
+                        method.finish(device, n, owned))
+
+
+def assemble(prep: PreparedRender, parts: list[ShadedPixels], per_device: list[dict]) -> RenderResult:
+    """The RenderResult of a prepared render from its shaded parts (every pixel exactly once);
+    per_device: a stats entry per device (or worker) that shaded."""
+    n, stats = prep.n_pixels, prep.stats
     image = np.zeros((n, 3), np.float32)
     rays = np.zeros(n, np.uint32)
     clusters = np.zeros(n, np.uint32)
-    per_device = []
-    for i, (device, inp) in enumerate(zip(devices, inputs)):
-        mine = owner == i
-        image[mine] = device.from_device(inp.out, np.float32, (n, 4))[mine, :3]
-        rays[mine] = device.from_device(inp.rays, np.uint32, n)[mine]
-        clusters[mine] = device.from_device(inp.clusters, np.uint32, n)[mine]
-        for key, value in method.finish(device, n, mine).items():
+    for part in parts:
+        image[part.pixels], rays[part.pixels] = part.image, part.rays
+        clusters[part.pixels] = part.clusters
+        for key, value in part.stats.items():
             stats[key] = stats.get(key, 0) + value
-        per_device.append({"device": device.name, "pixels": int(mine.sum()),
-                           "batches": len(events[i]), "kernel_s": event_seconds(events[i])})
-    hit = gbuf.hit
+    hit = prep.gbuf.hit
     stats["devices"] = per_device
     stats["render_kernel_s"] = sum(d["kernel_s"] for d in per_device)
     stats["shadow_rays"] = int(rays.sum(dtype=np.int64))
@@ -194,40 +255,65 @@ def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[in
     stats["clusters_per_pixel"] = {"mean": float(per_hit.mean()),
                                    "p95": float(np.percentile(per_hit, 95)),
                                    "max": int(per_hit.max())}
-    return RenderResult(image.reshape(height, width, 3), rays.reshape(height, width),
-                        clusters.reshape(height, width), vpls, stats, method.diagnostics())
+    w, h = prep.gbuf.width, prep.gbuf.height
+    return RenderResult(image.reshape(h, w, 3), rays.reshape(h, w), clusters.reshape(h, w),
+                        prep.vpls, stats, prep.method.diagnostics())
 
 
-def _shade_batches(devices, inputs, method, order, bounds, batch: int, progress: bool):
-    """Shade batches of pixel groups [offset, offset + batch) (group g: the pixels
-    order[bounds[g]:bounds[g + 1]]) from one queue, one thread per device. Returns (owner: (n,)
-    int8 index of the device that shaded each pixel, events per device)."""
+def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[int, int],
+           vpl_count: int, max_bounces: int, seed: int, clamp: float,
+           vpls: VPLs | None = None, bvh: BVH | None = None, progress: bool = False,
+           ray_budget: int = RAYS_PER_BATCH) -> RenderResult:
+    """Render scene with method on one Device or a list of them. Pass vpls to reuse a VPL set
+    (then vpl_count, max_bounces and seed are not used) and bvh to reuse a BVH; ray_budget: the
+    shadow rays one kernel launch aims at (the batch size of pixels follows from it).
+
+    With several devices the VPLs and the G-buffer are traced on the first one and every device
+    shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
+    shaded by exactly one device, from the same shading point, VPLs, BVH and clamp."""
+    devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
+    prep, inputs = prepare_render(scene, devices, method, resolution=resolution,
+                                  vpl_count=vpl_count, max_bounces=max_bounces, seed=seed,
+                                  clamp=clamp, vpls=vpls, bvh=bvh, ray_budget=ray_budget)
+    t0 = time.perf_counter()
+    owner, events = _shade_batches(devices, inputs, prep, progress)
+    prep.stats["render_s"] = time.perf_counter() - t0
+    parts, per_device = [], []
+    for i, (device, inp) in enumerate(zip(devices, inputs)):
+        mine = np.flatnonzero(owner == i)
+        parts.append(read_shaded(device, inp, method, mine))
+        per_device.append({"device": device.name, "pixels": int(len(mine)),
+                           "batches": len(events[i]), "kernel_s": event_seconds(events[i])})
+    return assemble(prep, parts, per_device)
+
+
+def _shade_batches(devices, inputs, prep: PreparedRender, progress: bool):
+    """Shade prep's batches from one queue, one thread per device. Returns (owner: (n,) int8
+    index of the device that shaded each pixel, events per device)."""
     import threading
 
     from tqdm import tqdm
-    n, k = len(order), len(bounds) - 1
-    todo = list(range(0, k, batch))[::-1]
+    todo = prep.batches()[::-1]
     lock = threading.Lock()
-    owner = np.full(n, -1, np.int8)
+    owner = np.full(prep.n_pixels, -1, np.int8)
     events: list[list] = [[] for _ in devices]
     failures: list[BaseException] = []
-    with tqdm(total=n, unit="px", unit_scale=True, disable=not progress, leave=False,
-              desc=method.name) as bar:
+    with tqdm(total=prep.n_pixels, unit="px", unit_scale=True, disable=not progress, leave=False,
+              desc=prep.method.name) as bar:
         def work(i):
             try:
                 while not failures:
                     with lock:
                         if not todo:
                             return
-                        offset = todo.pop()
-                    count = min(batch, k - offset)
-                    ev = method.enqueue(devices[i], inputs[i], offset, count)
+                        offset, count = todo.pop()
+                    ev = prep.method.enqueue(devices[i], inputs[i], offset, count)
                     ev.wait()
                     events[i].append(ev)
-                    a, b = bounds[offset], bounds[offset + count]
-                    owner[order[a:b]] = i
+                    pixels = prep.pixels(offset, count)
+                    owner[pixels] = i
                     with lock:
-                        bar.update(b - a)
+                        bar.update(len(pixels))
             except cl.Error as exc:        # re-raised in the calling thread
                 failures.append(opencl_error(devices[i].name, exc))
             except BaseException as exc:

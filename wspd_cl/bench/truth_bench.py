@@ -8,7 +8,8 @@ bounces. Then
 - every method at its defaults against the truth on the same VPL sets (one per count), its time
   to the image: VPL generation + G-buffer + the method's build + shading, BVH and kernel builds
   excluded (as Mitsuba's scene load is);
-- Mitsuba's path tracer at increasing spp (seeds other than the truth's), its render time.
+- Mitsuba's path tracer at increasing spp (seeds other than the truth's), its render time
+  (the second of two runs: the first compiles Dr.Jit's kernels for that launch size).
 Errors are relative RMSE, p99 relative error and FLIP (HDR) against the truth; the truth's own
 noise is recorded with it (an error below it cannot be measured)."""
 from __future__ import annotations
@@ -104,11 +105,11 @@ class TruthBench(Timed):
             result.records.append(self._direct(scene))
             result.records += self._vpl_runs(scene, truth, result.images[scene.name])
             mt = MitsubaTruth(scene, self.plan.resolution, bounces)
-            mt(self.plan.spp[0], seed=999)                # compiles Mitsuba's kernels
             brute_s = next(r["seconds"] for r in result.records if r["scene"] == scene.name
                            and r["sweep"] == "vpls" and r["vpls"] == self.plan.clamp_vpls)
             images, closest = result.images[scene.name], np.inf
             for k, spp in enumerate(self.plan.spp):
+                mt(spp, seed=2000 + k)          # Dr.Jit compiles its kernels per launch size
                 run = mt(spp, seed=1000 + k)
                 rec = self._record(scene, "mitsuba", "mitsuba", None, None, spp, run.seconds,
                                    run.image, truth)

@@ -106,6 +106,13 @@ class ShadingMethod:
         device), by name; see each method's docstring."""
         return {}
 
+    def __getstate__(self) -> dict:
+        """Pickled (a built method sent to other processes, wspd_cl/distributed.py) with its
+        host structures and without its per-device state (dicts keyed by Device, made again by
+        `build` there, which finds the host structures built for the same VPL object)."""
+        return {k: {} if isinstance(v, dict) and any(isinstance(d, Device) for d in v) else v
+                for k, v in self.__dict__.items()}
+
 
 @dataclass(frozen=True)
 class MethodSpec:

@@ -1,0 +1,132 @@
+"""`render --scheduler`: pixel batches on a Dask cluster give the one-process image bit for bit,
+survive a worker that dies holding tasks, and fail in one line without a scheduler or workers.
+Needs the `dask` extra (CI installs it)."""
+import numpy as np
+import pytest
+
+from conftest import SCENES, exit_code
+
+distributed = pytest.importorskip("distributed", reason="needs Dask distributed: pip install '.[dask]'")
+
+from wspd_cl.device import Device, select_device  # noqa: E402
+from wspd_cl.distributed import KILL_HOOK, connect, render_distributed  # noqa: E402
+from wspd_cl.errors import UserError  # noqa: E402
+from wspd_cl.image import read_image  # noqa: E402
+from wspd_cl.methods import make_method  # noqa: E402
+from wspd_cl.render import render  # noqa: E402
+from wspd_cl.scene import load_scene  # noqa: E402
+
+RES = (24, 20)
+SETTINGS = dict(resolution=RES, vpl_count=1500, max_bounces=2, seed=0, clamp=0.01)
+
+
+def _cluster(**kw):
+    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                    dashboard_address=None, **kw)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with _cluster() as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def client_device():
+    return Device.open(select_device(None))
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene(SCENES / "cornell_box.toml")
+
+
+def _same(a, b):
+    np.testing.assert_array_equal(a.image, b.image)
+    np.testing.assert_array_equal(a.rays, b.rays)
+    np.testing.assert_array_equal(a.clusters, b.clusters)
+
+
+@pytest.mark.parametrize("method, batch", [("brute", None), ("lightcuts", None), ("wspd", None),
+                                           ("wspd-tiles", None), ("brute", 7), ("wspd", 1)])
+def test_two_workers_give_the_one_process_image(cluster, client_device, scene, method, batch):
+    one = render(scene, client_device, make_method(method, seed=0), **SETTINGS)
+    with distributed.Client(cluster) as client:
+        two = render_distributed(scene, client, client_device, make_method(method, seed=0),
+                                 **{**SETTINGS, "vpls": one.vpls}, batch=batch)
+    _same(two, one)
+    d = two.stats["distributed"]
+    assert d["workers"] == 2 and d["tasks"] >= 2
+    if batch is not None and method != "wspd-tiles":           # groups are pixels
+        assert d["tasks"] == -(-RES[0] * RES[1] // batch)
+    assert sum(w["pixels"] for w in two.stats["devices"]) == RES[0] * RES[1]
+    assert sum(w["batches"] for w in two.stats["devices"]) == d["tasks"]
+    assert d["bytes_to_each_worker"] > one.vpls.position.nbytes      # the VPLs travel once
+
+
+def test_a_worker_dying_on_its_first_task_changes_nothing(tmp_path, monkeypatch, client_device, scene):
+    """The first worker to start a task exits (the test hook); the scheduler runs its task
+    again elsewhere and the image is complete and identical."""
+    marker = tmp_path / "died"
+    monkeypatch.setenv(KILL_HOOK, str(marker))
+    one = render(scene, client_device, make_method("lightcuts", seed=0), **SETTINGS)
+    with _cluster() as cluster, distributed.Client(cluster) as client:
+        two = render_distributed(scene, client, client_device, make_method("lightcuts", seed=0),
+                                 **{**SETTINGS, "vpls": one.vpls}, batch=40)
+    assert marker.exists()                                  # a worker did exit mid-render
+    _same(two, one)
+
+
+def test_cli_local_cluster_writes_the_one_process_image(tmp_path):
+    args = [str(SCENES / "cornell_box.toml"), "--vpls", "800", "--resolution", "16x12", "-q",
+            "--method", "wspd"]
+    assert exit_code(["render", *args, "-o", str(tmp_path / "one.exr")]) == 0
+    assert exit_code(["render", *args, "--scheduler", "local:2", "-o", str(tmp_path / "two.exr"),
+                      "--stats", str(tmp_path / "s.json")]) == 0
+    np.testing.assert_array_equal(read_image(tmp_path / "two.exr"), read_image(tmp_path / "one.exr"))
+    import json
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["distributed"]["workers"] == 2
+
+
+def _one_line_error(capsys, tmp_path, args):
+    out = tmp_path / "x.exr"
+    code = exit_code(["render", str(SCENES / "cornell_box.toml"), "--vpls", "100",
+                      "--resolution", "8x8", "-o", str(out), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert not out.exists()
+    return err
+
+
+def test_no_scheduler_is_a_clean_error(tmp_path, capsys):
+    err = _one_line_error(capsys, tmp_path, ["--scheduler", "tcp://127.0.0.1:9",
+                                             "--scheduler-timeout", "2"])
+    assert "cannot reach the scheduler" in err
+
+
+def test_no_workers_is_a_clean_error_after_the_timeout(tmp_path, capsys):
+    with distributed.LocalCluster(n_workers=0, dashboard_address=None) as empty:
+        err = _one_line_error(capsys, tmp_path, ["--scheduler", empty.scheduler_address,
+                                                 "--scheduler-timeout", "2"])
+    assert "no worker joined within 2 s" in err
+
+
+def test_a_worker_without_its_device_names_itself(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("WSPD_CL_DEVICE", "nosuchdevice")     # inherited by the workers ...
+    with _cluster() as cluster:
+        monkeypatch.delenv("WSPD_CL_DEVICE")                  # ... not by the client
+        err = _one_line_error(capsys, tmp_path, ["--scheduler", cluster.scheduler_address])
+    assert "worker tcp://" in err and "nosuchdevice" in err
+
+
+@pytest.mark.parametrize("spec, message", [("local:0", "needs N >= 1"), ("nowhere", "use tcp://")])
+def test_bad_scheduler_specs(spec, message):
+    with pytest.raises(UserError, match=message):
+        with connect(spec, timeout=1):
+            pass
+
+
+def test_scheduler_options_are_checked(tmp_path, capsys):
+    assert "--scheduler-timeout applies to --scheduler only" in _one_line_error(
+        capsys, tmp_path, ["--scheduler-timeout", "3"])

@@ -1,0 +1,215 @@
+"""Rendering past one machine: pixel batches as tasks on a Dask distributed cluster.
+
+The client makes what every worker shares once, on its own device (render.prepare_render: the
+VPLs, the G-buffer, the method's host structures) and broadcasts it to the workers once
+(`Client.scatter(..., broadcast=True)`), less the G-buffer, which each worker traces again (one
+camera ray per pixel, the same rays); each task shades one batch of pixel groups (the
+batches a one-process render launches) and returns those pixels. Each worker process opens its
+OpenCL device once (WSPD_CL_DEVICE on that worker, else its default) and keeps the kernels and
+the device buffers of a render across its tasks. A worker lost mid-render has its tasks run
+again elsewhere by the scheduler. Needs the `dask` extra (`pip install 'wspd-cl[dask]'`).
+
+Scheduler specs: `tcp://HOST:PORT` (a running `dask scheduler`, with `dask worker` processes)
+or `local:N` (a LocalCluster of N worker processes on this machine, one thread each)."""
+from __future__ import annotations
+
+import contextlib
+import os
+import pickle
+import time
+import uuid
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .errors import UserError
+from .render import PreparedRender, RenderResult, ShadedPixels, assemble, prepare_render, read_shaded
+
+DEFAULT_TIMEOUT = 30.0        # seconds to reach the scheduler, and for a first worker to join
+KILL_HOOK = "WSPD_CL_TEST_EXIT_ON_FIRST_TASK"   # tests: the first worker to claim this file exits
+
+
+def require_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise UserError("--scheduler needs Dask distributed: pip install 'wspd-cl[dask]'") from None
+    return distributed
+
+
+@dataclass
+class RenderJob:
+    """What every worker shades from, sent once: key names the render (a worker keeps its
+    device state per key); prep: the PreparedRender without its G-buffer (scene, BVH, VPLs,
+    the method with its host structures; pickled without device state): each worker traces
+    the G-buffer of (width, height) pixels itself, one camera ray per pixel, as the client did."""
+    key: str
+    prep: PreparedRender
+    width: int
+    height: int
+
+
+@dataclass
+class TaskResult:
+    """A task's answer: the shaded pixels, the kernel seconds, and where it ran."""
+    part: ShadedPixels
+    kernel_s: float
+    worker: str
+    device: str
+    nbytes: int = 0
+
+
+class WorkerState:
+    """One per worker process: its Device (opened on first use) and, per render key, the
+    DeviceScene, ShadeInputs and built method on it."""
+    current: "WorkerState | None" = None
+
+    def __init__(self):
+        from .device import Device, select_device
+        self.device = Device.open(select_device(None))
+        self.jobs: dict[str, tuple] = {}
+
+    @classmethod
+    def get(cls) -> "WorkerState":
+        if cls.current is None:
+            cls.current = cls()
+        return cls.current
+
+    def inputs(self, job: RenderJob):
+        """(prep, inputs) of job on this worker's device, built on its first task here."""
+        from .device_scene import DeviceScene
+        from .render import primary_gbuffer
+        if job.key not in self.jobs:
+            for filename in ("primary.cl",) + job.prep.method.kernel_files:
+                self.device.programs.program(filename)
+            dscene = DeviceScene.upload(self.device, job.prep.scene, job.prep.bvh)
+            gbuf = primary_gbuffer(self.device, dscene, job.prep.scene, job.width, job.height)
+            prep = replace(job.prep, gbuf=gbuf)
+            prep.method.build(self.device, prep.vpls)
+            self.jobs = {job.key: (prep, prep.shade_inputs(self.device, dscene))}  # one at a time
+        return self.jobs[job.key]
+
+
+def shade_batch(job: RenderJob, offset: int, count: int) -> TaskResult:
+    """The task: groups [offset, offset + count) of job shaded on this worker's device. Errors
+    name the worker and its device in one line."""
+    import pyopencl as cl
+
+    from distributed import get_worker
+
+    from .device import event_seconds, opencl_error
+    worker = get_worker().address
+    _test_exit_hook()
+    try:
+        state = WorkerState.get()
+    except UserError as exc:
+        raise UserError(f"worker {worker}: {exc}") from None
+    try:
+        prep, inputs = state.inputs(job)
+        ev = prep.method.enqueue(state.device, inputs, offset, count)
+        ev.wait()
+        part = read_shaded(state.device, inputs, prep.method, prep.pixels(offset, count))
+    except cl.Error as exc:
+        raise UserError(f"worker {worker}: {opencl_error(state.device.name, exc)}") from None
+    result = TaskResult(part, event_seconds([ev]), worker, state.device.name)
+    result.nbytes = len(pickle.dumps(part, protocol=pickle.HIGHEST_PROTOCOL))
+    return result
+
+
+def _test_exit_hook() -> None:
+    """For the fault test: with $WSPD_CL_TEST_EXIT_ON_FIRST_TASK naming a file, the first
+    worker process to create it exits at once, holding its task."""
+    path = os.environ.get(KILL_HOOK)
+    if path:
+        try:
+            os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return
+        os._exit(1)
+
+
+@contextlib.contextmanager
+def connect(spec: str, timeout: float = DEFAULT_TIMEOUT):
+    """A Client of the scheduler spec (tcp://HOST:PORT or local:N) with at least one worker,
+    closed (and a local cluster shut down) on exit. UserError when the scheduler cannot be
+    reached or no worker joins within timeout seconds."""
+    distributed = require_distributed()
+    import logging
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    with contextlib.ExitStack() as stack:
+        if spec.startswith("local:"):
+            try:
+                n = int(spec.split(":", 1)[1])
+            except ValueError:
+                n = 0
+            if n < 1:
+                raise UserError(f"--scheduler {spec}: local:N needs N >= 1 worker processes")
+            cluster = stack.enter_context(distributed.LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None))
+            address = cluster.scheduler_address
+        elif "://" in spec:
+            address = spec
+        else:
+            raise UserError(f"--scheduler {spec}: use tcp://HOST:PORT or local:N")
+        try:
+            client = stack.enter_context(distributed.Client(address, timeout=timeout))
+        except (OSError, TimeoutError) as exc:
+            raise UserError(f"--scheduler {spec}: cannot reach the scheduler "
+                            f"({' '.join(str(exc).split())[:160]})") from None
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError):
+            raise UserError(f"--scheduler {spec}: no worker joined within {timeout:g} s "
+                            "(start some with `dask worker ADDRESS`)") from None
+        yield client
+
+
+def render_distributed(scene, client, device, method, *, resolution, vpl_count: int,
+                       max_bounces: int, seed: int, clamp: float, vpls=None, bvh=None,
+                       batch: int | None = None, progress: bool = False) -> RenderResult:
+    """Render scene with method on the workers of client: prepared on device (the client's),
+    the batches shaded as tasks. batch: groups per task (default: as a one-process render on
+    as many devices as there are workers sizes them). The image equals a one-process render of
+    the same VPL set on the workers' device type. stats gain "distributed": workers, tasks,
+    bytes sent to each worker, bytes per task answer."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    workers = len(client.scheduler_info()["workers"])
+    prep, _ = prepare_render(scene, [device], method, resolution=resolution, vpl_count=vpl_count,
+                             max_bounces=max_bounces, seed=seed, clamp=clamp, vpls=vpls, bvh=bvh,
+                             shading_devices=max(2, workers))
+    if batch is not None:
+        prep.batch = max(1, int(batch))
+    job = RenderJob(uuid.uuid4().hex, replace(prep, gbuf=None, stats={}), *resolution)
+    job_bytes = len(pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL))
+    t0 = time.perf_counter()
+    shared = client.scatter(job, broadcast=True, hash=False)
+    scatter_s = time.perf_counter() - t0
+    tasks = prep.batches()
+    futures = [client.submit(shade_batch, shared, offset, count, pure=False)
+               for offset, count in tasks]
+    parts, per_worker, answer_bytes = [], {}, []
+    with tqdm(total=len(tasks), unit="tile", disable=not progress, leave=False,
+              desc=f"{method.name} on {workers} workers") as bar:
+        try:
+            for future in as_completed(futures):
+                r = future.result()
+                parts.append(r.part)
+                answer_bytes.append(r.nbytes)
+                w = per_worker.setdefault(r.worker, {"device": f"{r.device} at {r.worker}",
+                                                     "pixels": 0, "batches": 0, "kernel_s": 0.0})
+                w["pixels"] += len(r.part.pixels)
+                w["batches"] += 1
+                w["kernel_s"] += r.kernel_s
+                bar.update(1)
+        finally:
+            client.cancel(futures + [shared])
+    prep.stats["render_s"] = time.perf_counter() - t0
+    result = assemble(prep, parts, list(per_worker.values()))
+    result.stats["distributed"] = {
+        "workers": workers, "tasks": len(tasks), "groups_per_task": prep.batch,
+        "bytes_to_each_worker": job_bytes, "scatter_s": scatter_s,
+        "bytes_per_task_mean": float(np.mean(answer_bytes)) if answer_bytes else 0.0,
+        "bytes_answers_total": int(sum(answer_bytes))}
+    return result

@@ -21,8 +21,9 @@ SETTINGS = dict(resolution=RES, vpl_count=1500, max_bounces=2, seed=0, clamp=0.0
 
 
 def _cluster(**kw):
+    import logging
     return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                    dashboard_address=None, **kw)
+                                    dashboard_address=":0", silence_logs=logging.CRITICAL, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +93,7 @@ def test_cli_local_cluster_writes_the_one_process_image(tmp_path):
 def _one_line_error(capsys, tmp_path, args):
     out = tmp_path / "x.exr"
     code = exit_code(["render", str(SCENES / "cornell_box.toml"), "--vpls", "100",
-                      "--resolution", "8x8", "-o", str(out), *args])
+                      "--resolution", "8x8", "-q", "-o", str(out), *args])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
     assert not out.exists()
@@ -106,7 +107,7 @@ def test_no_scheduler_is_a_clean_error(tmp_path, capsys):
 
 
 def test_no_workers_is_a_clean_error_after_the_timeout(tmp_path, capsys):
-    with distributed.LocalCluster(n_workers=0, dashboard_address=None) as empty:
+    with distributed.LocalCluster(n_workers=0, dashboard_address=":0") as empty:
         err = _one_line_error(capsys, tmp_path, ["--scheduler", empty.scheduler_address,
                                                  "--scheduler-timeout", "2"])
     assert "no worker joined within 2 s" in err

@@ -145,7 +145,8 @@ def connect(spec: str, timeout: float = DEFAULT_TIMEOUT):
             if n < 1:
                 raise UserError(f"--scheduler {spec}: local:N needs N >= 1 worker processes")
             cluster = stack.enter_context(distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None))
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                silence_logs=logging.CRITICAL))      # errors reach the user through the client
             address = cluster.scheduler_address
         elif "://" in spec:
             address = spec

@@ -145,11 +145,12 @@ def truth_block(result: TruthBenchResult, assets: str, command: str) -> str:
     lines += ["", "### Every method and the path tracer: FLIP against time", "",
               f"![FLIP against the truth against time, per scene]({assets}/{TRUTH_CHART})", "",
               "Each method at its defaults over the VPL counts (the same VPL sets for every "
-              "method), Mitsuba's path tracer over spp. At equal FLIP (interpolated log-log on each "
-              "side's front; the VPL side is the fastest method at any VPL count):", ""]
+              "method), Mitsuba's path tracer over spp. At equal FLIP, the times of both sides "
+              "interpolated log-log on their fronts (the VPL front: every method at every VPL "
+              "count), the levels spread over the FLIP range both reach:", ""]
     rows = [row for s in scenes for row in equal_flip(recs, s)]
-    lines += markdown_table(["scene", "FLIP", "fastest VPL image", "its s", "Mitsuba s",
-                             "Mitsuba s / VPL s"],
+    lines += markdown_table(["scene", "FLIP", "fastest VPL run at or below it", "VPL s",
+                             "Mitsuba s", "Mitsuba s / VPL s"],
                             [[r["scene"], f"{r['flip']:.3f}", r["vpl_method"], f"{r['vpl_s']:.2f}",
                               f"{r['mitsuba_s']:.2f}", f"{r['ratio']:.2f}x"] for r in rows])
     lines += [""] + [f"- {_verdict(recs, s, [r for r in rows if r['scene'] == s])}." for s in scenes]
@@ -248,8 +249,12 @@ def readme_block(data: dict, page: str = "docs/results.md") -> str:
     for scene, t in data["truths"].items():
         rows = equal_flip(recs, scene)
         lines += [f"- **{scene}** (truth noise {t['noise']:.2%} at {t['spp']:,} spp): "
-                  f"{vpl_needs(recs, scene)}. {_verdict(recs, scene, rows).split(': ', 1)[1]}."]
+                  f"{vpl_needs(recs, scene)}. {_capital(_verdict(recs, scene, rows).split(': ', 1)[1])}."]
     return "\n".join(lines) + "\n\n"
+
+
+def _capital(text: str) -> str:
+    return text[:1].upper() + text[1:]
 
 
 def write_readme_truth(readme: Path, truth_json: Path) -> bool:

@@ -7,7 +7,7 @@
 2. time on this 2-core machine: one process against a LocalCluster of 1 and 2 workers, the same
    VPL set, the image checked identical.
 
-python docs/distributed_measure.py [--sizes-only] (about 10 minutes on 2 cores)."""
+python docs/distributed_measure.py [--sizes-only | --timings-only] (about 8 minutes on 2 cores)."""
 import pickle
 import sys
 import time
@@ -27,6 +27,10 @@ MIB = 2 ** 20
 
 def nbytes(obj) -> int:
     return len(pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def timings_only() -> bool:
+    return "--timings-only" in sys.argv
 
 
 def sizes(device, scene, resolution, vpl_count):
@@ -71,11 +75,11 @@ def timings(device, scene, resolution, vpl_count):
                     distributed.Client(cluster) as client:
                 kw = dict(resolution=resolution, vpl_count=vpl_count, max_bounces=2, seed=0,
                           clamp=0.01, vpls=one.vpls)
-                render_distributed(scene, client, device, make_method(method, seed=0), **kw)
+                first = render_distributed(scene, client, device, make_method(method, seed=0), **kw)
                 r = render_distributed(scene, client, device, make_method(method, seed=0), **kw)
-            assert np.array_equal(r.image, one.image)
+            assert np.array_equal(r.image, one.image) and np.array_equal(first.image, one.image)
             d = r.stats["distributed"]
-            row += [f"{r.stats['render_s']:.2f}"]
+            row += [f"{r.stats['render_s']:.2f} ({first.stats['render_s']:.2f})"]
         row += [d["tasks"], f"{d['bytes_to_each_worker'] / MIB:.1f}",
                 f"{d['bytes_per_task_mean'] / 1024:.1f}"]
         rows.append(row)
@@ -88,16 +92,18 @@ def main():
     header = ["method", "sent to each worker MiB", "scene", "BVH", "VPLs", "method structures",
               "worker G-buffer + outputs MiB (device)", "pixels per task", "task answer MiB",
               "prepare s"]
-    print(f"Sizes, sphere_hall at 1920x1080 with 1M VPLs ({device.name}):\n")
-    table(header, sizes(device, hall, (1920, 1080), 1_000_000))
-    print("\nSizes, sphere_hall at 128x128 with 100k VPLs:\n")
-    table(header, sizes(device, hall, (128, 128), 100_000))
+    if not timings_only():
+        print(f"Sizes, sphere_hall at 1920x1080 with 1M VPLs ({device.name}):\n")
+        table(header, sizes(device, hall, (1920, 1080), 1_000_000))
+        print("\nSizes, sphere_hall at 128x128 with 100k VPLs:\n")
+        table(header, sizes(device, hall, (128, 128), 100_000))
     if "--sizes-only" in sys.argv:
         return
     print("\nRender seconds (shading, the same VPL set; the second of two distributed renders, "
-          "after the workers opened their devices), sphere_hall at 128x128 with 100k VPLs:\n")
+          "after the workers opened their devices; the first run's in brackets), sphere_hall at "
+          "128x128 with 20k VPLs:\n")
     table(["method", "one process", "1 worker", "2 workers", "tasks", "sent to each worker MiB",
-           "task answer KiB"], timings(device, hall, (128, 128), 100_000))
+           "task answer KiB"], timings(device, hall, (128, 128), 20_000))
 
 
 if __name__ == "__main__":

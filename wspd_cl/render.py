@@ -111,16 +111,16 @@ class PreparedRender:
     """What a render shades from, traced and built on the first device: the VPLs, the BVH, the
     G-buffer, the squared clamp distance dmin2 (scene units^2), the method with its structures
     built, its pixel groups (order: (n,) pixel ids; bounds: (k + 1,) boundaries of group g =
-    order[bounds[g]:bounds[g + 1]]), the batch size in groups one launch shades, and the
-    statistics so far."""
+    order[bounds[g]:bounds[g + 1]]; both None for a method that shades pixel by pixel: group g
+    is pixel g), the batch size in groups one launch shades, and the statistics so far."""
     scene: Scene
     method: ShadingMethod
     vpls: VPLs
     bvh: BVH
     gbuf: GBuffer
     dmin2: float
-    order: np.ndarray
-    bounds: np.ndarray
+    order: np.ndarray | None
+    bounds: np.ndarray | None
     batch: int
     stats: dict
 
@@ -137,11 +137,13 @@ class PreparedRender:
 
     def batches(self) -> list[tuple[int, int]]:
         """(offset, count) of every launch, in groups, in order."""
-        k = len(self.bounds) - 1
+        k = self.n_pixels if self.bounds is None else len(self.bounds) - 1
         return [(o, min(self.batch, k - o)) for o in range(0, k, self.batch)]
 
     def pixels(self, offset: int, count: int) -> np.ndarray:
         """The pixel ids of groups [offset, offset + count)."""
+        if self.order is None:
+            return np.arange(offset, offset + count)
         return self.order[self.bounds[offset]:self.bounds[offset + count]]
 
 
@@ -193,8 +195,8 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
 
     t0 = time.perf_counter()
     groups = method.pixel_groups(gbuf)
-    order, bounds = groups if groups is not None else (np.arange(n), np.arange(n + 1))
-    k = len(bounds) - 1
+    order, bounds = groups if groups is not None else (None, None)
+    k = n if bounds is None else len(bounds) - 1
     per_pixel = max(1.0, method.rays_per_pixel(len(vpls), ray_budget))
     batch = int(min(n, max(256, ray_budget // per_pixel)))
     sharing = len(devices) if shading_devices is None else shading_devices

@@ -245,7 +245,7 @@ def cmd_render(args) -> int:
         where = " + ".join(i.name for i in infos)
         if "distributed" in stats:
             d = stats["distributed"]
-            where = (f"{d['workers']} Dask workers ({d['tasks']} tiles, "
+            where = (f"{d['workers']} Dask worker{'s' * (d['workers'] != 1)} ({d['tasks']} tiles, "
                      f"{d['bytes_to_each_worker'] / 2**20:.1f} MiB sent to each)")
         print(f"{out}: {resolution[0]}x{resolution[1]}, {stats['vpls']} VPLs, "
               f"{stats['shadow_rays_per_pixel']:.0f} shadow rays/pixel, render "

@@ -192,7 +192,7 @@ def render_distributed(scene, client, device, method, *, resolution, vpl_count: 
                for offset, count in tasks]
     parts, per_worker, answer_bytes = [], {}, []
     with tqdm(total=len(tasks), unit="tile", disable=not progress, leave=False,
-              desc=f"{method.name} on {workers} workers") as bar:
+              desc=f"{method.name} on {workers} worker{'s' * (workers != 1)}") as bar:
         try:
             for future in as_completed(futures):
                 r = future.result()

@@ -86,8 +86,8 @@ def add_bench_parser(sub) -> None:
                    "clamp vary, every method at its defaults over those VPL counts and Mitsuba's "
                    "path tracer at 4-4096 spp, FLIP against time; writes the 'Against the "
                    "path-traced truth' section of the results page (the rest is kept) and "
-                   "truth.csv / .json; 64x64 pixels unless --resolution; about 45 minutes on 2 "
-                   "cores, 30 with the truths cached")
+                   "truth.csv / .json; 64x64 pixels unless --resolution; about 37 minutes on 2 "
+                   "cores, 28 with the truths cached")
     p.add_argument("--truth-spp", type=positive_int, metavar="N",
                    help="--truth: samples per pixel of the truth (default: 32768)")
     p.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "

@@ -112,7 +112,8 @@ def truth_block(result: TruthBenchResult, assets: str, command: str) -> str:
              "measured; *rel. RMSE less noise* takes it out in quadrature. Times: ours = VPL "
              "generation + G-buffer + the method's build + shading on the device above (BVH and "
              "kernel builds excluded); Mitsuba's = its render on the same 2 cores (scene load "
-             "and kernel compilation excluded: the second of two runs at each spp). One run each of ours (kernel builds excluded). FLIP: HDR-FLIP against the truth. "
+             "and kernel compilation excluded: the second of two runs at each spp); ours run "
+             "once each. FLIP: HDR-FLIP against the truth. "
              f"Every run: [{assets}/{TRUTH_CSV}]({assets}/{TRUTH_CSV}).", ""]
     lines += markdown_table(["scene", "truth spp", "truth noise", "truth render s"],
                             [[s, f"{t['spp']:,}", f"{t['noise']:.2%}",

@@ -310,7 +310,8 @@ def cmd_truth(args) -> int:
     (or read from the cache) and written with its statistics."""
     from .image import atomic_outputs, check_output_path, write_image
     from .scene import check_resolution, load_scene
-    from .truth import choose_variant, default_truth_folder, render_truth
+    from .bench.cache import chosen_cache
+    from .truth import FAST_VARIANT, choose_variant, render_truth
 
     out = check_output_path(args.output or f"{Path(args.scene).stem}-truth.exr")
     stats_path = check_output_path(args.stats, (".json",), "--stats")
@@ -326,10 +327,10 @@ def cmd_truth(args) -> int:
     resolution = (check_resolution(args.resolution, "--resolution") if args.resolution
                   else scene.resolution)
     bounces = scene.settings.max_bounces if args.max_bounces is None else args.max_bounces
-    if variant != "llvm_ad_rgb" and not args.quiet:
+    if variant != FAST_VARIANT and not args.quiet:
         warnings.warn(f"Mitsuba's {variant} variant on one core ({why})", stacklevel=1)
-    folder = None if args.no_cache else Path(args.cache) if args.cache else default_truth_folder()
-    truth, cached = render_truth(scene, resolution, args.spp, bounces, args.seed, folder,
+    truth, cached = render_truth(scene, resolution, args.spp, bounces, args.seed,
+                                 chosen_cache(args.cache, args.no_cache, "truth"),
                                  progress=not args.quiet)
     stats = {"scene": scene.name, "resolution": list(resolution), **truth.stats(),
              "cached": cached, "output": str(out)}

@@ -337,9 +337,10 @@ class Device:
     def empty(self, nbytes: int) -> cl.Buffer:
         return cl.Buffer(self.context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 16))
 
-    def from_device(self, buf: cl.Buffer, dtype, shape) -> np.ndarray:
+    def from_device(self, buf: cl.Buffer, dtype, shape, start: int = 0) -> np.ndarray:
+        """The array of dtype and shape held in buf from row start on (rows: shape[1:])."""
         out = np.empty(shape, dtype=dtype)
-        cl.enqueue_copy(self.queue, out, buf)
+        cl.enqueue_copy(self.queue, out, buf, src_offset=start * out[:1].nbytes if start else 0)
         return out
 
 

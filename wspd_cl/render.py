@@ -226,14 +226,20 @@ class ShadedPixels:
 
 def read_shaded(device: Device, inp: ShadeInputs, method: ShadingMethod,
                 pixels: np.ndarray) -> ShadedPixels:
-    """The outputs of pixels (ids) on device, with the method's statistics of them."""
+    """The outputs of pixels (ids) on device, with the method's statistics of them. Only the
+    span of pixel ids they cover is read back (a task of a distributed render holds a few)."""
     n = inp.n_pixels
     owned = np.zeros(n, bool)
     owned[pixels] = True
-    return ShadedPixels(pixels, device.from_device(inp.out, np.float32, (n, 4))[pixels, :3],
-                        device.from_device(inp.rays, np.uint32, n)[pixels],
-                        device.from_device(inp.clusters, np.uint32, n)[pixels],
-                        method.finish(device, n, owned))
+    stats = method.finish(device, n, owned)
+    if len(pixels) == 0:
+        return ShadedPixels(pixels, np.zeros((0, 3), np.float32), np.zeros(0, np.uint32),
+                            np.zeros(0, np.uint32), stats)
+    lo, m = int(pixels.min()), int(pixels.max()) + 1 - int(pixels.min())
+    local = pixels - lo
+    return ShadedPixels(pixels, device.from_device(inp.out, np.float32, (m, 4), lo)[local, :3],
+                        device.from_device(inp.rays, np.uint32, m, lo)[local],
+                        device.from_device(inp.clusters, np.uint32, m, lo)[local], stats)
 
 
 def assemble(prep: PreparedRender, parts: list[ShadedPixels], per_device: list[dict]) -> RenderResult:

@@ -101,9 +101,10 @@ def choose_variant() -> tuple[str, str]:
 def material_groups(scene: Scene) -> list[np.ndarray]:
     """Triangle indices of each distinct (albedo, emission) pair, in order of first use."""
     keys = np.concatenate([scene.albedo, scene.emission], axis=1)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.ravel()
-    return [np.flatnonzero(inverse == g) for g in np.argsort(first)]
+    _, first, inverse, counts = np.unique(keys, axis=0, return_index=True, return_inverse=True,
+                                          return_counts=True)
+    groups = np.split(np.argsort(inverse.ravel(), kind="stable"), np.cumsum(counts)[:-1])
+    return [groups[g] for g in np.argsort(first)]
 
 
 def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, int],
@@ -178,12 +179,6 @@ def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, v
     return h.hexdigest()[:32]
 
 
-def default_truth_folder() -> Path:
-    """$XDG_CACHE_HOME/wspd-cl/truth (default ~/.cache/wspd-cl/truth)."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "wspd-cl" / "truth"
-
-
 class MitsubaTruth:
     """A scene loaded into Mitsuba once, rendered at any spp with pixel-centre rays:
     `__call__(spp, seed)` -> Truth. The samples of each pixel are split into two halves with
@@ -191,9 +186,9 @@ class MitsubaTruth:
 
     def __init__(self, scene: Scene, resolution: tuple[int, int], max_bounces: int):
         mi = require_mitsuba()
-        self.variant, self.why = choose_variant()
+        self.variant, _ = choose_variant()
         mi.set_variant(self.variant)
-        self.scene, self.resolution, self.max_bounces = scene, tuple(resolution), max_bounces
+        self.resolution, self.max_bounces = tuple(resolution), max_bounces
         self.groups = material_groups(scene)
         with tempfile.TemporaryDirectory(prefix="wspd-cl-truth-") as folder:
             self.mscene = mi.load_dict(mitsuba_scene_dict(scene, max_bounces, resolution,
@@ -231,7 +226,7 @@ class MitsubaTruth:
         else:
             o = np.array([list(r.o) for r in rays], dtype=np.float64)
             d = np.array([list(r.d) for r in rays], dtype=np.float64)
-        return np.broadcast_to(o, d.shape), d
+        return o, d
 
     def primary_hits(self) -> np.ndarray:
         """(n,) int64: the scene triangle each pixel-centre ray hits first in Mitsuba (-1: none)."""

@@ -30,6 +30,19 @@ def kernel_sources_digest() -> str:
     return h.hexdigest()
 
 
+def cache_folder(kind: str) -> Path:
+    """The default folder of a cache: $XDG_CACHE_HOME/wspd-cl/<kind> (default
+    ~/.cache/wspd-cl/<kind>); kind "references" (brute force) or "truth" (Mitsuba)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "wspd-cl" / kind
+
+
+def chosen_cache(cache: str | None, no_cache: bool, kind: str) -> Path | None:
+    """The folder the options --cache DIR / --no-cache pick (None: no caching), else kind's
+    default folder."""
+    return None if no_cache else Path(cache) if cache else cache_folder(kind)
+
+
 class ReferenceCache:
     """Brute-force references on disk: <folder>/<key>.exr (linear float32 image) beside
     <key>.json (its render statistics). The key hashes the scene's arrays and camera, the VPL
@@ -41,8 +54,7 @@ class ReferenceCache:
 
     @staticmethod
     def default_folder() -> Path:
-        base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-        return Path(base) / "wspd-cl" / "references"
+        return cache_folder("references")
 
     @staticmethod
     def key(scene: Scene, vpls: VPLs, resolution, clamp: float, device: Device) -> str:

@@ -38,7 +38,7 @@ def run_bench(args) -> int:
     knob sweeps (or --stress / --devices) and the results page."""
     from ..device import Device, opencl_error, select_device
     from ..scene import load_scene
-    from .cache import ReferenceCache
+    from .cache import ReferenceCache, chosen_cache
     from .results_page import write_results
     from .runner import Bench
     from .stability_section import write_stability
@@ -60,7 +60,7 @@ def run_bench(args) -> int:
     if args.truth:
         return _run_truth_bench(out, args, scenes, infos[0])
     info = infos[0]
-    cache = ReferenceCache(None if args.no_cache else args.cache or ReferenceCache.default_folder())
+    cache = ReferenceCache(chosen_cache(args.cache, args.no_cache, "references"))
     import pyopencl as cl
     try:
         bench = Bench(Device.open(info), plan, cache, say)
@@ -119,11 +119,11 @@ def _run_truth_bench(out: Path, args, scenes, info) -> int:
     import pyopencl as cl
 
     from ..device import Device, opencl_error
-    from ..truth import default_truth_folder
+    from .cache import chosen_cache
     from .truth_bench import TruthBench, check_truth_extras
     from .truth_section import write_truth
     check_truth_extras()
-    folder = None if args.no_cache else Path(args.cache) if args.cache else default_truth_folder()
+    folder = chosen_cache(args.cache, args.no_cache, "truth")
     try:
         result = TruthBench(Device.open(info), truth_plan(args), folder, say)(scenes)
     except cl.Error as exc:

@@ -65,21 +65,27 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
     return "\n".join(lines) + "\n\n"
 
 
-def write_readme_figures(readme: Path, runs_json: Path) -> bool:
-    """Rewrite readme's figures block from runs_json, atomically; False (nothing written) when
-    the README has no such block."""
+def write_readme_block(readme: Path, start: str, end: str, source_json: Path, block) -> bool:
+    """Rewrite readme's block between the markers start and end, atomically, as
+    block(source_json's content, the results page's path relative to readme); False (nothing
+    written) when the README has no such block."""
     from ..image import atomic_outputs
     text = readme.read_text()
-    if FIGURES_START not in text or FIGURES_END not in text:
+    if start not in text or end not in text:
         return False
     try:
-        runs = json.loads(runs_json.read_text())
+        data = json.loads(source_json.read_text())
     except (OSError, ValueError) as exc:
-        raise UserError(f"{runs_json}: cannot read the bench's records ({exc})") from None
-    page = runs_json.parent.with_suffix(".md").relative_to(readme.parent).as_posix()
+        raise UserError(f"{source_json}: cannot read the bench's records ({exc})") from None
+    page = source_json.parent.with_suffix(".md").relative_to(readme.parent).as_posix()
     with atomic_outputs(readme) as (tmp,):
-        tmp.write_text(with_block(text, FIGURES_START, FIGURES_END, figures_block(runs, page)))
+        tmp.write_text(with_block(text, start, end, block(data, page)))
     return True
+
+
+def write_readme_figures(readme: Path, runs_json: Path) -> bool:
+    """Rewrite readme's figures block from runs_json; False when the README has none."""
+    return write_readme_block(readme, FIGURES_START, FIGURES_END, runs_json, figures_block)
 
 
 def main(argv: list[str]) -> int:

@@ -61,7 +61,8 @@ class TruthBenchResult:
     """records: one flat dict per image (sweep "direct", "vpls", "clamp", "method" or
     "mitsuba");
     truths: per scene, the truth's statistics (spp, noise, seconds, variant); images: per
-    scene, the truth and the default-count images, for the page's picture; meta."""
+    scene, the truth, brute force at clamp_vpls and the Mitsuba run closest to it in time (with
+    its record), for the page's picture; meta."""
     records: list[dict] = field(default_factory=list)
     truths: dict[str, dict] = field(default_factory=dict)
     images: dict[str, dict] = field(default_factory=dict)
@@ -102,8 +103,9 @@ class TruthBench(Timed):
             result.images[scene.name] = {"truth": truth.image}
             self._log(f"{scene.name}: truth noise {truth.noise:.2%} rel. RMSE"
                       + (" (cached)" if cached else f", {truth.seconds:.0f} s"))
-            result.records.append(self._direct(scene))
-            result.records += self._vpl_runs(scene, truth, result.images[scene.name])
+            bvh = build_bvh(scene.triangles)
+            result.records.append(self._direct(scene, bvh))
+            result.records += self._vpl_runs(scene, bvh, truth, result.images[scene.name])
             mt = MitsubaTruth(scene, self.plan.resolution, bounces)
             brute_s = next(r["seconds"] for r in result.records if r["scene"] == scene.name
                            and r["sweep"] == "vpls" and r["vpls"] == self.plan.clamp_vpls)
@@ -122,7 +124,7 @@ class TruthBench(Timed):
         result.meta["bench_s"] = time.perf_counter() - self.t0
         return result
 
-    def _direct(self, scene: Scene) -> dict:
+    def _direct(self, scene: Scene, bvh) -> dict:
         """Direct light only: brute force over direct_vpls VPLs at the smallest clamp against a
         direct-light truth of direct_spp (sweep "direct")."""
         from ..truth import render_truth
@@ -131,19 +133,18 @@ class TruthBench(Timed):
         clamp = min(plan.clamps)
         r = render(scene, self.device, make_method("brute", seed=s.seed),
                    resolution=plan.resolution, vpl_count=plan.direct_vpls, max_bounces=0,
-                   seed=s.seed, clamp=clamp)
+                   seed=s.seed, clamp=clamp, bvh=bvh)
         rec = self._record(scene, "direct", "brute", plan.direct_vpls, clamp, None,
                            r.stats["render_s"], r.image, truth, render_s=r.stats["render_s"])
         self._log(f"{scene.name}: direct light, brute {plan.direct_vpls} VPLs: rel. RMSE "
                   f"{rec['rel_rmse']:.2e}, truth noise {truth.noise:.2e} ({truth.spp} spp)")
         return rec
 
-    def _vpl_runs(self, scene: Scene, truth, images: dict) -> list[dict]:
+    def _vpl_runs(self, scene: Scene, bvh, truth, images: dict) -> list[dict]:
         """Per VPL count (one VPL set each): every method at its default at the scene's clamp
         (brute force's records: sweep "vpls", the others' "method"); at clamp_vpls, brute force
-        at each clamp (sweep "clamp")."""
+        at each clamp (sweep "clamp"). images gets brute force's at clamp_vpls (the picture's)."""
         plan, s = self.plan, scene.settings
-        bvh = build_bvh(scene.triangles)
         dscene = DeviceScene.upload(self.device, scene, bvh)
         methods = ("brute",) + tuple(m for m in plan.methods if m != "brute")
         self.device.programs.program("vpl.cl")         # built before the VPL generation is timed
@@ -166,10 +167,10 @@ class TruthBench(Timed):
                 rec = self._record(scene, sweep, method, n, clamp, None, seconds, r.image, truth,
                                    knob=default_knob(method), render_s=st["render_s"])
                 out.append(rec)
-                if sweep == "vpls" and n == plan.clamp_vpls and clamp in plan.clamps:
-                    out.append({**rec, "sweep": "clamp"})     # the clamp sweep's own point
-                if n == plan.clamp_vpls and sweep != "clamp":
-                    images[method] = r.image
+                if sweep == "vpls" and n == plan.clamp_vpls:
+                    images["brute"] = r.image
+                    if clamp in plan.clamps:
+                        out.append({**rec, "sweep": "clamp"})     # the clamp sweep's own point
                 self._log(f"{scene.name}: {method} {n} VPLs clamp {clamp:g}: {seconds:.2f} s, "
                           f"FLIP {rec['flip']:.4f}")
         return out

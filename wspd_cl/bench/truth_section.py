@@ -74,24 +74,24 @@ def equal_flip(recs: list[dict], scene: str, levels: int = 3) -> list[dict]:
 
 
 def _verdict(recs: list[dict], scene: str, rows: list[dict]) -> str:
-    """Who is faster at equal FLIP on scene, in one line."""
+    """Who is faster at equal FLIP on scene, as one sentence (rows: equal_flip's)."""
     vpl = front([(r["seconds"], r["flip"]) for r in _vpl_points(recs, scene)])
     mit = front([(r["seconds"], r["flip"]) for r in _mitsuba_points(recs, scene)])
     if not rows:
         if vpl and mit and vpl[-1][1] > mit[0][1]:
-            return (f"{scene}: Mitsuba's path tracer at its fewest spp ({mit[0][0]:.2f} s, FLIP "
+            return (f"Mitsuba's path tracer at its fewest spp ({mit[0][0]:.2f} s, FLIP "
                     f"{mit[0][1]:.3f}) is already more accurate than any VPL image (best FLIP "
                     f"{vpl[-1][1]:.3f}): the VPL bias is above the path tracer's noise")
-        return f"{scene}: the FLIP ranges do not overlap"
+        return "the FLIP ranges do not overlap"
     wins = [r for r in rows if r["ratio"] > 1]
     span = f"{min(r['ratio'] for r in rows):.2g}–{max(r['ratio'] for r in rows):.2g}x"
     if len(wins) == len(rows):
-        return (f"{scene}: the VPL methods are faster at every shared FLIP level "
+        return ("the VPL methods are faster at every shared FLIP level "
                 f"(Mitsuba's time / theirs {span}); their best FLIP is {vpl[-1][1]:.3f}")
     if not wins:
-        return (f"{scene}: Mitsuba's path tracer is faster at every shared FLIP level (Mitsuba's "
+        return ("Mitsuba's path tracer is faster at every shared FLIP level (Mitsuba's "
                 f"time / the VPL methods' {span})")
-    return (f"{scene}: the VPL methods are faster down to FLIP {min(r['flip'] for r in wins):.3f},"
+    return (f"the VPL methods are faster down to FLIP {min(r['flip'] for r in wins):.3f},"
             f" Mitsuba below (Mitsuba's time / theirs {span})")
 
 
@@ -154,7 +154,8 @@ def truth_block(result: TruthBenchResult, assets: str, command: str) -> str:
                              "Mitsuba s", "Mitsuba s / VPL s"],
                             [[r["scene"], f"{r['flip']:.3f}", r["vpl_method"], f"{r['vpl_s']:.2f}",
                               f"{r['mitsuba_s']:.2f}", f"{r['ratio']:.2f}x"] for r in rows])
-    lines += [""] + [f"- {_verdict(recs, s, [r for r in rows if r['scene'] == s])}." for s in scenes]
+    lines += [""] + [f"- {s}: {_verdict(recs, s, [r for r in rows if r['scene'] == s])}."
+                     for s in scenes]
     default_n = plan["clamp_vpls"]
     lines += ["", f"Every method at its defaults with {default_n:,} VPLs (total error = clustering "
               "+ VPL bias) and Mitsuba at each spp:", ""]
@@ -250,7 +251,7 @@ def readme_block(data: dict, page: str = "docs/results.md") -> str:
     for scene, t in data["truths"].items():
         rows = equal_flip(recs, scene)
         lines += [f"- **{scene}** (truth noise {t['noise']:.2%} at {t['spp']:,} spp): "
-                  f"{vpl_needs(recs, scene)}. {_capital(_verdict(recs, scene, rows).split(': ', 1)[1])}."]
+                  f"{vpl_needs(recs, scene)}. {_capital(_verdict(recs, scene, rows))}."]
     return "\n".join(lines) + "\n\n"
 
 
@@ -259,19 +260,9 @@ def _capital(text: str) -> str:
 
 
 def write_readme_truth(readme: Path, truth_json: Path) -> bool:
-    """Rewrite the README's truth block from truth_json, atomically; False when it has none."""
-    import json
-
-    from ..image import atomic_outputs
-    from .report import with_block
-    text = readme.read_text()
-    if README_START not in text or README_END not in text:
-        return False
-    data = json.loads(truth_json.read_text())
-    page = truth_json.parent.with_suffix(".md").relative_to(readme.parent).as_posix()
-    with atomic_outputs(readme) as (tmp,):
-        tmp.write_text(with_block(text, README_START, README_END, readme_block(data, page)))
-    return True
+    """Rewrite the README's truth block from truth_json; False when it has none."""
+    from .readme_figures import write_readme_block
+    return write_readme_block(readme, README_START, README_END, truth_json, readme_block)
 
 
 def write_truth(path: Path, result: TruthBenchResult, command: str) -> list[Path]:

@@ -79,7 +79,7 @@ def tour(device: Device) -> dict[str, np.ndarray]:
                 table[i, :len(c)] = np.sort(c)
             out[f"{case}/clusters_cut{int(cut)}"] = table
 
-        lt = make_method("lightcuts").build(vpls)                               # node_bounds
+        lt = make_method("lightcuts").build(vpls, device)                           # node_bounds
         arrays = lt.arrays
         normals = rng.normal(size=(QUERIES, 3))
         nodes = rng.integers(0, len(lt.tree), QUERIES).astype(np.int32)
@@ -93,7 +93,7 @@ def tour(device: Device) -> dict[str, np.ndarray]:
             dmin2=1e-4 * scene.diagonal ** 2, out=bound)
         out[f"{case}/node_bounds"] = device.read(bound)
 
-        lit = make_method("wspd-tiles").build(vpls)                            # tile_pair_bounds
+        lit = make_method("wspd-tiles").build(vpls, device)                        # tile_pair_bounds
         g = primary_gbuffer(device, dscene, scene, *res)
         pixel_tree = build_pixel_tree(g.pos, g.normal, g.albedo, *res)
         roots = pixel_tree.tile_root              # whole tiles: the same pixels on any device

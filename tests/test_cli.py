@@ -259,10 +259,10 @@ def test_render_with_clustering_methods(tmp_path, method):
     assert s["method"] == method
     if method == "lightcuts":
         assert s["error"] == 0.05 and s["max_cut"] == 300
-        for key in ("light_tree_build_s", "light_tree_nodes", "light_tree_bytes",
+        for key in ("structure_build_s", "light_tree_nodes", "light_tree_bytes",
                     "cut_truncated_pixels"):
             assert key in s
-        assert s["light_tree_nodes"] == 2 * 400 - 1
+        assert s["light_tree_nodes"] == 2 * 400 - 1 and s["structure_build"] == "device"
     else:
         assert s["eps"] == 0.7
         for key in ("octree_build_s", "octree_nodes", "octree_bytes"):
@@ -285,8 +285,28 @@ def test_render_with_wspd_tiles_options(tmp_path, options):
     assert s["shared_visibility"] == (not options)
     assert s["tiles"] == -(-32 // tile) * -(-24 // tile) and s["lit_tree_nodes"] == 2 * 400 - 1
     assert s["pixel_tree_nodes"] > 0 and s["pixel_tree_build_s"] > 0      # per launch, in render_s
-    assert s["host_build_s"] == s["lit_tree_build_s"] > 0                 # once per VPL set
+    assert s["structure_build_s"] > 0 and s["structure_build"] == "device"   # once per VPL set
     assert np.isfinite(read_image(out)).all()
+
+
+@pytest.mark.parametrize("method", ["lightcuts", "wspd-lit", "wspd-tiles"])
+def test_tree_build_numpy_renders_the_same_kind_of_image(tmp_path, method):
+    """--tree-build numpy (the host reference) against the default device build: the same
+    image up to the trees' float32 rounding and representatives (a few percent here)."""
+    images = {}
+    for build in ("device", "numpy"):
+        out, stats = tmp_path / f"{build}.exr", tmp_path / f"{build}.json"
+        assert main(["render", CORNELL, "--method", method, "--tree-build", build, "-o", str(out),
+                     "--vpls", "400", "--resolution", "32x24", "--stats", str(stats), "-q"]) == 0
+        assert json.loads(stats.read_text())["structure_build"] == build
+        images[build] = read_image(out)
+    d, h = images["device"], images["numpy"]
+    assert np.abs(d - h).mean() <= 0.05 * h.mean()
+
+
+def test_tree_build_is_checked():
+    assert exit_code(["render", CORNELL, "--tree-build", "gpu"]) == 2
+    assert exit_code(["render", CORNELL, "--method", "brute", "--tree-build", "numpy"]) == 2
 
 
 def test_wspd_tiles_options_are_checked():
@@ -298,10 +318,16 @@ def test_wspd_tiles_options_are_checked():
 def test_bench_build_writes_its_report(tmp_path):
     out = tmp_path / "r.md"
     assert main(["bench-build", CORNELL, "--sizes", "500", "1000", "--eps", "0.5", "1",
-                 "--quality-vpls", "200", "-o", str(out)]) == 0
+                 "--quality-vpls", "200", "--quality-scenes", CORNELL, "--device-quality-vpls",
+                 "300", "--device-quality-resolution", "16x12", "-o", str(out)]) == 0
     data = json.loads(out.with_suffix(".json").read_text())
     assert [(r["vpls"], r["eps"]) for r in data["build"]] == [(500, 0.5), (500, 1.0), (1000, 0.5), (1000, 1.0)]
-    assert [r["vpls"] for r in data["light_tree"]] == [500, 1000]
+    assert [r["vpls"] for r in data["trees"]] == [500, 1000]
+    assert all(r["light_device_s"] > 0 and r["lit_numpy_s"] > 0 for r in data["trees"])
+    quality = data["device_tree_quality"]
+    assert [(r["method"], r["build"]) for r in quality] == [
+        (m, b) for m in ("lightcuts", "wspd-lit", "wspd-tiles") for b in ("device", "numpy")]
+    assert all(r["vpls"] == 300 and r["shadow_rays_per_pixel"] > 0 for r in quality)
     assert data["light_tree_quality"][-1]["builder"] == "exact greedy"
     assert all(r["rel_rmse"] >= 0 and r["cut_mean"] >= 1 for r in data["light_tree_quality"])
     assert "| cornell_box | 500 | 0.5 |" in out.read_text()

@@ -12,7 +12,17 @@ def random_normals(n, rng):
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def check_tree(pos, inten, nrm, tree):
+def angles(a, b):
+    """Angles (radians) between the rows of a and b, normalised; accurate near 0 (arccos of a
+    float32 axis' dot product is not)."""
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    return 2 * np.arcsin(np.clip(np.linalg.norm(a - b, axis=-1) / 2, 0, 1))
+
+
+def check_tree(pos, inten, nrm, tree, rtol=1e-12, angle_tol=1e-6):
+    """Every invariant of a LightTree over the given VPLs; rtol, angle_tol: the sums' relative
+    and the cones' angular tolerance (float32 builds: see test_device_lighttree.py)."""
     n = len(pos)
     m = len(tree)
     assert m == 2 * n - 1 and tree.start[tree.root] == 0 and tree.end[tree.root] == n
@@ -28,23 +38,27 @@ def check_tree(pos, inten, nrm, tree):
     assert (l < inner).all() and (r < inner).all()
     assert sorted(np.r_[l, r].tolist()) == list(range(m - 1))
     # aggregates and ranges
-    np.testing.assert_allclose(tree.intensity[inner], tree.intensity[l] + tree.intensity[r], rtol=1e-12)
-    np.testing.assert_allclose(tree.intensity[tree.root], inten.sum(axis=0), rtol=1e-9)
+    np.testing.assert_allclose(tree.intensity[inner], tree.intensity[l] + tree.intensity[r], rtol=rtol)
+    np.testing.assert_allclose(tree.intensity[tree.root], inten.sum(axis=0), rtol=max(rtol, 1e-9))
     assert (tree.start[l] == tree.start[inner]).all() and (tree.end[r] == tree.end[inner]).all()
     assert (tree.end[l] == tree.start[r]).all()
     for c in (l, r):
         assert (tree.lo[c] >= tree.lo[inner]).all() and (tree.hi[c] <= tree.hi[inner]).all()
         # child cones inside the parent's cone
-        ang = np.arccos(np.clip((tree.cone_axis[c] * tree.cone_axis[inner]).sum(1), -1, 1))
+        ang = angles(tree.cone_axis[c], tree.cone_axis[inner])
         full = tree.cone_angle[inner] >= np.pi          # any direction
-        assert (full | (ang + tree.cone_angle[c] <= tree.cone_angle[inner] + 1e-6)).all()
+        assert (full | (ang + tree.cone_angle[c] <= tree.cone_angle[inner] + angle_tol)).all()
+    # the cones hold their VPLs' normals
+    for x in inner[tree.cone_angle[inner] < np.pi]:
+        members = tree.leaf_order[tree.start[x]:tree.end[x]]
+        assert (angles(nrm[members], tree.cone_axis[x][None]) <= tree.cone_angle[x] + angle_tol).all()
     # the representative is a VPL of the node, one of its children's
     members = [set(tree.leaf_order[s:e].tolist()) for s, e in zip(tree.start, tree.end)]
     assert all(tree.rep[x] in members[x] for x in range(m))
     assert ((tree.rep[inner] == tree.rep[l]) | (tree.rep[inner] == tree.rep[r])).all()
     # leaves hold their VPL's box and normal
     np.testing.assert_array_equal(tree.lo[:n], pos)
-    np.testing.assert_allclose(tree.cone_axis[:n], nrm, atol=1e-12)
+    np.testing.assert_allclose(tree.cone_axis[:n], nrm, atol=max(rtol, 1e-12))
 
 
 @pytest.mark.parametrize("kind", KINDS)

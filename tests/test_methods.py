@@ -95,7 +95,7 @@ def test_every_method_is_consistent(dev, occluders, name):
     assert r.image.shape == (20, 24, 3) and r.rays.shape == r.clusters.shape == (20, 24)
     assert np.isfinite(r.image).all() and (r.image >= 0).all()
     assert r.stats["shadow_rays"] == int(r.rays.sum()) and r.stats["method"] == name
-    assert (r.stats["host_build_s"] > 0) == (name != "brute")    # what the bench counts as build
+    assert (r.stats["structure_build_s"] > 0) == (name != "brute")   # what the bench counts as build
     hit = brute.clusters > 0                        # brute force evaluates every VPL where it hits
     lit = brute.rays > 0                            # ... and traces a ray where one faces the pixel
     assert 0 < hit.mean() < 1 and (r.clusters[lit] >= 1).all() and (r.clusters[~hit] == 0).all()

@@ -41,8 +41,9 @@ def arrays64(vpls):
     return (a[:, :3].astype(np.float64) for a in (vpls.position, vpls.normal, vpls.intensity))
 
 
-def check_lit_tree(pos, nrm, inten, tree):
-    """Every structural invariant of a LitTree over the given VPLs."""
+def check_lit_tree(pos, nrm, inten, tree, rtol=1e-9):
+    """Every structural invariant of a LitTree over the given VPLs (rtol: of the intensity
+    sums; float32 builds: see test_device_lighttree.py)."""
     n, m = len(pos), len(tree)
     assert m == 2 * n - 1 and tree.skip[0] == m
     assert np.array_equal(np.sort(tree.vpl_order), np.arange(n))
@@ -57,7 +58,7 @@ def check_lit_tree(pos, nrm, inten, tree):
         s, e = tree.start[k], tree.end[k]
         np.testing.assert_array_equal(tree.lo[k], sp[s:e].min(0))
         np.testing.assert_array_equal(tree.hi[k], sp[s:e].max(0))
-        np.testing.assert_allclose(tree.intensity[k], si[s:e].sum(0), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(tree.intensity[k], si[s:e].sum(0), rtol=rtol, atol=1e-12)
         assert s <= tree.rep[k] < e
         if tree.cone_angle[k] < np.pi:        # the cone holds every normal, to within a quarter
             unit = sn[s:e] / np.linalg.norm(sn[s:e], axis=1, keepdims=True)   # of CONE_MARGIN

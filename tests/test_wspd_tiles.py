@@ -125,7 +125,7 @@ def test_pair_bound_holds_for_every_pixel_of_the_node(dev, kind):
     res = (24, 24)
     g = gbuffer(dev, scene, bvh, res)
     pt = build_pixel_tree(g.pos, g.normal, g.albedo, *res, WspdTiles().tile)
-    lt = WspdTiles().build(vpls).tree
+    lt = WspdTiles().build(vpls, dev).tree
     rng = np.random.default_rng(3)
     k = 3000
     pairs = np.c_[rng.integers(0, len(pt), k), rng.integers(0, len(lt), k)].astype(np.int32)

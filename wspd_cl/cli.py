@@ -32,6 +32,7 @@ class _Parser(argparse.ArgumentParser):
 def add_render_parser(sub) -> None:
     """`wspd-cl render SCENE`: one image of a scene, with any method."""
     from .methods import DEFAULT_METHOD, METHOD_NAMES, METHODS
+    from .methods.base import TREE_BUILDS
     from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
     from .methods.wspd import DEFAULT_EPS
     from .pixel_tree import TILE
@@ -62,6 +63,10 @@ def add_render_parser(sub) -> None:
     r.add_argument("--no-shared-visibility", dest="shared_visibility", action="store_const",
                    const=False, help="wspd-tiles: every pixel traces its own shadow ray for "
                    "every light cluster it receives, instead of sharing a few rays per pixel node")
+    r.add_argument("--tree-build", choices=TREE_BUILDS,
+                   help="lightcuts / wspd-lit / wspd-tiles: where the light tree is built: device "
+                   "(OpenCL kernels on the render's first device) or numpy (the host reference, "
+                   "several times slower; default: device)")
     r.add_argument("--cluster-map", metavar="F.png",
                    help="write a heat map of the lights or clusters evaluated per pixel")
     r.add_argument("--vpls", type=cli_types.positive_int, metavar="N",
@@ -174,7 +179,8 @@ def cmd_render(args) -> int:
         raise UserError("two outputs name the same file")
     method_with = functools.partial(make_method, args.method, eps=args.eps, error=args.error,
                                     max_cut=args.max_cut, tile=args.tile,
-                                    shared_visibility=args.shared_visibility)
+                                    shared_visibility=args.shared_visibility,
+                                    tree_build=args.tree_build)
     method_with(seed=0)     # an option the method does not take fails before the devices
     infos = select_devices(args.device)
     if args.scheduler is None and args.scheduler_timeout is not None:

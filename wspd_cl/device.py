@@ -275,6 +275,7 @@ class Programs:
                         + list(options))
         self._programs: dict[str, cl.Program] = {}
         self._kernels: dict[tuple, NamedKernel] = {}
+        self._made: dict[str, object] = {}
 
     def program(self, filename: str) -> cl.Program:
         """The built program of kernels/filename."""
@@ -298,6 +299,15 @@ class Programs:
     def kernel(self, filename: str, name: str) -> NamedKernel:
         self.program(filename)
         return self._kernels[filename, name]
+
+    def made(self, key: str, make):
+        """An object built once per context by make(context), kept under key: pyopencl's own
+        generated kernels (scans, sorts), which it builds on first call."""
+        if key not in self._made:
+            with warnings.catch_warnings():     # warnings in a build log are not errors
+                warnings.simplefilter("ignore", cl.CompilerWarning)
+                self._made[key] = make(self.context)
+        return self._made[key]
 
 
 class Device:

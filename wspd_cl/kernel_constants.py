@@ -27,8 +27,14 @@ LIT_ENTRY_BYTES = 16
 MAX_TILE = 16
 VSTACK = 32
 
+# kernels/ploc.cl: the neighbours on each side a cluster of the device-built light tree looks
+# at for its cheapest partner (lighttree.build_light_tree's window; its costs array holds
+# PLOC_WINDOW floats per cluster).
+PLOC_WINDOW = 8
+
 SHARED = {"BVH_STACK_SIZE": BVH_STACK_SIZE, "CUT_ENTRY_BYTES": CUT_ENTRY_BYTES,
-          "LIT_ENTRY_BYTES": LIT_ENTRY_BYTES, "MAX_TILE": MAX_TILE, "VSTACK": VSTACK}
+          "LIT_ENTRY_BYTES": LIT_ENTRY_BYTES, "MAX_TILE": MAX_TILE, "VSTACK": VSTACK,
+          "PLOC_WINDOW": PLOC_WINDOW}
 
 
 def build_defines() -> list[str]:

@@ -19,13 +19,12 @@ every node on the path from a node down to its representative's leaf has that re
 from __future__ import annotations
 
 import heapq
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from .arrays import cone_cosines, float4, int_bits
-from .lighttree import build_light_tree
+from .lighttree import LightTree, build_light_tree
 from .octree import depths_from_parents, normal_cones, reduce_ranges
 
 TOP_CUT = 32                    # nodes of the fixed coarse cut the pixel estimate starts from
@@ -88,14 +87,22 @@ def normal_buckets(normals: np.ndarray) -> np.ndarray:
 
 def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarray,
                    seed: int = 0, top_cut: int = TOP_CUT) -> LitTree:
-    """LitTree over (n, 3) positions, (n, 3) RGB intensities and (n, 3) unit normals."""
-    pos = np.asarray(positions, dtype=np.float64)
-    inten = np.asarray(intensity, dtype=np.float64)
+    """LitTree over (n, 3) positions, (n, 3) RGB intensities and (n, 3) unit normals, its
+    agglomeration built by numpy (lighttree.build_light_tree)."""
     nrm = np.asarray(normals, dtype=np.float64)
-    n = len(pos)
-    if n == 0:
+    if len(nrm) == 0:
         raise ValueError("build_lit_tree needs at least one VPL")
-    lt = build_light_tree(pos, inten, nrm, seed=seed, groups=normal_buckets(nrm))
+    lt = build_light_tree(positions, intensity, nrm, seed=seed, groups=normal_buckets(nrm))
+    return lit_tree_from_light_tree(lt, normals, seed, top_cut)
+
+
+def lit_tree_from_light_tree(lt: LightTree, normals: np.ndarray, seed: int = 0,
+                             top_cut: int = TOP_CUT) -> LitTree:
+    """The LitTree of an agglomeration grouped by normal_buckets (a LightTree over the VPLs of
+    the (n, 3) unit normals, from build_light_tree or device_lighttree): its nodes in preorder,
+    their boxes and sums as the agglomeration made them, the normals' cones, buckets and the
+    representatives (drawn in preorder from the seed) from the VPLs, and the coarse cut."""
+    nrm = np.asarray(normals, dtype=np.float64)
     vpl_order, start, end = lt.leaf_order, lt.start, lt.end
     order = np.lexsort((-(end - start), start))             # preorder: by start, larger first
     start, end = start[order], end[order]
@@ -167,15 +174,3 @@ def lit_tree_arrays(tree: LitTree) -> dict[str, np.ndarray]:
                       float4(tree.cone_axis, cone_cosines(tree.cone_angle, tree.exact)),
                       float4(tree.intensity, int_bits(tree.rep))], axis=1)
     return {"lit_nodes": nodes, "top": tree.top.astype(np.int32)}
-
-
-def lit_tree_of(vpls, seed: int) -> tuple[LitTree, dict[str, np.ndarray], float]:
-    """The lit tree of a VPL set (vpl.VPLs), its kernel arrays (lit_tree_arrays, and the VPLs'
-    positions and normals in slot order: vpl_pos, vpl_normal) and the seconds its build took."""
-    t0 = time.perf_counter()
-    tree = build_lit_tree(vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3],
-                          seed=seed)
-    seconds = time.perf_counter() - t0
-    o = tree.vpl_order
-    arrays = {**lit_tree_arrays(tree), "vpl_pos": vpls.position[o], "vpl_normal": vpls.normal[o]}
-    return tree, arrays, seconds

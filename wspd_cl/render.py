@@ -112,6 +112,8 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
         first = ((("vpl.cl",) if vpls is None else ()) + ("primary.cl",)) if k == 0 else ()
         for filename in first + method.kernel_files:
             device.programs.program(filename)
+    if structure is None:
+        method.prepare(devices[0])
     stats["kernel_build_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if bvh is None:
@@ -142,7 +144,7 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
 
     t0 = time.perf_counter()
     if structure is None:
-        structure = replace(method.build(vpls), method=method.name, n_vpls=len(vpls))
+        structure = replace(method.build(vpls, devices[0]), method=method.name, n_vpls=len(vpls))
     elif (structure.method, structure.n_vpls) != (method.name, len(vpls)):
         raise ValueError(f"a structure of {structure.method} over {structure.n_vpls} VPLs given "
                          f"to a render of {method.name} over {len(vpls)}")

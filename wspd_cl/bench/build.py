@@ -9,12 +9,18 @@ import time
 import tracemalloc
 from pathlib import Path
 
+import numpy as np
+
 from ..bvh import build_bvh
 from ..device import Device
+from ..device_lighttree import (build_light_tree_on_device, build_lit_tree_on_device,
+                                prepare_tree_build)
 from ..device_scene import DeviceScene
 from ..lighttree import build_light_tree
+from ..lit_tree import build_lit_tree
 from ..methods import make_method
-from ..metrics import relative_rmse
+from ..methods.base import TREE_BUILDS
+from ..metrics import relative_error_map, relative_rmse
 from ..octree import build_octree
 from ..render import render
 from ..scene import Scene
@@ -24,24 +30,30 @@ from .report import json_text, markdown_table
 from .shared import shared_inputs
 
 
+# The scenes of the device-against-numpy tree quality table (scenes/): the bundled ones and the
+# stress cases of degenerate VPL sets.
+DEVICE_QUALITY_SCENES = ("cornell_box", "sphere_hall", "lamp_city", "stress/one_vpl",
+                         "stress/coincident_vpls", "stress/colinear_vpls", "stress/coplanar_vpls",
+                         "stress/extreme_intensities")
+
+
 def build_figures(scene: Scene, device: Device, sizes, eps_list, progress=print):
     """Octree and WSPD build seconds, peak traced memory and pairs per VPL for each size and eps,
-    and light-tree build seconds and peak memory for each size, on VPL sets of the scene (the
-    first n of one set of max(sizes)). Returns (wspd rows, light-tree rows)."""
+    and the light tree's and the lit tree's build seconds for each size, built by numpy and on
+    device (numpy peak memory beside them), on VPL sets of the scene (the first n of one set of
+    max(sizes)). Returns (wspd rows, tree rows)."""
     bvh = build_bvh(scene.triangles)
     dscene = DeviceScene.upload(device, scene, bvh)
     vpls, _ = generate_vpls(device, dscene, max(sizes), scene.settings.max_bounces, 0)
+    prepare_tree_build(device)
     rows, tree_rows = [], []
     for n in sizes:
         pos, inten, nrm = (a[:n, :3] for a in (vpls.position, vpls.intensity, vpls.normal))
-        t0 = time.perf_counter()
-        light_tree = build_light_tree(pos, inten, nrm)
-        tree_rows.append({"scene": scene.name, "vpls": n, "light_tree_nodes": len(light_tree),
-                          "light_tree_build_s": time.perf_counter() - t0,
-                          "light_tree_peak_bytes": _peak_bytes(build_light_tree, pos, inten, nrm),
-                          "light_tree_bytes": int(light_tree.nbytes)})
-        progress(f"build {scene.name} n={n}: light tree {tree_rows[-1]['light_tree_build_s']:.2f} s")
-        del light_tree
+        tree_rows.append(_tree_row(scene, device, pos, inten, nrm))
+        r = tree_rows[-1]
+        progress(f"build {scene.name} n={n}: light tree numpy {r['light_numpy_s']:.2f} s, "
+                 f"device {r['light_device_s']:.2f} s; lit tree numpy {r['lit_numpy_s']:.2f} s, "
+                 f"device {r['lit_device_s']:.2f} s")
         t0 = time.perf_counter()
         tree = build_octree(pos, inten, nrm)
         octree_s = time.perf_counter() - t0
@@ -59,6 +71,56 @@ def build_figures(scene: Scene, device: Device, sizes, eps_list, progress=print)
                      f"wspd {wspd_s:.2f} s, {len(w.pairs) / n:.1f} pairs/VPL")
             del w
     return rows, tree_rows
+
+
+def _tree_row(scene: Scene, device: Device, pos, inten, nrm) -> dict:
+    """The light tree's and the lit tree's builds over one VPL set, by numpy and on device:
+    wall-clock seconds (device: the whole call, read-back included; kernel seconds beside),
+    merge rounds, numpy peak memory (traced in a separate run) and the tree's bytes."""
+    n = len(pos)
+    row = {"scene": scene.name, "vpls": n}
+    t0 = time.perf_counter()
+    light = build_light_tree(pos, inten, nrm)
+    row["light_numpy_s"] = time.perf_counter() - t0
+    row["light_tree_nodes"], row["light_tree_bytes"] = len(light), int(light.nbytes)
+    row["light_numpy_peak_bytes"] = _peak_bytes(build_light_tree, pos, inten, nrm)
+    del light
+    _, times = build_light_tree_on_device(device, pos, inten, nrm)
+    row.update(light_device_s=times.wall, light_device_kernel_s=times.kernels,
+               light_rounds=times.rounds)
+    t0 = time.perf_counter()
+    build_lit_tree(pos, inten, nrm)
+    row["lit_numpy_s"] = time.perf_counter() - t0
+    _, times = build_lit_tree_on_device(device, pos, inten, nrm)
+    row.update(lit_device_s=times.wall, lit_device_kernel_s=times.kernels,
+               lit_rounds=times.rounds)
+    return row
+
+
+def device_tree_quality(scenes, device: Device, n_vpls: int, resolution, progress=print,
+                        methods=("lightcuts", "wspd-lit", "wspd-tiles")) -> list[dict]:
+    """The device-built trees against the numpy ones: per scene (n_vpls VPLs, or the scene's own
+    count where it sets fewer) and method at its defaults, shadow rays and clusters per pixel and
+    the error against brute force on one VPL set, for each build."""
+    rows = []
+    for scene in scenes:
+        n = min(n_vpls, scene.settings.vpls)
+        common, ref = _reference(scene, device, n, resolution)
+        for name in methods:
+            for build in TREE_BUILDS:
+                r = render(scene, device, make_method(name, seed=scene.settings.seed,
+                                                      tree_build=build), **common)
+                rows.append({"scene": scene.name, "vpls": n, "method": name, "build": build,
+                             "structure_build_s": r.stats["structure_build_s"],
+                             "shadow_rays_per_pixel": r.stats["shadow_rays_per_pixel"],
+                             "clusters_mean": r.stats["clusters_per_pixel"]["mean"],
+                             "rel_rmse": relative_rmse(r.image, ref.image),
+                             "rel_err_p99": float(np.percentile(
+                                 relative_error_map(r.image, ref.image), 99))})
+                progress(f"tree quality {scene.name} {name} {build}: "
+                         f"{rows[-1]['shadow_rays_per_pixel']:.1f} rays/px, "
+                         f"rel. RMSE {rows[-1]['rel_rmse']:.4f}")
+    return rows
 
 
 def _peak_bytes(fn, *args) -> int:
@@ -93,7 +155,7 @@ def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(3
     for name, builder in builders:
         r = render(scene, device, Lightcuts(error, n_vpls, tree_builder=builder), **common)
         rows.append({"scene": scene.name, "vpls": n_vpls, "builder": name, "error": error,
-                     "light_tree_build_s": r.stats["light_tree_build_s"],
+                     "light_tree_build_s": r.stats["structure_build_s"],
                      "cut_mean": r.stats["clusters_per_pixel"]["mean"],
                      "cut_p95": r.stats["clusters_per_pixel"]["p95"],
                      "shadow_rays_per_pixel": r.stats["shadow_rays_per_pixel"],
@@ -103,30 +165,49 @@ def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(3
     return rows
 
 
-def markdown(build_rows, tree_rows, quality_rows, device: Device, command: str) -> str:
-    """The report's markdown: the rows of build_figures and tree_quality as tables (sizes in
-    MiB); command: the command line that measured them."""
+def markdown(build_rows, tree_rows, quality_rows, device_quality_rows, device: Device,
+             command: str) -> str:
+    """The report's markdown: the rows of build_figures, tree_quality and device_tree_quality as
+    tables (sizes in MiB); command: the command line that measured them."""
     mib = 2 ** 20
     lines = ["# Build figures of the clustering structures", "",
              f"Measured with `{command}` on {time.strftime('%Y-%m-%d')}: {device.name}, "
              f"{platform.processor() or platform.machine()}, Python {platform.python_version()}. "
-             "Build times are single runs on the host (numpy) over the first n VPLs of one VPL set "
-             "of the scene; peak memory is traced (tracemalloc) in a separate run. The tree-quality "
-             "rows render lightcuts on one VPL set against its brute-force image. Speed against "
-             "accuracy of the methods: [results.md](results.md) (`wspd-cl bench`).", "",
-             "## Octree + WSPD build (numpy, host)", ""]
+             "Build times are single runs over the first n VPLs of one VPL set of the scene, by "
+             "numpy on the host or by OpenCL kernels on the device (wall-clock seconds of the "
+             "whole call, read-back of the tree included; the kernels' own seconds beside); "
+             "numpy peak memory is traced (tracemalloc) in a separate run. The tree-quality rows "
+             "render on one VPL set against its brute-force image. Speed against accuracy of "
+             "the methods: [results.md](results.md) (`wspd-cl bench`).", "",
+             "## Light tree and lit tree: device against numpy", ""]
+    lines += markdown_table(
+        ["scene", "VPLs", "light tree numpy s", "device s (kernels)", "×", "lit tree numpy s",
+         "device s (kernels)", "×", "numpy peak MiB", "tree MiB"],
+        [[r["scene"], r["vpls"], f"{r['light_numpy_s']:.2f}",
+          f"{r['light_device_s']:.2f} ({r['light_device_kernel_s']:.2f})",
+          f"{r['light_numpy_s'] / r['light_device_s']:.1f}", f"{r['lit_numpy_s']:.2f}",
+          f"{r['lit_device_s']:.2f} ({r['lit_device_kernel_s']:.2f})",
+          f"{r['lit_numpy_s'] / r['lit_device_s']:.1f}",
+          f"{r['light_numpy_peak_bytes'] / mib:.0f}", f"{r['light_tree_bytes'] / mib:.0f}"]
+         for r in tree_rows])
+    lines += ["", "## Tree quality: device-built trees against numpy-built ones", "",
+              "Each method at its defaults on one VPL set, the trees built both ways; the "
+              "representatives differ (each build draws its own from the seed), so rays and "
+              "errors differ by about what another seed gives.", ""]
+    lines += markdown_table(
+        ["scene", "VPLs", "method", "build", "rays/pixel", "clusters/pixel", "rel. RMSE",
+         "p99 rel. error"],
+        [[r["scene"], r["vpls"], r["method"], r["build"], f"{r['shadow_rays_per_pixel']:.1f}",
+          f"{r['clusters_mean']:.1f}", f"{r['rel_rmse']:.4f}", f"{r['rel_err_p99']:.4f}"]
+         for r in device_quality_rows])
+    lines += ["", "## Octree + WSPD build (numpy, host)", ""]
     lines += markdown_table(["scene", "VPLs", "eps", "octree s", "WSPD s", "pairs/VPL",
                      "peak MiB (octree / WSPD)", "structure MiB"],
                     [[r["scene"], r["vpls"], r["eps"], f"{r['octree_build_s']:.2f}",
                       f"{r['wspd_build_s']:.2f}", f"{r['pairs_per_vpl']:.1f}",
                       f"{r['octree_peak_bytes'] / mib:.0f} / {r['wspd_peak_bytes'] / mib:.0f}",
                       f"{(r['octree_bytes'] + r['wspd_bytes']) / mib:.0f}"] for r in build_rows])
-    lines += ["", "## Light tree build (numpy, host)", ""]
-    lines += markdown_table(["scene", "VPLs", "nodes", "build s", "peak MiB", "tree MiB"],
-                    [[r["scene"], r["vpls"], r["light_tree_nodes"], f"{r['light_tree_build_s']:.2f}",
-                      f"{r['light_tree_peak_bytes'] / mib:.0f}", f"{r['light_tree_bytes'] / mib:.0f}"]
-                     for r in tree_rows])
-    lines += ["", "## Light tree: the heuristic against the exact greedy build", ""]
+    lines += ["", "## Light tree: the numpy heuristic against the exact greedy build", ""]
     lines += markdown_table(["scene", "VPLs", "builder", "build s", "cut mean / p95 (error 0.02)",
                      "rays/pixel", "rel. RMSE"],
                     [[r["scene"], r["vpls"], r["builder"], f"{r['light_tree_build_s']:.2f}",
@@ -135,12 +216,14 @@ def markdown(build_rows, tree_rows, quality_rows, device: Device, command: str) 
     return "\n".join(lines) + "\n"
 
 
-def write_report(path: Path, json_path: Path, build_rows, tree_rows, quality_rows, device,
-                 command) -> None:
+def write_report(path: Path, json_path: Path, build_rows, tree_rows, quality_rows,
+                 device_quality_rows, device, command) -> None:
     """The report (path, markdown) and every row as JSON (json_path), renamed into place
     together."""
     from ..image import atomic_outputs
     with atomic_outputs(path, json_path) as (t_md, t_json):
-        t_md.write_text(markdown(build_rows, tree_rows, quality_rows, device, command))
-        t_json.write_text(json_text({"build": build_rows, "light_tree": tree_rows,
-                                     "light_tree_quality": quality_rows}))
+        t_md.write_text(markdown(build_rows, tree_rows, quality_rows, device_quality_rows, device,
+                                 command))
+        t_json.write_text(json_text({"build": build_rows, "trees": tree_rows,
+                                     "light_tree_quality": quality_rows,
+                                     "device_tree_quality": device_quality_rows}))

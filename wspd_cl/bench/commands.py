@@ -143,16 +143,23 @@ def run_bench_build(args) -> int:
     from ..device import Device, select_device
     from ..image import check_output_path
     from ..scene import load_scene
-    from .build import build_figures, tree_quality, write_report
+    from .build import (DEVICE_QUALITY_SCENES, build_figures, device_tree_quality,
+                        tree_quality, write_report)
 
     out = check_output_path(args.output, (".md",), "-o")
     info = select_device(args.device)
-    scene = load_scene(args.scene or bundled_scenes("bench-build") / "cornell_box.toml")
+    folder = bundled_scenes("bench-build") if args.scene is None or args.quality_scenes is None \
+        else None
+    scene = load_scene(args.scene or folder / "cornell_box.toml")
+    quality_scenes = [load_scene(p) for p in (args.quality_scenes or
+                                              [folder / f"{s}.toml" for s in DEVICE_QUALITY_SCENES])]
     device = Device.open(info)
     build_rows, tree_rows = build_figures(scene, device, sorted(args.sizes), args.eps, say)
+    device_rows = device_tree_quality(quality_scenes, device, args.device_quality_vpls,
+                                      args.device_quality_resolution, progress=say)
     quality_rows = tree_quality(scene, device, args.quality_vpls, progress=say)
-    write_report(out, out.with_suffix(".json"), build_rows, tree_rows, quality_rows, device,
-                 command_line("wspd-cl bench-build"))
+    write_report(out, out.with_suffix(".json"), build_rows, tree_rows, quality_rows, device_rows,
+                 device, command_line("wspd-cl bench-build"))
     say(f"wrote {out} and {out.with_suffix('.json')}")
     return 0
 

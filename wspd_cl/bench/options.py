@@ -133,9 +133,11 @@ def add_bench_parser(sub) -> None:
 def add_bench_build_parser(sub) -> None:
     """`wspd-cl bench-build [SCENE]`: build cost of the clustering structures."""
     p = sub.add_parser("bench-build", help="measure the build cost of the clustering structures",
-                       description="Octree + WSPD build time, peak memory and pairs per VPL against "
-                       "the number of VPLs and eps; light-tree build time and memory; the light-tree "
-                       "heuristic against the exact greedy build (cut sizes, error).")
+                       description="Light-tree and lit-tree build time on the device against "
+                       "numpy, and the methods' rays and error with either tree; octree + WSPD "
+                       "build time, peak memory and pairs per VPL against the number of VPLs and "
+                       "eps; the light-tree heuristic against the exact greedy build (cut sizes, "
+                       "error).")
     p.add_argument("scene", nargs="?", metavar="SCENE",
                    help="scene whose VPL sets are used (default: the bundled cornell_box)")
     p.add_argument("--sizes", type=positive_int, nargs="+", default=[10_000, 100_000, 1_000_000],
@@ -145,6 +147,13 @@ def add_bench_build_parser(sub) -> None:
     p.add_argument("--quality-vpls", type=positive_int, default=2000, metavar="N",
                    help="VPLs of the light-tree quality comparison (the exact build is O(n^2); "
                    "default: 2000)")
+    p.add_argument("--quality-scenes", nargs="+", metavar="F.toml",
+                   help="scenes of the device-against-numpy tree quality table (default: the "
+                   "bundled scenes and the stress cases of degenerate VPL sets)")
+    p.add_argument("--device-quality-vpls", type=positive_int, default=20_000, metavar="N",
+                   help="VPLs of that table, at most a scene's own count (default: 20000)")
+    p.add_argument("--device-quality-resolution", type=resolution, default=(64, 64),
+                   metavar="WxH", help="its image size (default: 64x64)")
     p.add_argument("-o", "--output", default="docs/build-results.md", metavar="F.md",
                    help="markdown report; the measurements go beside it as .json "
                    "(default: docs/build-results.md)")

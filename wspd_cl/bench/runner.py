@@ -152,7 +152,7 @@ class Bench(Timed):
         bare = [render(scene, self.no_rays, method, **common, **built)
                 for _ in range(self.plan.repeat)]
         st = runs[0].stats
-        build_s = st["host_build_s"]
+        build_s = st["structure_build_s"]
         rec = setting_record(sweep, scene, method_name, knob, common, st,
                              [r.stats["render_s"] for r in runs],
                              [r.stats["render_kernel_s"] for r in runs],

@@ -18,6 +18,28 @@ from ..gbuffer import GBuffer
 DEFAULT_ERROR = 0.02
 
 
+# Where the light and lit trees are built: by OpenCL kernels on the render's first device
+# (device_lighttree), or by the numpy reference (lighttree, lit_tree).
+TREE_BUILDS = ("device", "numpy")
+
+
+def checked_tree_build(value) -> str:
+    """--tree-build as one of TREE_BUILDS; a UserError otherwise."""
+    if value not in TREE_BUILDS:
+        raise UserError(f"--tree-build must be one of {', '.join(TREE_BUILDS)}, got {value!r}")
+    return str(value)
+
+
+def device_for(tree_build: str, device: Device | None) -> Device | None:
+    """The device a tree is built on: device for "device" (a ValueError where there is none),
+    None for "numpy"."""
+    if tree_build == "numpy":
+        return None
+    if device is None:
+        raise ValueError("tree_build='device' needs the device to build on (build(vpls, device))")
+    return device
+
+
 def checked_error(error) -> float:
     """--error as a float; a UserError unless it is finite and >= 0."""
     if not (np.isfinite(error) and error >= 0):
@@ -32,10 +54,11 @@ def arrays_bytes(arrays: dict[str, np.ndarray]) -> int:
 
 @dataclass(frozen=True, eq=False)
 class Structure:
-    """A method's structure of one VPL set, built on the host once and never changed: arrays,
+    """A method's structure of one VPL set, built once and never changed: arrays,
     what its kernel reads by argument name (uploaded read-only); params, the kernel's scalar
     arguments that follow from the structure; stats, build statistics (JSON-ready, among them
-    "host_build_s", the seconds of the host build); tree, the host tree whose node ids the
+    "structure_build_s", the wall-clock seconds of its build, and "structure_build", where it was
+    built: "device" or "numpy"); tree, the host tree whose node ids the
     method's diagnostics name (None where there is none); label, what it is, for messages;
     method and n_vpls: what it was built for (set by render.prepare_render, which refuses a
     structure reused for another method or VPL set)."""
@@ -157,9 +180,15 @@ class ShadingMethod:
     name: ClassVar[str]
     kernel_files: ClassVar[tuple[str, ...]]
 
-    def build(self, vpls) -> Structure:
-        """The host structure of a VPL set (vpl.VPLs), with its build statistics."""
+    def build(self, vpls, device: Device | None = None) -> Structure:
+        """The structure of a VPL set (vpl.VPLs), with its build statistics, as host arrays;
+        device: where a method that builds on a device builds (the render's first device),
+        None where the caller has none (such a method then refuses, naming --tree-build)."""
         raise NotImplementedError
+
+    def prepare(self, device: Device) -> None:
+        """Build what build(vpls, device) runs on device, so that it is not timed with the
+        structure (the default: nothing)."""
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         """A guess of the shadow rays per pixel (or of the per-pixel memory in the same

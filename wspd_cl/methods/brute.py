@@ -13,8 +13,8 @@ class BruteForce(ShadingMethod):
     name = "brute"
     kernel_files = ("brute.cl",)
 
-    def build(self, vpls) -> Structure:
-        return Structure({}, stats={"host_build_s": 0.0})
+    def build(self, vpls, device=None) -> Structure:
+        return Structure({}, stats={"structure_build_s": 0.0, "structure_build": "none"})
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         return float(n_vpls)

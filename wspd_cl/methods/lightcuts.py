@@ -9,9 +9,10 @@ import numpy as np
 
 from ..errors import UserError
 from ..kernel_constants import CUT_ENTRY_BYTES
+from ..device_lighttree import build_light_tree_on_device, prepare_tree_build
 from ..lighttree import build_light_tree, light_tree_arrays
 from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure,
-                   arrays_bytes, checked_error)
+                   arrays_bytes, checked_error, checked_tree_build, device_for)
 
 DEFAULT_MAX_CUT = 1000
 HEAP_BUDGET = 256 << 20    # bytes of cut heaps per batch of pixels
@@ -21,9 +22,9 @@ RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most
 @dataclass(frozen=True)
 class Lightcuts(ShadingMethod):
     """error: refine until every cluster's bound is below error x the pixel's estimate;
-    max_cut: at most this many clusters per pixel; tree_builder(positions, intensity, normals,
-    seed=...) -> LightTree builds the tree (the default heuristic, or e.g.
-    lighttree.build_light_tree_greedy); record_cuts: nodes of each pixel's cut kept as a
+    max_cut: at most this many clusters per pixel; tree_build: where the light tree is built
+    (base.TREE_BUILDS); tree_builder(positions, intensity, normals, seed=...) -> LightTree, a
+    host builder used instead (e.g. lighttree.build_light_tree_greedy); record_cuts: nodes of each pixel's cut kept as a
     diagnostic.
 
     Diagnostics: "pixel_bounds", (n_pixels,) float32, each pixel's summed error bound
@@ -33,29 +34,42 @@ class Lightcuts(ShadingMethod):
     error: float = DEFAULT_ERROR
     max_cut: int = DEFAULT_MAX_CUT
     seed: int = 0
-    tree_builder: Callable = build_light_tree
+    tree_build: str = "device"
+    tree_builder: Callable | None = None
     record_cuts: int = 0
     name = "lightcuts"
     kernel_files = ("lightcuts.cl",)
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))
+        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
         if self.max_cut < 1:
             raise UserError(f"--max-cut must be >= 1, got {self.max_cut}")
         object.__setattr__(self, "max_cut", int(self.max_cut))
         object.__setattr__(self, "record_cuts", int(self.record_cuts))
 
-    def build(self, vpls) -> Structure:
+    def build(self, vpls, device=None) -> Structure:
         t0 = time.perf_counter()
-        tree = self.tree_builder(vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3],
-                                 seed=self.seed)
-        seconds = time.perf_counter() - t0
+        on = None if self.tree_builder else device_for(self.tree_build, device)
+        if on is None:
+            tree = (self.tree_builder or build_light_tree)(
+                vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3], seed=self.seed)
+            stats = {"structure_build": "numpy"}
+        else:
+            tree, times = build_light_tree_on_device(on, vpls.position, vpls.intensity,
+                                                     vpls.normal, seed=self.seed)
+            stats = times.stats()
         arrays = light_tree_arrays(tree)
+        stats["structure_build_s"] = time.perf_counter() - t0
         nbytes = arrays_bytes(arrays)
         return Structure(arrays, {"root": tree.root, "max_cut": min(self.max_cut, len(vpls))},
-                         {"error": self.error, "max_cut": self.max_cut, "host_build_s": seconds,
-                          "light_tree_build_s": seconds, "light_tree_nodes": len(tree),
+                         {"error": self.error, "max_cut": self.max_cut, **stats,
+                          "light_tree_nodes": len(tree),
                           "light_tree_bytes": int(nbytes)}, tree, "the light tree")
+
+    def prepare(self, device) -> None:
+        if self.tree_build == "device" and self.tree_builder is None:
+            prepare_tree_build(device)
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         # batches also hold one heap of max_cut + 1 entries per pixel: keep them in the budget

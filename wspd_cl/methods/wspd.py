@@ -64,7 +64,7 @@ class OctreeClusters(ShadingMethod):
     def name(self) -> str:
         return "octree-cut" if self.cut else "wspd"
 
-    def build(self, vpls) -> Structure:
+    def build(self, vpls, device=None) -> Structure:
         t0 = time.perf_counter()
         tree = build_octree(vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3],
                             seed=self.seed)
@@ -81,7 +81,7 @@ class OctreeClusters(ShadingMethod):
                                 "during the build, int32 offsets): use a larger --eps or fewer "
                                 "VPLs") from None
         t2 = time.perf_counter()
-        stats = {"eps": self.eps, "host_build_s": t2 - t0, "octree_build_s": t1 - t0,
+        stats = {"eps": self.eps, "structure_build_s": t2 - t0, "structure_build": "numpy", "octree_build_s": t1 - t0,
                  "octree_nodes": len(tree), "octree_bytes": int(tree.nbytes)}
         if not self.cut:
             stats.update(wspd_build_s=t2 - t1, wspd_pairs=int(len(pairs.pairs)),

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernel_constants import LIT_ENTRY_BYTES
-from ..lit_tree import lit_tree_of
+from ..device_lighttree import lit_tree_of, prepare_tree_build
 from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure,
-                   arrays_bytes, checked_error)
+                   arrays_bytes, checked_error, checked_tree_build, device_for)
 
 COARSE_CAPACITY = 256      # coarse-cut entries kept per pixel, in a scratch array
 RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most
@@ -22,7 +22,8 @@ class WspdLit(ShadingMethod):
     unoccluded error bound is at most error x L (nodes that cannot reach the point dropped
     without a ray). record_cuts: entries of each pixel's cut kept as a diagnostic;
     given_estimate: (n_pixels,) luminance used as every pixel's estimate instead of the coarse
-    cut's (e.g. brute force's, to measure what the estimate's error costs).
+    cut's (e.g. brute force's, to measure what the estimate's error costs); tree_build: where
+    the lit tree is built (base.TREE_BUILDS).
 
     Diagnostics: "estimate" (n_pixels,) float32 each pixel's L (luminance), "pixel_bounds"
     (n_pixels,) float32 its cut's summed bounds; with record_cuts = K > 0 also "cut_nodes"
@@ -33,24 +34,29 @@ class WspdLit(ShadingMethod):
     seed: int = 0
     record_cuts: int = 0
     given_estimate: np.ndarray | None = None
+    tree_build: str = "device"
     name = "wspd-lit"
     kernel_files = ("wspd_lit.cl",)
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))
+        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
         object.__setattr__(self, "record_cuts", int(self.record_cuts))
         if self.given_estimate is not None:
             object.__setattr__(self, "given_estimate",
                                np.ascontiguousarray(self.given_estimate, np.float32).ravel())
 
-    def build(self, vpls) -> Structure:
-        tree, arrays, seconds = lit_tree_of(vpls, self.seed)
+    def build(self, vpls, device=None) -> Structure:
+        tree, arrays, stats = lit_tree_of(vpls, self.seed, device_for(self.tree_build, device))
         nbytes = arrays_bytes(arrays)
         return Structure(arrays, {"top_size": len(tree.top)},
-                         {"error": self.error, "host_build_s": seconds,
-                          "lit_tree_build_s": seconds, "lit_tree_nodes": len(tree),
+                         {"error": self.error, **stats, "lit_tree_nodes": len(tree),
                           "lit_tree_bytes": int(nbytes), "top_cut": len(tree.top)},
                          tree, "the lit tree")
+
+    def prepare(self, device) -> None:
+        if self.tree_build == "device":
+            prepare_tree_build(device)
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         return float(min(n_vpls, RAYS_PER_PIXEL_CAP))

@@ -11,11 +11,11 @@ import numpy as np
 
 from ..errors import UserError
 from ..kernel_constants import MAX_TILE, VSTACK
-from ..lit_tree import lit_tree_of
+from ..device_lighttree import lit_tree_of, prepare_tree_build
 from ..pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
                           tile_node_counts)
 from .base import (DEFAULT_ERROR, Batch, Output, ShadeInputs, ShadingMethod, Structure,
-                   arrays_bytes, checked_error)
+                   arrays_bytes, checked_error, checked_tree_build, device_for)
 
 RAYS_PER_PIXEL_CAP = 200   # the batch-sizing guess of rays per pixel, at most
 # The kernel's scratch per slot of a launch's pixels (dtype, row), by argument name; tau: one
@@ -31,7 +31,8 @@ class WspdTiles(ShadingMethod):
     bound holds for every pixel of P are accepted at error x the least estimate of P's pixels;
     the pixels of P share L's shadow rays (shared_visibility). tile: pixels along a tile's side;
     shared_visibility: False traces every pixel's own ray for every accepted pair;
-    record_pairs: pairs of each tile kept as a diagnostic.
+    record_pairs: pairs of each tile kept as a diagnostic; tree_build: where the lit tree is
+    built (base.TREE_BUILDS).
 
     Diagnostics: "estimate" (n_pixels,) float32 each pixel's estimate (luminance); with
     record_pairs = K > 0 also "pairs" (n_tiles, K, 4) int32, each tile's first K final pairs
@@ -44,25 +45,31 @@ class WspdTiles(ShadingMethod):
     tile: int = TILE
     shared_visibility: bool = True
     record_pairs: int = 0
+    tree_build: str = "device"
     name = "wspd-tiles"
     kernel_files = ("wspd_tiles.cl",)
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))
+        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
         if not 1 <= int(self.tile) <= MAX_TILE:
             raise UserError(f"--tile must be between 1 and {MAX_TILE} pixels, got {self.tile}")
         for name, kind in (("tile", int), ("shared_visibility", bool), ("record_pairs", int)):
             object.__setattr__(self, name, kind(getattr(self, name)))
 
-    def build(self, vpls) -> Structure:
-        tree, arrays, seconds = lit_tree_of(vpls, self.seed)
+    def build(self, vpls, device=None) -> Structure:
+        tree, arrays, stats = lit_tree_of(vpls, self.seed, device_for(self.tree_build, device))
         nbytes = arrays_bytes(arrays)
         return Structure(arrays, {"top_size": len(tree.top), "lit_depth": int(tree.depth.max())},
                          {"error": self.error, "tile": self.tile,
-                          "shared_visibility": self.shared_visibility, "host_build_s": seconds,
-                          "lit_tree_build_s": seconds, "pixel_tree_build_s": 0.0,
+                          "shared_visibility": self.shared_visibility, **stats,
+                          "pixel_tree_build_s": 0.0,
                           "lit_tree_nodes": len(tree), "pixel_tree_nodes": 0, "tiles": 0,
                           "trees_bytes": int(nbytes)}, tree, "the lit tree")
+
+    def prepare(self, device) -> None:
+        if self.tree_build == "device":
+            prepare_tree_build(device)
 
     def rays_per_pixel(self, n_vpls: int, ray_budget: int) -> float:
         return float(min(n_vpls, RAYS_PER_PIXEL_CAP))
@@ -75,7 +82,7 @@ class WspdTiles(ShadingMethod):
         """The pixel tree of tiles [offset, offset + count), and their shading points in slot
         order; the counts it adds to the render's statistics (its build seconds, nodes, tiles
         and bytes). Built while the render shades: its seconds are in render_s, not in
-        host_build_s (the lit tree's, once per VPL set)."""
+        structure_build_s (the lit tree's, once per VPL set)."""
         t0 = time.perf_counter()
         pt = build_pixel_tree(gbuf.pos, gbuf.normal, gbuf.albedo, gbuf.width, gbuf.height,
                               self.tile, tiles=(offset, count))

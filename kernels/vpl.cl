@@ -73,3 +73,36 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
     }
     count[gid] = written;
 }
+
+/* The path of a launch holding its VPL of rank `wanted` (0-based over the launch's paths in
+ * order; offset: the exclusive prefix sum of count): at[0] = that path's gid. */
+__kernel void path_of_vpl(int n_paths, int wanted, __global const int *offset,
+                          __global const int *count, __global int *at)
+{
+    int gid = get_global_id(0);
+    if (gid < n_paths && offset[gid] <= wanted && wanted < offset[gid] + count[gid])
+        at[0] = gid;
+}
+
+/* A launch's VPLs into the final arrays, in path order: the j-th VPL of path gid (j <
+ * count[gid], at slot gid * per_path + j) goes to row first + offset[gid] + j where that is
+ * below limit, its intensity divided by n_kept, the number of paths the set is drawn from. */
+__kernel void compact_vpls(int n_paths, int per_path, int first, int limit, int n_kept,
+                           __global const int *offset, __global const int *count,
+                           __global const float4 *path_pos, __global const float4 *path_normal,
+                           __global const float4 *path_intensity, __global float4 *vpl_pos,
+                           __global float4 *vpl_normal, __global float4 *vpl_intensity)
+{
+    int gid = get_global_id(0);
+    if (gid >= n_paths)
+        return;
+    for (int j = 0; j < count[gid]; ++j) {
+        int row = first + offset[gid] + j, slot = gid * per_path + j;
+        if (row >= limit)
+            return;
+        float4 c = path_intensity[slot];
+        vpl_pos[row] = path_pos[slot];
+        vpl_normal[row] = path_normal[slot];
+        vpl_intensity[row] = (float4)(c.xyz / (float)n_kept, c.w);
+    }
+}

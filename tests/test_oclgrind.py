@@ -41,34 +41,48 @@ q.finish()
 
 def under_oclgrind(args: list[str], log: Path, timeout: float = 900):
     """Run `python ARGS` under oclgrind with data-race detection; returns (the process, the
-    headline of every diagnostic in its log)."""
+    headline of every diagnostic in its log, each with the name of the kernel it names in its
+    "Kernel:" line, "" where none)."""
     env = dict(os.environ, PYOPENCL_NO_CACHE="1")        # source lines in the diagnostics
     for name in ("OCL_ICD_VENDORS", "WSPD_CL_DEVICE"):    # oclgrind is the only device there
         env.pop(name, None)
-    proc = subprocess.run([OCLGRIND, "--data-races", "--log", str(log), sys.executable, *args],
+    # no limit on the diagnostics: those in pyopencl's own kernels must not mask ours
+    proc = subprocess.run([OCLGRIND, "--data-races", "--max-errors", str(2**31 - 1), "--log",
+                           str(log), sys.executable, *args],
                           env=env, capture_output=True, text=True, timeout=timeout)
     text = log.read_text() if log.exists() else ""
-    return proc, [ln for ln in text.splitlines() if ln.strip() and not ln[0].isspace()]
+    found = []
+    for ln in text.splitlines():
+        if ln.strip() and not ln[0].isspace():
+            found.append([ln, ""])
+        elif found and not found[-1][1] and (m := re.match(r"\s+Kernel: (\w+)", ln)):
+            found[-1][1] = m.group(1)
+    return proc, [(headline, kernel) for headline, kernel in found]
 
 
 def test_oclgrind_reports_bad_kernels(tmp_path):
     """The check can fail: a write past a buffer's end and a write-write race are reported."""
     proc, found = under_oclgrind(["-c", BAD_PROGRAM], tmp_path / "log", timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert any(f.startswith("Invalid write of size 4") for f in found), found
-    assert any("data race" in f for f in found), found
+    assert any(f.startswith("Invalid write of size 4") and k == "past_the_end" for f, k in found), found
+    assert any("data race" in f and k == "racy" for f, k in found), found
 
 
 def test_every_kernel_is_clean_under_oclgrind(tmp_path):
     log, npz = tmp_path / "oclgrind.log", tmp_path / "tour.npz"
     proc, found = under_oclgrind([str(TOUR), str(npz)], log)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    assert not found, "oclgrind reported:\n" + "\n".join(log.read_text().splitlines()[:60])
+    every = {m for f in KERNEL_DIR.glob("*.cl")
+             for m in re.findall(r"__kernel\s+void\s+(\w+)", f.read_text())}
+    # ours: every diagnostic but those in pyopencl's own generated kernels (the scans and the
+    # radix sort of the device-built trees and the VPL compaction: oclgrind reports read-write
+    # races in pyopencl's scan_lev1 between its partial sums and the interval results, which
+    # are pyopencl's to answer)
+    ours = [(f, k) for f, k in found if k in every or not k]
+    assert not ours, "oclgrind reported:\n" + "\n".join(f"{f} (kernel {k})" for f, k in ours[:30])
     got = dict(np.load(npz))
     assert "oclgrind" in str(got.pop("device")).lower()
 
-    every = {m for f in KERNEL_DIR.glob("*.cl")
-             for m in re.findall(r"__kernel\s+void\s+(\w+)", f.read_text())}
     assert set(got.pop("kernels")) == every            # the tour ran every kernel there is
 
     assert all(got[f"cornell/{m}/batches"] == 2 for m in METHOD_NAMES)    # offsets exercised

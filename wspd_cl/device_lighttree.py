@@ -20,6 +20,7 @@ import pyopencl.array as cla
 
 from .arrays import padded4
 from .device import Device, event_seconds
+from .device_scans import device_scans, zeroed
 from .kernel_constants import PLOC_WINDOW
 from .lighttree import LightTree
 from .lit_tree import TOP_CUT, LitTree, build_lit_tree, coarse_cut, lit_tree_arrays
@@ -53,47 +54,13 @@ def prepare_tree_build(device: Device) -> None:
     device; pyopencl's take about a second on a CPU device even from its cache)."""
     for filename in ("ploc.cl", "lit_build.cl"):
         device.programs.program(filename)
-    device.programs.made("ploc-scans", _scans)
+    device_scans(device)
 
 
 def padded(count: int) -> tuple[int]:
     """A launch's global size: count rounded up to a multiple of 64 (the kernels skip the work-
     items past count), so that CPU devices get work-groups of many items whatever the count."""
     return (-(-count // 64) * 64,)
-
-
-def zeroed(queue: cl.CommandQueue, array: cla.Array) -> cl.Event:
-    """Fill array with zero bytes (a buffer fill: no kernel to build, unlike Array.fill)."""
-    return cl.enqueue_fill_buffer(queue, array.data, np.zeros(1, np.uint8), 0, array.nbytes)
-
-
-def _scans(context: cl.Context) -> dict:
-    """pyopencl's scan and sort kernels of the build, made (and the sort run once) per context."""
-    from pyopencl.algorithm import RadixSort
-    from pyopencl.scan import GenericScanKernel
-    total = "if (i + 1 == N) total[0] = item;"
-    sort = RadixSort(context, "__global ulong *keys, __global int *ids", key_expr="keys[i]",
-                     sort_arg_names=["keys", "ids"], key_dtype=np.uint64)
-    q = cl.CommandQueue(context)             # the sort builds its kernels on its first call
-    sort(cla.to_device(q, np.zeros(2, np.uint64)), cla.to_device(q, np.zeros(2, np.int32)),
-         key_bits=3 * MORTON_BITS + 3, queue=q)
-    return {
-        "slots": GenericScanKernel(
-            context, np.int32, arguments="__global const int *flag, __global int *slot, "
-            "__global int *total", input_expr="flag[i]", scan_expr="a + b", neutral="0",
-            output_statement="slot[i] = prev_item; " + total),
-        "compact": GenericScanKernel(
-            context, np.int32, arguments="__global const int *gone, __global const int *active, "
-            "__global int *active_out, __global int *total", input_expr="1 - gone[i]",
-            scan_expr="a + b", neutral="0",
-            output_statement="if (!gone[i]) active_out[prev_item] = active[i]; " + total),
-        "run_start": GenericScanKernel(
-            context, np.int32, arguments="__global const int *active, "
-            "__global const int *node_group, __global int *run_start",
-            input_expr="(i == 0 || node_group[active[i]] != node_group[active[i - 1]]) ? i : 0",
-            scan_expr="max(a, b)", neutral="0", output_statement="run_start[i] = item;"),
-        "sort": sort,
-    }
 
 
 @dataclass
@@ -129,7 +96,7 @@ def _agglomerate(device: Device, positions, intensity, normals, seed: int,
     m = 2 * n - 1
     q, ctx = device.queue, device.context
     kern = lambda name: device.programs.kernel("ploc.cl", name)   # noqa: E731
-    scans = device.programs.made("ploc-scans", _scans)
+    scans = device_scans(device)
     device.check_fits(DEVICE_BYTES_PER_VPL * n, m * 16, f"the light tree of {n} VPLs")
     node = {"node_lo": device.array(np.float32, m, (4,)), "node_hi": device.array(np.float32, m, (4,)),
             "node_cone": device.array(np.float32, m, (4,)),

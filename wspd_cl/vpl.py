@@ -6,9 +6,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyopencl.array as cla
 
 from .arrays import padded4
 from .device import Device, event_seconds
+from .device_scans import device_scans
 from .device_scene import DeviceScene
 from .errors import UserError
 
@@ -75,42 +77,48 @@ def generate_vpls(device: Device, dscene: DeviceScene, count: int, max_bounces: 
                   seed: int) -> tuple[VPLs, float]:
     """Exactly `count` VPLs from light paths 0, 1, 2, ...: the first `count` VPLs in path order
     (the last path may lose its deepest bounces), intensities divided by the number of paths
-    they come from. Returns (VPLs, kernel seconds)."""
-    kernel = device.programs.kernel("vpl.cl", "light_paths")
+    they come from. Launches of light paths until they hold count VPLs (each launch reads back
+    one number, its VPL count), then the VPLs compacted on the device into (count, 4) arrays,
+    read back once. Returns (VPLs, kernel seconds)."""
+    paths_kernel = device.programs.kernel("vpl.cl", "light_paths")
     per_path = max_bounces + 1
     slots = (count + 64) * per_path * 16
     device.check_fits(3 * slots + 2 * 48 * count, slots, f"--vpls {count}")
-    pos, nrm, inten, counts = [], [], [], []
+    q, scans = device.queue, device_scans(device)
+    total_count = cla.empty(q, 1, np.int32)
+    launches = []                 # (first path, paths, slot arrays, counts, offsets, VPLs before)
     first, total, events = 0, 0, []
     while total < count:
         per_path_seen = total / first if first else per_path   # >= 1: every path has a direct VPL
         batch = math.ceil(1.05 * (count - total) / per_path_seen) + 64
         bufs = [device.array(np.float32, batch * per_path, (4,)) for _ in range(3)]
-        cnt = device.array(np.int32, batch)
-        events.append(kernel(device.queue, (batch,), first_path=first, n_paths=batch, seed=seed,
-                             max_bounces=max_bounces, eps=dscene.eps,
-                             emitter_cdf=dscene.emitter_cdf, emitter_tri=dscene.emitter_tri,
-                             n_emitters=dscene.n_emitters, total_power=dscene.total_power,
-                             nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
-                             emission=dscene.emission, vpl_pos=bufs[0], vpl_normal=bufs[1],
-                             vpl_intensity=bufs[2], count=cnt))
-        shape = (batch, per_path, 4)
-        pos.append(device.read(bufs[0]).reshape(shape))
-        nrm.append(device.read(bufs[1]).reshape(shape))
-        inten.append(device.read(bufs[2]).reshape(shape))
-        c = device.read(cnt)
-        counts.append(c)
-        total += int(c.sum())
+        counts, offsets = cla.empty(q, batch, np.int32), cla.empty(q, batch, np.int32)
+        events.append(paths_kernel(q, (batch,), first_path=first, n_paths=batch, seed=seed,
+                                   max_bounces=max_bounces, eps=dscene.eps,
+                                   emitter_cdf=dscene.emitter_cdf, emitter_tri=dscene.emitter_tri,
+                                   n_emitters=dscene.n_emitters, total_power=dscene.total_power,
+                                   nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
+                                   emission=dscene.emission, vpl_pos=bufs[0],
+                                   vpl_normal=bufs[1], vpl_intensity=bufs[2], count=counts.data))
+        events.append(scans["slots"](counts, offsets, total_count, queue=q))
+        launches.append((first, batch, bufs, counts, offsets, total))
+        total += int(total_count.get(queue=q)[0])
         first += batch
-    counts = np.concatenate(counts)
-    n_paths = int(np.searchsorted(np.cumsum(counts), count, side="left")) + 1
-    counts = counts[:n_paths]
-    keep = (np.arange(per_path)[None, :] < counts[:, None]).ravel()
-
-    def flat(parts):
-        return np.concatenate(parts)[:n_paths].reshape(-1, 4)[keep][:count]
-
-    intensity = flat(inten)
-    intensity[:, :3] /= n_paths
-    vpls = VPLs(flat(pos), flat(nrm), intensity, n_paths, seed, max_bounces)
+    # the paths kept: up to the one holding the count-th VPL
+    last_first, last_batch, _, last_counts, last_offsets, before = launches[-1]
+    at = cla.empty(q, 1, np.int32)
+    events.append(device.programs.kernel("vpl.cl", "path_of_vpl")(
+        q, (last_batch,), n_paths=last_batch, wanted=count - 1 - before, offset=last_offsets.data,
+        count=last_counts.data, at=at.data))
+    n_paths = last_first + int(at.get(queue=q)[0]) + 1
+    out = [device.array(np.float32, count, (4,)) for _ in range(3)]
+    compact = device.programs.kernel("vpl.cl", "compact_vpls")
+    for _, batch, bufs, counts, offsets, before in launches:
+        events.append(compact(q, (batch,), n_paths=batch, per_path=per_path, first=before,
+                              limit=count, n_kept=n_paths, offset=offsets.data,
+                              count=counts.data, path_pos=bufs[0], path_normal=bufs[1],
+                              path_intensity=bufs[2], vpl_pos=out[0], vpl_normal=out[1],
+                              vpl_intensity=out[2]))
+    pos, nrm, intensity = (device.read(a) for a in out)
+    vpls = VPLs(pos, nrm, intensity, n_paths, seed, max_bounces)
     return vpls, event_seconds(events)

@@ -34,14 +34,16 @@ def time_at_error(points: list[tuple[float, float]], error: float) -> float | No
     return f[0][0]
 
 
-def equal_error_ratios(records: list[dict], a: str, b: str, metric: str, levels: int = 4) -> list[dict]:
+def equal_error_ratios(records: list[dict], a: str, b: str, metric: str, levels: int = 4,
+                       time: str = "render_s") -> list[dict]:
     """time(a) / time(b) at equal `metric`, at `levels` errors log-spaced over the range both
     reach (one, at its middle, where that range spans less than a factor 2), per scene and VPL
-    count of the knob sweep (>1: b is faster). Empty where the ranges do not overlap."""
+    count of the knob sweep (>1: b is faster); time: the records' seconds compared (render_s,
+    the shading; total_s, the time to image). Empty where the ranges do not overlap."""
     out = []
     for key in dict.fromkeys((r["scene"], r["vpls"]) for r in records):
-        pa = _points(records, key, a, metric)
-        pb = _points(records, key, b, metric)
+        pa = _points(records, key, a, metric, time)
+        pb = _points(records, key, b, metric, time)
         fa, fb = front(pa), front(pb)
         if not fa or not fb:
             continue
@@ -56,20 +58,21 @@ def equal_error_ratios(records: list[dict], a: str, b: str, metric: str, levels:
     return out
 
 
-def _points(records, key, method, metric):
-    """(render seconds, metric) of method's knob-sweep records of key, (scene, VPLs)."""
-    return [(r["render_s"], r[metric]) for r in records
+def _points(records, key, method, metric, time="render_s"):
+    """(seconds, metric) of method's knob-sweep records of key, (scene, VPLs); time: which
+    seconds (render_s or total_s)."""
+    return [(r[time], r[metric]) for r in records
             if (r["scene"], r["vpls"]) == key and r["method"] == method and r["sweep"] == "knob"]
 
 
-def error_ranges(records: list[dict], method: str, metric: str) -> dict:
+def error_ranges(records: list[dict], method: str, metric: str, time: str = "render_s") -> dict:
     """(lowest, highest) `metric` on a method's error-time front per (scene, VPLs) of the knob
-    sweep (the runs no faster run beats in accuracy)."""
+    sweep (the runs no faster run beats in accuracy; time: as in equal_error_ratios)."""
     keys = dict.fromkeys((r["scene"], r["vpls"]) for r in records
                          if r["sweep"] == "knob" and r["method"] == method)
     out = {}
     for key in keys:
-        f = front(_points(records, key, method, metric))
+        f = front(_points(records, key, method, metric, time))
         if f:
             out[key] = (f[-1][1], f[0][1])
     return out

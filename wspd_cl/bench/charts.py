@@ -12,7 +12,8 @@ MARKERS = {"brute": "x", "lightcuts": "o", "wspd": "s", "octree-cut": "^", "wspd
            "wspd-tiles": "P"}
 LABELS = {"render_s": "render seconds (shading: query or cut + shadow rays)",
           "shadow_rays_per_pixel": "shadow rays per pixel", "rel_rmse": "relative RMSE",
-          "rel_err_p99": "p99 per-pixel relative error", "build_s": "structure build seconds"}
+          "rel_err_p99": "p99 per-pixel relative error", "build_s": "structure build seconds",
+          "total_s": "time to image, seconds (structure build + shading)"}
 
 
 def _figure(panels: int, width: float = 5.5, height: float = 4.5):

@@ -33,12 +33,13 @@ def _label(scene: str) -> str:
 
 
 def comparison_line(recs: list[dict], keys: list[tuple[str, int]], a: str, b: str, what: str,
-                    target: float | None) -> str | None:
+                    target: float | None, time: str = "render_s") -> str | None:
     """One line: the range of time(a) / time(b) at equal relative RMSE on each (scene, VPLs) of
     keys, or which front is more accurate where they share no error; whether the target is
-    reached. None when a or b did not run."""
-    ratios = equal_error_ratios(recs, a, b, "rel_rmse")
-    ra, rb = error_ranges(recs, a, "rel_rmse"), error_ranges(recs, b, "rel_rmse")
+    reached. None when a or b did not run. time: the seconds compared (render_s, the shading;
+    total_s, the time to image)."""
+    ratios = equal_error_ratios(recs, a, b, "rel_rmse", time=time)
+    ra, rb = error_ranges(recs, a, "rel_rmse", time), error_ranges(recs, b, "rel_rmse", time)
     parts, best = [], None
     for key in (k for k in keys if k in ra and k in rb):
         mine = [r["ratio"] for r in ratios if (r["scene"], r["vpls"]) == key]
@@ -79,20 +80,24 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
                                                  if r["knob"] is not None else "")
             cells[r["method"], scene] = (f"{r['render_s']:.2f} s" if r["method"] == "brute" else
                                          f"{r['render_s']:.2f} s ({r['speedup']:.0f}x), "
+                                         f"{r['total_s']:.2f} s to image, "
                                          f"{number(r['rel_rmse'])}")
     rows = [[labels[m]] + [cells.get((m, s), "-") for s in scenes] for m in labels]
     size = "; ".join(f"{n} VPLs, {res} pixels" for n, res in sorted(sizes))
     lines = ["", f"Measured by `wspd-cl bench` on {meta['date']} ({meta['device']}, "
              f"{meta['logical_cpus']} logical CPUs), {size}: each method at its default, render "
-             "seconds of the shading phase (speed-up over brute force) and relative RMSE against "
-             "brute force over the same VPLs:", ""]
+             "seconds of the shading phase (speed-up over brute force), time to image (its "
+             "structure's build + shading) and relative RMSE against brute force over the same "
+             "VPLs:", ""]
     lines += markdown_table(["method"] + [_label(s) for s in scenes], rows)
-    comparisons = [line for a, b, what, target in COMPARISONS
-                   if (line := comparison_line(recs, keys, a, b, what, target))]
-    if comparisons:
-        lines += ["", "Time of the baseline over time of the method at equal relative RMSE, on "
-                  "each method's error-time front (> 1: the method is faster):", ""]
-        lines += comparisons
+    for time, what_time in (("render_s", "Shading time"), ("total_s", "Time to image")):
+        comparisons = [line for a, b, what, target in COMPARISONS
+                       if (line := comparison_line(recs, keys, a, b, what, target, time))]
+        if comparisons:
+            lines += ["", f"{what_time} of the baseline over that of the method at equal "
+                      "relative RMSE, on each method's error-time front (> 1: the method is "
+                      "faster):", ""]
+            lines += comparisons
     lines += ["", f"[{page}]({page}) has the rest: build times, p99 errors, FLIP, every knob "
               "setting, the same verdicts at equal p99 error, and what they mean."]
     return "\n".join(lines) + "\n\n"

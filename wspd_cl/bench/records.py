@@ -14,7 +14,7 @@ from .plan import default_knob, knob_name
 
 CSV_COLUMNS = ["sweep", "scene", "triangles", "method", "knob_name", "knob", "default", "vpls",
                "resolution", "clamp", "device", "repeats", "render_s", "render_kernel_s",
-               "build_s", "render_s_no_shadow_rays", "shadow_ray_share", "shadow_rays_per_pixel",
+               "build_s", "total_s", "render_s_no_shadow_rays", "shadow_ray_share", "shadow_rays_per_pixel",
                "clusters_mean", "clusters_p95", "clusters_max", "clusters_mean_no_shadow_rays",
                "rel_rmse", "rel_err_mean", "rel_err_p95", "rel_err_p99", "rel_err_max", "psnr_db",
                "flip", "ssim", "cut_truncated_pixels", "speedup", "speedup_with_build",
@@ -75,7 +75,9 @@ def setting_record(sweep: str, scene: Scene, method: str, knob, common: dict, st
     """One measured setting as a flat, JSON-ready dict: common, the shared render inputs
     (shared.shared_inputs); st: the statistics of its first render; render_s / kernel_s /
     bare_s: seconds of each run (wall, OpenCL kernel, wall with the shadow rays skipped), kept as
-    lists beside their medians; build_s: seconds of the host build of its structure; image:
+    lists beside their medians; build_s: seconds of the build of its structure (on the device or
+    the host: its statistics' structure_build_s); total_s: the time to image of the method,
+    build_s + the median render seconds (the VPLs and G-buffer every method shares apart); image:
     its (h, w, 3) image, compared with the reference's."""
     median, bare = statistics.median(render_s), statistics.median(bare_s)
     ref_s = ref.stats["render_s"]
@@ -88,6 +90,7 @@ def setting_record(sweep: str, scene: Scene, method: str, knob, common: dict, st
             "resolution": f"{w}x{h}", "clamp": common["clamp"], "device": st["device"],
             "repeats": len(render_s), "render_s": median, "render_s_runs": render_s,
             "render_kernel_s": statistics.median(kernel_s), "build_s": build_s,
+            "total_s": median + build_s,
             "render_s_no_shadow_rays": bare,
             "shadow_ray_share": max(0.0, 1.0 - bare / median) if median > 0 else 0.0,
             "shadow_rays_per_pixel": st["shadow_rays_per_pixel"],

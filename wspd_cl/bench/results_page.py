@@ -21,6 +21,7 @@ def _knob(r: dict) -> str:
 
 
 ASSET_NAMES = {"rmse": "error-time-rmse.png", "p99": "error-time-p99.png",
+               "total": "error-total-time-rmse.png",
                "rays": "rays-error.png", "growth": "growth.png", "csv": "runs.csv",
                "json": "runs.json"}
 
@@ -52,9 +53,13 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
              "and this device serve every method; errors are against the brute-force image of the "
              "same VPLs (relative RMSE ‖t − r‖₂/‖r‖₂; p99: 99th percentile of the per-pixel "
              "relative error on luminance, floor 1e-3 of the maximum). Render time is the wall "
-             f"time of the shading phase (query or cut + shadow rays), the median of {plan['repeat']} "
-             "runs (brute force: one run, possibly from the reference cache); build time is the "
-             "host (numpy) build of the method's structure, not counted in render time. "
+             f"time of the shading phase (query or cut + shadow rays; wspd-tiles' per-launch pixel "
+             f"trees included), the median of {plan['repeat']} runs (brute force: one run, "
+             "possibly from the reference cache); build time is the build of the method's "
+             "structure once per VPL set (Lightcuts' light tree and the lit tree of wspd-lit and "
+             "wspd-tiles by OpenCL kernels on this device, the octree and WSPD by numpy), not "
+             "counted in render time; *time to image* = build + render time (the VPLs and the "
+             "G-buffer, the same for every method, apart). "
              "*Shadow-ray share* = 1 − (render time with the shadow rays skipped) / (render time), "
              "the skipped runs using the same kernels built with `-DWSPD_CL_SKIP_SHADOW_RAYS` "
              "(for lightcuts, whose cut depends on its visible estimates, the skipped run's cuts "
@@ -69,12 +74,13 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
         perceptual = [k for k in ("flip", "ssim") if any(r[k] is not None for r in rows)]
         lines += [f"**{key[0]}** ({tris} triangles), {key[1]} VPLs, {key[2]} pixels:", ""]
         lines += markdown_table(["method", "knob", "render s", "speedup over brute", "build s",
-                                 "speedup incl. build", "rays/pixel", "clusters/pixel",
+                                 "time to image s", "speedup incl. build", "rays/pixel",
+                                 "clusters/pixel",
                                  "rel. RMSE", "p99 rel. error", *(k.upper() for k in perceptual),
                                  "shadow-ray share"],
                                 [[r["method"], _knob(r), f"{r['render_s']:.3f}",
                                   f"{r['speedup']:.1f}x", f"{r['build_s']:.2f}",
-                                  f"{r['speedup_with_build']:.1f}x",
+                                  f"{r['total_s']:.2f}", f"{r['speedup_with_build']:.1f}x",
                                   f"{r['shadow_rays_per_pixel']:.0f}", f"{r['clusters_mean']:.0f}",
                                   number(r["rel_rmse"]), number(r["rel_err_p99"]),
                                   *(number(r[k]) for k in perceptual),
@@ -84,6 +90,8 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
     lines += ["## Error against time", "",
               f"![relative RMSE against render time]({assets}/{names['rmse']})", "",
               f"![p99 per-pixel error against render time]({assets}/{names['p99']})", "",
+              "The same front against the time to image (structure build + shading):", "",
+              f"![relative RMSE against time to image]({assets}/{names['total']})", "",
               "## Shadow rays against error", "",
               f"![relative RMSE against shadow rays per pixel]({assets}/{names['rays']})", ""]
     if "growth" in names:
@@ -97,10 +105,10 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
     lines += _peer_lines(result.peers, result.meta.get("bvh_scale"))
     lines += ["## All knob settings", ""]
     lines += markdown_table(["scene", "VPLs", "method", "knob", "render s", "speedup", "build s",
-                     "rays/pixel", "rel. RMSE", "p99 rel. error", "shadow-ray share",
+                     "time to image s", "rays/pixel", "rel. RMSE", "p99 rel. error", "shadow-ray share",
                      "pixels at max cut"],
                     [[r["scene"], r["vpls"], r["method"], _knob(r), f"{r['render_s']:.3f}",
-                      f"{r['speedup']:.1f}x", f"{r['build_s']:.2f}",
+                      f"{r['speedup']:.1f}x", f"{r['build_s']:.2f}", f"{r['total_s']:.2f}",
                       f"{r['shadow_rays_per_pixel']:.0f}", number(r["rel_rmse"]),
                       number(r["rel_err_p99"]), f"{100 * r['shadow_ray_share']:.0f}%",
                       r["cut_truncated_pixels"]] for r in knob])
@@ -130,16 +138,20 @@ def _ratio_lines(recs, a, b, question: str, methods_absent: str, target: float |
         if not error_ranges(recs, a, metric) or not error_ranges(recs, b, metric):
             lines.append(methods_absent)
         lines.append("")
+        total = verdict_lines(recs, a, b, metric, label, target, time="total_s")
+        if total:
+            lines += [f"In time to image (build + shading) at equal {label}:", "", *total, ""]
     return lines
 
 
 def verdict_lines(recs, a: str, b: str, metric: str, label: str,
-                  target: float | None = None) -> list[str]:
+                  target: float | None = None, time: str = "render_s") -> list[str]:
     """One line per scene and VPL count: how fast b is against a at equal metric (the range of
     the equal-error ratios), or which front is more accurate where they share no error; empty
-    when a or b did not run. target: the speed-up a question asks about."""
-    ratios = equal_error_ratios(recs, a, b, metric)
-    ra, rb = error_ranges(recs, a, metric), error_ranges(recs, b, metric)
+    when a or b did not run. target: the speed-up a question asks about; time: the seconds
+    compared (render_s or total_s, see analysis.equal_error_ratios)."""
+    ratios = equal_error_ratios(recs, a, b, metric, time=time)
+    ra, rb = error_ranges(recs, a, metric, time), error_ranges(recs, b, metric, time)
     lines = []
     for k in (k for k in ra if k in rb):
         mine = [r["ratio"] for r in ratios if (r["scene"], r["vpls"]) == k]
@@ -280,6 +292,7 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
         tmp = dict(zip(roles, tmps[1:]))
         error_chart(knob, tmp["rmse"], "rel_rmse")
         error_chart(knob, tmp["p99"], "rel_err_p99")
+        error_chart(knob, tmp["total"], "rel_rmse", x="total_s")
         error_chart(knob, tmp["rays"], "rel_rmse", x="shadow_rays_per_pixel")
         if "growth" in tmp:
             growth_chart([r for r in result.records if r["sweep"] == "growth"], tmp["growth"])

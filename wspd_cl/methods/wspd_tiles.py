@@ -9,6 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..device import array_bytes, event_seconds
+from ..device_pixel_tree import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees, launch_tiles,
+                                 tree_rows)
 from ..errors import UserError
 from ..kernel_constants import MAX_TILE, VSTACK
 from ..lit_tree import lit_tree_of
@@ -23,6 +26,7 @@ RAYS_PER_PIXEL_CAP = 200   # the batch-sizing guess of rays per pixel, at most
 SLOT_SCRATCH = {"slot_sums": (np.float32, (4,)), "slot_u": (np.float32, ()),
                 "slot_counts": (np.uint32, (2,))}
 SLOT_BYTES = sum(np.dtype(d).itemsize * int(np.prod(r)) for d, r in SLOT_SCRATCH.values())
+PIXEL_TREES = ("device", "numpy")   # where a launch builds its pixel trees
 
 
 @dataclass(frozen=True)
@@ -31,7 +35,10 @@ class WspdTiles(ShadingMethod):
     bound holds for every pixel of P are accepted at error x the least estimate of P's pixels;
     the pixels of P share L's shadow rays (shared_visibility). tile: pixels along a tile's side;
     shared_visibility: False traces every pixel's own ray for every accepted pair;
-    record_pairs: pairs of each tile kept as a diagnostic.
+    record_pairs: pairs of each tile kept as a diagnostic; pixel_tree: where each launch builds
+    its tiles' pixel trees, "device" (kernels/pixel_tree.cl, on the device that shades them, from
+    its G-buffer) or "numpy" (pixel_tree.build_pixel_tree on the host, uploaded: the reference,
+    the same trees).
 
     Diagnostics: "estimate" (n_pixels,) float32 each pixel's estimate (luminance); with
     record_pairs = K > 0 also "pairs" (n_tiles, K, 4) int32, each tile's first K final pairs
@@ -44,8 +51,9 @@ class WspdTiles(ShadingMethod):
     tile: int = TILE
     shared_visibility: bool = True
     record_pairs: int = 0
+    pixel_tree: str = "device"
     name = "wspd-tiles"
-    kernel_files = ("wspd_tiles.cl",)
+    kernel_files = ("wspd_tiles.cl", "pixel_tree.cl")
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))
@@ -53,6 +61,9 @@ class WspdTiles(ShadingMethod):
             raise UserError(f"--tile must be between 1 and {MAX_TILE} pixels, got {self.tile}")
         for name, kind in (("tile", int), ("shared_visibility", bool), ("record_pairs", int)):
             object.__setattr__(self, name, kind(getattr(self, name)))
+        if self.pixel_tree not in PIXEL_TREES:
+            raise UserError(f"pixel_tree must be one of {', '.join(PIXEL_TREES)}, got "
+                            f"{self.pixel_tree!r}")
 
     def build(self, vpls) -> Structure:
         tree, arrays, seconds = lit_tree_of(vpls, self.seed)
@@ -72,31 +83,43 @@ class WspdTiles(ShadingMethod):
         return tile_groups(width, height, self.tile)
 
     def batch(self, structure: Structure, gbuf, offset: int, count: int) -> Batch:
-        """The pixel tree of tiles [offset, offset + count), and their shading points in slot
-        order; the counts it adds to the render's statistics (its build seconds, nodes, tiles
-        and bytes). Built while the render shades: its seconds are in render_s, not in
-        host_build_s (the lit tree's, once per VPL set)."""
-        t0 = time.perf_counter()
-        pt = build_pixel_tree(gbuf.pos, gbuf.normal, gbuf.albedo, gbuf.width, gbuf.height,
-                              self.tile, tiles=(offset, count))
-        o = pt.order
-        arrays = {**pixel_tree_arrays(pt), "s_pos": gbuf.pos[o], "s_normal": gbuf.normal[o],
-                  "s_albedo": gbuf.albedo[o]}
-        seconds = time.perf_counter() - t0
-        depth = int(pt.depth.max(initial=0))
+        """The launch of tiles [offset, offset + count). pixel_tree "device": the table of their
+        first slots and root nodes (device_pixel_tree.launch_tiles, from the hit mask), from
+        which enqueue builds their pixel trees on the shading device; "numpy": their pixel trees
+        built here and their shading points in slot order, which enqueue uploads. The counts it
+        adds to the render's statistics: the pixel trees' nodes, tiles and bytes, and their
+        build seconds (numpy: host seconds here; device: the kernel's, which read_rows adds).
+        Built while the render shades: the seconds are in render_s, not in host_build_s (the lit
+        tree's, once per VPL set)."""
+        stats = {}
+        if self.pixel_tree == "numpy":
+            t0 = time.perf_counter()
+            pt = build_pixel_tree(gbuf.pos, gbuf.normal, gbuf.albedo, gbuf.width, gbuf.height,
+                                  self.tile, tiles=(offset, count))
+            o = pt.order
+            arrays = {**pixel_tree_arrays(pt), "s_pos": gbuf.pos[o], "s_normal": gbuf.normal[o],
+                      "s_albedo": gbuf.albedo[o]}
+            stats["pixel_tree_build_s"] = time.perf_counter() - t0
+            depth = int(pt.depth.max(initial=0))
+            rows = {"node": len(pt), "slot": len(o), "tile": count}
+        else:
+            arrays = {"tiles": launch_tiles(gbuf.hit, gbuf.width, gbuf.height, self.tile, offset,
+                                            count)}
+            depth = depth_bound(self.tile)
+            rows = tree_rows(arrays["tiles"])
         if depth + 1 >= VSTACK:
             raise ValueError(f"pixel tree of depth {depth} for a visibility stack of {VSTACK}")
-        info = {"slots": len(o), "nodes": len(pt)}
+        info = {"slots": rows["slot"], "nodes": rows["node"]}
         if self.record_pairs:      # pixel node ids of the whole image's tree
             info["node_base"] = int(tile_node_counts(gbuf.hit, gbuf.width, gbuf.height,
                                                      self.tile)[:offset].sum())
-        scratch_bytes = 4 * len(pt) + SLOT_BYTES * len(o)
-        nbytes = arrays_bytes(arrays) + scratch_bytes
+        scratch_bytes = 4 * rows["node"] + SLOT_BYTES * rows["slot"]
+        tree_bytes = sum(array_bytes(dtype, rows[kind], row)
+                         for kind, dtype, row in TREE_ARRAYS.values())
         stack_size = depth + structure.params["lit_depth"] + 2
         return Batch(arrays, {"n_tiles": count, "stack_size": stack_size},
-                     {"pixel_tree_build_s": seconds,
-                      "pixel_tree_nodes": len(pt), "tiles": count,
-                      "trees_bytes": int(nbytes)}, info)
+                     {**stats, "pixel_tree_nodes": rows["node"], "tiles": count,
+                      "trees_bytes": int(tree_bytes + scratch_bytes)}, info)
 
     def outputs(self, n_pixels: int) -> dict[str, Output]:
         return {"estimate": Output(np.float32),
@@ -109,7 +132,17 @@ class WspdTiles(ShadingMethod):
         scratch = {k: inputs.scratch(k, dtype, slots, row) for k, (dtype, row) in SLOT_SCRATCH.items()}
         scratch["tau"] = inputs.scratch("tau", np.float32, batch.info["nodes"])
         scratch["stack"] = inputs.scratch("stack", np.int32, count * stack_size, (2,))
-        arrays = {k: device.upload(a) for k, a in batch.arrays.items()}
+        if self.pixel_tree == "device":     # the trees into scratch arrays, then the shading
+            rows = {"node": batch.info["nodes"], "slot": slots}
+            arrays = {k: inputs.scratch(k, dtype, rows[kind], row)
+                      for k, (kind, dtype, row) in TREE_ARRAYS.items() if kind != "tile"}
+            arrays["tiles"] = device.upload(batch.arrays["tiles"])
+            gbuf = inputs.gbuf
+            batch.info["tree_event"] = enqueue_pixel_trees(device, inputs.g_arrays, gbuf.width,
+                                                           gbuf.height, self.tile, offset, count,
+                                                           arrays)
+        else:
+            arrays = {k: device.upload(a) for k, a in batch.arrays.items()}
         args = {k: v for k, v in inputs.kernel_args(0).items()
                 if k not in ("n_pixels", "g_pos", "g_normal", "g_albedo")}
         kernel = device.programs.kernel("wspd_tiles.cl", "shade_wspd_tiles")
@@ -126,4 +159,7 @@ class WspdTiles(ShadingMethod):
             k = np.arange(self.record_pairs)
             pairs[k[None, :] >= n_pairs[:, None]] = -1
             per_tile = {"pairs": pairs, "pair_count": n_pairs}
-        return {"estimate": rows["estimate"]}, per_tile, {}
+        counts = {}
+        if "tree_event" in batch.info:        # the device's pixel trees: their kernel seconds
+            counts["pixel_tree_build_s"] = event_seconds([batch.info.pop("tree_event")])
+        return {"estimate": rows["estimate"]}, per_tile, counts

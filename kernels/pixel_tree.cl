@@ -223,7 +223,7 @@ __kernel void build_pixel_trees(int first_tile, int n_tiles, int width, int heig
     for (int p = 0; p < n; ++p)
         slot_px[at[bucket[p]]++] = p;
 
-    /* the nodes, depth first: (first local slot, end, node) */
+    /* the nodes, depth first: (first local slot, end, node), at most depth + 1 pending */
     int3 stack[VSTACK];
     int top = 0;
     if (root >= 0)

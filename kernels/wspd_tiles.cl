@@ -37,7 +37,8 @@
  * every pixel that receives light traces its own ray.
  *
  * The traversal's stack holds at most (pixel tree depth + lit tree depth + 1) pairs; the host
- * sizes it from the launch's pixel trees and the lit tree, so it cannot overflow. */
+ * sizes it from a bound of the launch's pixel trees' depth (or their depth) and the lit tree's,
+ * so it cannot overflow. */
 #include "shading.h"
 #include "bounds.h"
 #include "lit_tree.h"
@@ -310,13 +311,14 @@ inline void set_thresholds(__global const float4 *pix_nodes, int root, int end, 
     }
 }
 
-/* One work-item per tile of [offset, offset + global size) of the tiles given (the host builds
- * the pixel trees of each launch's tiles and passes offset 0). Writes radiance, shadow rays per
- * pixel (traced from it, both passes), clusters (the light nodes of pass 2's accepted pairs that
- * cover it), estimate (the pixel's L, luminance); with record_capacity > 0, each tile's first
- * pass-2 pairs and their number in pair_count. s_pos, s_normal, s_albedo: the G-buffer in slot
- * order; tau: one float per pixel node; slot_sums, slot_u, slot_counts: one per slot (the
- * sums, U and counts of the pixel there); stack: stack_size int2 per work-item. */
+/* One work-item per tile of [offset, offset + global size) of the tiles given (each launch's
+ * tiles have their own pixel trees, kernels/pixel_tree.cl, and offset 0). Writes radiance,
+ * shadow rays per pixel (traced from it, both passes), clusters (the light nodes of pass 2's
+ * accepted pairs that cover it), estimate (the pixel's L, luminance); with record_capacity > 0,
+ * each tile's first pass-2 pairs and their number in pair_count. s_pos, s_normal, s_albedo:
+ * the G-buffer in slot order; tau: one float per pixel node; slot_sums, slot_u, slot_counts:
+ * one per slot (the sums, U and counts of the pixel there); stack: stack_size int2 per
+ * work-item. */
 __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s_pos,
                                __global const float4 *s_normal,
                                __global const float4 *s_albedo,

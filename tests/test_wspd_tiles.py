@@ -301,7 +301,9 @@ def test_no_tile_falls_to_brute_force_where_the_top_cut_sends_no_light(dev):
     held the image pass to tight thresholds. Over 4 representatives' seeds on one VPL set, one
     of which leaves a whole lit tile with no light from the top cut (checked here, in numpy), no
     tile may trace more than 10x the image's median rays per pixel, nor more than a quarter of
-    the rays brute force traces there."""
+    the rays brute force traces there. The trees are the numpy builds': the case was found
+    with their representatives (the device builds draw others; the tiles beside the tall block
+    trace 6-10x the median on every seed with either, docs/wspd-tiles.md)."""
     scene, bvh, vpls = scene_vpls(dev, "cornell_box", 100000, seed=1)
     res = (64, 64)
     g = gbuffer(dev, scene, bvh, res)
@@ -312,7 +314,7 @@ def test_no_tile_falls_to_brute_force_where_the_top_cut_sends_no_light(dev):
     pt = build_pixel_tree(g.pos, g.normal, g.albedo, *res, WspdTiles().tile)
     missed = 0
     for seed in range(4):
-        r = _render(dev, scene, bvh, vpls, WspdTiles(seed=seed), res)
+        r = _render(dev, scene, bvh, vpls, WspdTiles(seed=seed, tree_build="numpy"), res)
         lt = r.structure.tree
         rays, lit = r.rays.ravel().astype(np.float64), (r.image.reshape(-1, 3) > 0).any(1)
         reps = lt.vpl_order[lt.rep[lt.top]]           # the top cut's unoccluded sum U

@@ -2,12 +2,9 @@
  * grouped by normal bucket), the device twin of wspd_cl/lit_tree.py's lit_tree_from_light_tree:
  *   lit_leaf_normals, lit_normals  the normals' sums and boxes, bottom-up one merge round at a
  *                                  time (children were made in earlier rounds)
- *   lit_preorder                   preorder index and depth, top-down one round at a time (the
- *                                  left child follows its parent, the right one 2 x (the left
- *                                  child's leaves) - 1 nodes later)
  *   lit_nodes                      every node written at its preorder index: box, sums, cone of
  *                                  its VPLs' normals, representative slot, flags.
- * Agglomeration arrays by node id: see ploc.cl. */
+ * Agglomeration arrays by node id (preorder indices and depths among them): see ploc.cl. */
 #include "common.h"
 
 __kernel void lit_leaf_normals(int n, __global const float4 *vpl_normal,
@@ -33,20 +30,6 @@ __kernel void lit_normals(int first, int count, __global const int2 *node_child,
     node_nsum[x] = node_nsum[c.x] + node_nsum[c.y];
     node_nlo[x] = fmin(node_nlo[c.x], node_nlo[c.y]);
     node_nhi[x] = fmax(node_nhi[c.x], node_nhi[c.y]);
-}
-
-__kernel void lit_preorder(int first, int count, __global const int2 *node_child,
-                           __global const int *node_size, __global int *node_pre,
-                           __global int *node_depth)
-{
-    int i = get_global_id(0);
-    if (i >= count)
-        return;
-    int x = first + i;
-    int2 c = node_child[x];
-    node_pre[c.x] = node_pre[x] + 1;
-    node_pre[c.y] = node_pre[x] + 2 * node_size[c.x];
-    node_depth[c.x] = node_depth[c.y] = node_depth[x] + 1;
 }
 
 /* Node x at its preorder index p: lo, hi (float4, w unused), power (RGB intensity, luminance),

@@ -13,7 +13,8 @@
  *   node_lo, node_hi: float4 box (w unused); node_cone: float4 unit axis, half-angle (radians,
  *   pi: any direction) in w; node_half: float2 cos and sin of half that angle; node_power: float4 RGB intensity, luminance in w; node_child: int2
  *   (left, right), -1 for leaves; node_rep: int representative VPL; node_group: int (-1: mixed);
- *   node_size: int leaves; node_start: int first slot of the node's leaves. */
+ *   node_size: int leaves; node_start: int first slot of the node's leaves; node_pre, node_depth:
+ *   int preorder index and depth (0 at the root). */
 #include "common.h"
 #include "rng.h"
 
@@ -266,10 +267,13 @@ __kernel void ploc_merge(int k, int first_id, uint seed, __global int *active,
     gone[best[i]] = 1;
 }
 
-/* Leaf ranges top-down, one merge round at a time (latest first): the children of nodes
- * [first, first + count) start where their parent does, the right after the left's leaves. */
-__kernel void ploc_starts(int first, int count, __global const int2 *node_child,
-                          __global const int *node_size, __global int *node_start)
+/* Top-down, one merge round at a time (latest first), for the children of nodes [first, first +
+ * count): leaf ranges (a child starts where its parent does, the right one after the left's
+ * leaves), preorder index (the left child follows its parent, the right one 2 x (the left
+ * child's leaves) - 1 nodes later) and depth. */
+__kernel void ploc_top_down(int first, int count, __global const int2 *node_child,
+                            __global const int *node_size, __global int *node_start,
+                            __global int *node_pre, __global int *node_depth)
 {
     int i = get_global_id(0);
     if (i >= count)
@@ -278,6 +282,9 @@ __kernel void ploc_starts(int first, int count, __global const int2 *node_child,
     int2 c = node_child[x];
     node_start[c.x] = node_start[x];
     node_start[c.y] = node_start[x] + node_size[c.x];
+    node_pre[c.x] = node_pre[x] + 1;
+    node_pre[c.y] = node_pre[x] + 2 * node_size[c.x];
+    node_depth[c.x] = node_depth[c.y] = node_depth[x] + 1;
 }
 
 /* leaf_order[node_start[i]] = i for the leaves. */

@@ -65,13 +65,15 @@ def padded(count: int) -> tuple[int]:
 
 @dataclass
 class _Agglomeration:
-    """A finished agglomeration on the device: node arrays by name (ploc.cl), node_start and
-    leaf_order (pyopencl arrays), the merge rounds (first node id, count), the uploaded VPL
-    normals (n, 4), the events so far and the wall-clock start."""
+    """A finished agglomeration on the device: node arrays by name (ploc.cl), node_start,
+    node_pre, node_depth and leaf_order (pyopencl arrays), the merge rounds (first node id,
+    count), the uploaded VPL normals (n, 4), the events so far and the wall-clock start."""
     device: Device
     n: int
     node: dict
     start: cla.Array
+    pre: cla.Array
+    depth: cla.Array
     leaf_order: cla.Array
     batches: list
     vpl_normal: object
@@ -170,17 +172,18 @@ def _agglomerate(device: Device, positions, intensity, normals, seed: int,
         k -= count
         active, other = other, active
 
-    start = cla.empty(q, m, np.int32)
-    events.append(zeroed(q, start))
+    start, pre, depth = (cla.empty(q, m, np.int32) for _ in range(3))
+    events += [zeroed(q, a) for a in (start, pre, depth)]
     for first, count in reversed(batches):
-        events.append(kern("ploc_starts")(q, padded(count), first=first, count=count,
-                                          node_child=node["node_child"],
-                                          node_size=node["node_size"], node_start=start.data))
+        events.append(kern("ploc_top_down")(q, padded(count), first=first, count=count,
+                                            node_child=node["node_child"],
+                                            node_size=node["node_size"], node_start=start.data,
+                                            node_pre=pre.data, node_depth=depth.data))
     leaf_order = cla.empty(q, n, np.int32)
     events.append(kern("ploc_leaf_order")(q, padded(n), n=n, node_start=start.data,
                                           leaf_order=leaf_order.data))
-    return _Agglomeration(device, n, node, start, leaf_order, batches, vpl_normal, events,
-                          t_start)
+    return _Agglomeration(device, n, node, start, pre, depth, leaf_order, batches, vpl_normal,
+                          events, t_start)
 
 
 def build_light_tree_on_device(device: Device, positions, intensity, normals, seed: int = 0,
@@ -224,20 +227,13 @@ def build_lit_tree_on_device(device: Device, positions, intensity, normals, seed
     for first, count in g.batches:
         g.events.append(kern("lit_normals")(q, padded(count), first=first, count=count,
                                             node_child=node["node_child"], **sums))
-    pre, depth = cla.empty(q, m, np.int32), cla.empty(q, m, np.int32)
-    g.events += [zeroed(q, pre), zeroed(q, depth)]
-    for first, count in reversed(g.batches):
-        g.events.append(kern("lit_preorder")(q, padded(count), first=first, count=count,
-                                             node_child=node["node_child"],
-                                             node_size=node["node_size"], node_pre=pre.data,
-                                             node_depth=depth.data))
     out = {**{k: device.array(np.float32, m, (4,)) for k in ("lo", "hi", "power", "cone")},
            **{k: device.array(np.int32, m) for k in ("start", "end", "skip", "depth", "rep",
                                                       "exact", "bucket")}}
     g.events.append(kern("lit_nodes")(
         q, padded(m), m=m, **{k: node[k] for k in ("node_lo", "node_hi", "node_power",
                                                   "node_rep", "node_group", "node_size")},
-        node_start=g.start.data, node_pre=pre.data, node_depth=depth.data, **sums,
+        node_start=g.start.data, node_pre=g.pre.data, node_depth=g.depth.data, **sums,
         leaf_order=g.leaf_order.data, vpl_normal=g.vpl_normal, **out))
     q.finish()
     t0 = time.perf_counter()

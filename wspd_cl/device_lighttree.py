@@ -1,11 +1,11 @@
 """The agglomerative light tree built by OpenCL kernels on the render device (kernels/ploc.cl).
 
 The same parallel locally-ordered clustering as lighttree.build_light_tree (the numpy
-reference), in float32 on the device: the leaves sorted by (group, 30-bit Morton code) with
-pyopencl's radix sort, then rounds of nearest neighbours in a window of PLOC_WINDOW clusters on
+reference), in float32 on the device: the leaves sorted by (group, Morton code at MORTON_BITS
+per axis) with pyopencl's radix sort, then rounds of nearest neighbours in a window of PLOC_WINDOW clusters on
 either side, mutual pairs merged at once (Morton neighbours pairwise where mutual pairs are too
-few), the active list compacted by a scan, and the leaf ranges set top-down, one launch per
-round. The host reads one number per round (the pairs merged). Representatives are drawn on
+few), the active list compacted by a scan, and the leaf ranges (and preorder indices) set
+top-down, one launch per round. The host reads one number per round (the pairs merged). Representatives are drawn on
 the device from the seed (Philox, keyed by node id): the same seed gives the same tree on every
 device, up to float rounding of the costs. The finished tree is read back as a LightTree (the
 methods' packers and diagnostics read it)."""
@@ -26,10 +26,11 @@ from .lighttree import LightTree
 from .lit_tree import TOP_CUT, LitTree, build_lit_tree, coarse_cut, lit_tree_arrays
 
 MORTON_BITS = 16               # per axis (at most 20: 3 group bits above the code)
-# device bytes per VPL of a build, at most: node arrays (2 per VPL: 5 float4, a float2, 4 ints),
-# the lit tree's sums and output (2 per VPL: 7 float4, 7 ints), per-VPL scratch (the costs,
-# keys, VPL uploads, lists)
-DEVICE_BYTES_PER_VPL = 2 * (5 * 16 + 8 + 16) + 2 * (7 * 16 + 28) + 4 * 8 + 3 * 16 + 8 * 4 + 8
+# device bytes per VPL of a build, at most (2 nodes per VPL): per node the agglomeration's
+# arrays (4 float4, a float2, an int2, 6 ints) and the lit tree's (7 float4, 7 ints); per VPL
+# the costs (PLOC_WINDOW floats), sort keys and ids, the VPL uploads (3 float4) and 10 int lists
+DEVICE_BYTES_PER_VPL = (2 * (4 * 16 + 8 + 8 + 6 * 4) + 2 * (7 * 16 + 7 * 4)
+                        + PLOC_WINDOW * 4 + 12 + 3 * 16 + 10 * 4)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """The light and lit trees built on the device (kernels/ploc.cl, kernels/lit_build.cl) against
 the numpy builds: every invariant of the numpy trees (float32 tolerances), the merge metric the
-agglomeration minimises, the representatives' odds, one tree on every device."""
+agglomeration minimises, the representatives' odds, one tree on every device, the memory check."""
 import numpy as np
 import pytest
 
@@ -8,7 +8,9 @@ from test_lighttree import check_tree, random_normals
 from test_octree import KINDS, point_set
 from test_wspd_lit import arrays64, check_lit_tree, vpl_set
 from wspd_cl.device import Device, list_devices
-from wspd_cl.device_lighttree import build_light_tree_on_device, build_lit_tree_on_device
+from wspd_cl.device_lighttree import (DEVICE_BYTES_PER_VPL, build_light_tree_on_device,
+                                      build_lit_tree_on_device)
+from wspd_cl.errors import UserError
 from wspd_cl.lighttree import build_light_tree
 from wspd_cl.lit_tree import normal_buckets
 
@@ -120,3 +122,19 @@ def test_every_device_builds_one_tree():
         for key in ("vpl_order", "start", "end", "skip", "rep", "exact", "bucket", "lo", "hi"):
             np.testing.assert_array_equal(getattr(t, key), getattr(trees[0], key))
         np.testing.assert_allclose(t.cone_angle, trees[0].cone_angle, atol=1e-4)
+
+
+def test_a_build_that_does_not_fit_is_refused_before_allocating(dev, monkeypatch):
+    """The device-memory check (the same one-line error as every other) comes before any array
+    of the build is made."""
+    made = []
+
+    def refuse(nbytes, largest, what):
+        raise UserError(f"{what} needs {nbytes} bytes")
+    monkeypatch.setattr(dev, "check_fits", refuse)
+    for name in ("array", "upload"):
+        monkeypatch.setattr(dev, name, lambda *a, **k: made.append(a))
+    pos, inten, nrm = vpl_arrays("random", 1000, 1)
+    with pytest.raises(UserError, match=f"the light tree of 1000 VPLs needs {DEVICE_BYTES_PER_VPL * 1000} bytes"):
+        build_lit_tree_on_device(dev, pos, inten, nrm)
+    assert not made

@@ -261,7 +261,7 @@ fov = 50.0
 resolution = [256, 256]
 
 [render]
-vpls = 4096
+vpls = 50000
 max_bounces = 2
 clamp = 0.01
 seed = 0

@@ -183,7 +183,7 @@ def write_toml(files):
         "resolution = [256, 256]",
         "",
         "[render]",
-        "vpls = 4096",
+        "vpls = 50000",
         "max_bounces = 2",
         "clamp = 0.01",
         "seed = 0",

@@ -37,7 +37,7 @@ def obj_file(tmp_path):
 def test_cornell_box_loads_with_materials():
     scene = load_scene(SCENES / "cornell_box.toml")
     assert len(scene.triangles) == 32
-    assert scene.resolution == (256, 256) and scene.settings.vpls == 4096
+    assert scene.resolution == (256, 256) and scene.settings.vpls == 50000
     emitters = scene.emitter_mask
     np.testing.assert_allclose(scene.emission[emitters][0], [17, 12, 4])
     n = np.cross(*(scene.triangles[emitters][:, i] - scene.triangles[emitters][:, 0] for i in (1, 2)))

@@ -70,7 +70,7 @@ def add_render_parser(sub) -> None:
     r.add_argument("--cluster-map", metavar="F.png",
                    help="write a heat map of the lights or clusters evaluated per pixel")
     r.add_argument("--vpls", type=cli_types.positive_int, metavar="N",
-                   help="number of virtual point lights (scene default: 4096)")
+                   help="number of virtual point lights (scene default: 50000)")
     r.add_argument("--max-bounces", type=cli_types.nonneg_int, metavar="B",
                    help="diffuse bounces of the light paths, 0 = direct light only (default: 2)")
     r.add_argument("--resolution", type=cli_types.resolution, metavar="WxH",

@@ -36,7 +36,7 @@ class RenderSettings:
     """vpls: number of virtual point lights; max_bounces: diffuse bounces per light path
     (0 = direct VPLs only); clamp: minimum VPL distance as a fraction of the scene's bounding-box
     diagonal; seed: RNG seed of the light paths."""
-    vpls: int = 4096
+    vpls: int = 50000
     max_bounces: int = 2
     clamp: float = 0.01
     seed: int = 0

@@ -3,9 +3,10 @@
 A method is its configuration and nothing else: an immutable object (a frozen dataclass) whose
 parameters are checked once, when it is made. Everything a render builds lives outside it:
 
-- `build(vpls) -> Structure`: the method's host structure of one VPL set (plain arrays,
+- `build(vpls, device) -> Structure`: the method's structure of one VPL set (plain arrays,
   picklable, never mutated), which declares the device arrays its kernel reads and the scalar
-  parameters that follow from it; `Structure.to_device(device)` uploads it;
+  parameters that follow from it; built on the device where the method builds there (its
+  trees, read back) or by numpy; `Structure.to_device(device)` uploads it;
 - `groups(width, height)`: the pixel groups a launch shades whole (image tiles), or None;
 - `batch(structure, gbuf, offset, count)`: host arrays of one launch, for a method that builds
   something per launch from the shading points (wspd-tiles' pixel trees of the launch's tiles);

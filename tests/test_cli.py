@@ -319,7 +319,8 @@ def test_bench_build_writes_its_report(tmp_path):
     out = tmp_path / "r.md"
     assert main(["bench-build", CORNELL, "--sizes", "500", "1000", "--eps", "0.5", "1",
                  "--quality-vpls", "200", "--quality-scenes", CORNELL, "--device-quality-vpls",
-                 "300", "--device-quality-resolution", "16x12", "-o", str(out)]) == 0
+                 "300", "--device-quality-resolution", "16x12", "--pixel-resolutions", "20x12",
+                 "-o", str(out)]) == 0
     data = json.loads(out.with_suffix(".json").read_text())
     assert [(r["vpls"], r["eps"]) for r in data["build"]] == [(500, 0.5), (500, 1.0), (1000, 0.5), (1000, 1.0)]
     assert [r["vpls"] for r in data["trees"]] == [500, 1000]
@@ -328,6 +329,8 @@ def test_bench_build_writes_its_report(tmp_path):
     assert [(r["method"], r["build"]) for r in quality] == [
         (m, b) for m in ("lightcuts", "wspd-lit", "wspd-tiles") for b in ("device", "numpy")]
     assert all(r["vpls"] == 300 and r["shadow_rays_per_pixel"] > 0 for r in quality)
+    assert [(r["resolution"], r["tiles"]) for r in data["pixel_trees"]] == [("20x12", 6)]
+    assert all(r["numpy_s"] > 0 and r["device_kernel_s"] > 0 for r in data["pixel_trees"])
     assert data["light_tree_quality"][-1]["builder"] == "exact greedy"
     assert all(r["rel_rmse"] >= 0 and r["cut_mean"] >= 1 for r in data["light_tree_quality"])
     assert "| cornell_box | 500 | 0.5 |" in out.read_text()

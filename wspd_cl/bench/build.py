@@ -97,6 +97,48 @@ def _tree_row(scene: Scene, device: Device, pos, inten, nrm) -> dict:
     return row
 
 
+def pixel_tree_figures(scene: Scene, device: Device, resolutions, repeats: int = 3,
+                       progress=print) -> list[dict]:
+    """wspd-tiles' pixel trees of a whole image (tile TILE) built by numpy (the tree and the
+    kernel arrays in slot order, as a launch uploaded them) and by the device kernel
+    (kernels/pixel_tree.cl: its seconds, and the wall-clock seconds of the host's tile table,
+    the allocations and the kernel), the median of repeats after a warm-up, per resolution."""
+    import statistics
+
+    from ..device import event_seconds
+    from ..device_pixel_tree import TREE_ARRAYS, enqueue_pixel_trees, launch_tiles, tree_rows
+    from ..gbuffer import primary_gbuffer
+    from ..pixel_tree import TILE, build_pixel_tree, pixel_tree_arrays, tile_count
+    dscene = DeviceScene.upload(device, scene, build_bvh(scene.triangles))
+    rows = []
+    for w, h in resolutions:
+        g = primary_gbuffer(device, dscene, scene, w, h)
+        g_arrays, k = g.upload(device), tile_count(w, h, TILE)
+        runs = {"numpy_s": [], "device_kernel_s": [], "device_s": []}
+        for rep in range(repeats + 1):
+            t0 = time.perf_counter()
+            pt = build_pixel_tree(g.pos, g.normal, g.albedo, w, h, TILE, tiles=(0, k))
+            pixel_tree_arrays(pt)
+            [a[pt.order] for a in (g.pos, g.normal, g.albedo)]    # the slot-order gathers
+            t1 = time.perf_counter()
+            table = launch_tiles(g.hit, w, h, TILE, 0, k)
+            n = tree_rows(table)
+            out = {name: device.upload(table) if kind == "tile" else device.array(dt, n[kind], row)
+                   for name, (kind, dt, row) in TREE_ARRAYS.items()}
+            ev = enqueue_pixel_trees(device, g_arrays, w, h, TILE, 0, k, out)
+            ev.wait()
+            t2 = time.perf_counter()
+            if rep:                                   # the first run warms up
+                runs["numpy_s"].append(t1 - t0)
+                runs["device_kernel_s"].append(event_seconds([ev]))
+                runs["device_s"].append(t2 - t1)
+        rows.append({"scene": scene.name, "resolution": f"{w}x{h}", "tiles": k,
+                     "nodes": int(len(pt)), **{key: statistics.median(v) for key, v in runs.items()}})
+        progress(f"pixel trees {w}x{h}: numpy {rows[-1]['numpy_s']:.3f} s, device "
+                 f"{rows[-1]['device_s']:.3f} s")
+    return rows
+
+
 def device_tree_quality(scenes, device: Device, n_vpls: int, resolution, progress=print,
                         methods=("lightcuts", "wspd-lit", "wspd-tiles")) -> list[dict]:
     """The device-built trees against the numpy ones: per scene (n_vpls VPLs, or the scene's own
@@ -165,10 +207,10 @@ def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(3
     return rows
 
 
-def markdown(build_rows, tree_rows, quality_rows, device_quality_rows, device: Device,
-             command: str) -> str:
-    """The report's markdown: the rows of build_figures, tree_quality and device_tree_quality as
-    tables (sizes in MiB); command: the command line that measured them."""
+def markdown(build_rows, tree_rows, quality_rows, device_quality_rows, pixel_rows,
+             device: Device, command: str) -> str:
+    """The report's markdown: the rows of build_figures, tree_quality, device_tree_quality and
+    pixel_tree_figures as tables (sizes in MiB); command: the command line that measured them."""
     mib = 2 ** 20
     lines = ["# Build figures of the clustering structures", "",
              f"Measured with `{command}` on {time.strftime('%Y-%m-%d')}: {device.name}, "
@@ -190,6 +232,15 @@ def markdown(build_rows, tree_rows, quality_rows, device_quality_rows, device: D
           f"{r['lit_numpy_s'] / r['lit_device_s']:.1f}",
           f"{r['light_numpy_peak_bytes'] / mib:.0f}", f"{r['light_tree_bytes'] / mib:.0f}"]
          for r in tree_rows])
+    lines += ["", "## Pixel trees of a whole image (wspd-tiles, tile 8): device against numpy", "",
+              "Median of 3 after a warm-up. numpy: the tree and the kernel arrays in slot order, "
+              "as a launch built them before; device: the host's table of tile offsets, the "
+              "allocations and the kernel (its own seconds beside).", ""]
+    lines += markdown_table(
+        ["scene", "resolution", "tiles", "nodes", "numpy s", "device s (kernel)", "×"],
+        [[r["scene"], r["resolution"], r["tiles"], r["nodes"], f"{r['numpy_s']:.3f}",
+          f"{r['device_s']:.3f} ({r['device_kernel_s']:.3f})",
+          f"{r['numpy_s'] / r['device_s']:.1f}"] for r in pixel_rows])
     lines += ["", "## Tree quality: device-built trees against numpy-built ones", "",
               "Each method at its defaults on one VPL set, the trees built both ways; the "
               "representatives differ (each build draws its own from the seed), so rays and "
@@ -217,13 +268,14 @@ def markdown(build_rows, tree_rows, quality_rows, device_quality_rows, device: D
 
 
 def write_report(path: Path, json_path: Path, build_rows, tree_rows, quality_rows,
-                 device_quality_rows, device, command) -> None:
+                 device_quality_rows, pixel_rows, device, command) -> None:
     """The report (path, markdown) and every row as JSON (json_path), renamed into place
     together."""
     from ..image import atomic_outputs
     with atomic_outputs(path, json_path) as (t_md, t_json):
-        t_md.write_text(markdown(build_rows, tree_rows, quality_rows, device_quality_rows, device,
-                                 command))
+        t_md.write_text(markdown(build_rows, tree_rows, quality_rows, device_quality_rows,
+                                 pixel_rows, device, command))
         t_json.write_text(json_text({"build": build_rows, "trees": tree_rows,
                                      "light_tree_quality": quality_rows,
-                                     "device_tree_quality": device_quality_rows}))
+                                     "device_tree_quality": device_quality_rows,
+                                     "pixel_trees": pixel_rows}))

@@ -144,7 +144,7 @@ def run_bench_build(args) -> int:
     from ..image import check_output_path
     from ..scene import load_scene
     from .build import (DEVICE_QUALITY_SCENES, build_figures, device_tree_quality,
-                        tree_quality, write_report)
+                        pixel_tree_figures, tree_quality, write_report)
 
     out = check_output_path(args.output, (".md",), "-o")
     info = select_device(args.device)
@@ -157,9 +157,10 @@ def run_bench_build(args) -> int:
     build_rows, tree_rows = build_figures(scene, device, sorted(args.sizes), args.eps, say)
     device_rows = device_tree_quality(quality_scenes, device, args.device_quality_vpls,
                                       args.device_quality_resolution, progress=say)
+    pixel_rows = pixel_tree_figures(scene, device, args.pixel_resolutions, progress=say)
     quality_rows = tree_quality(scene, device, args.quality_vpls, progress=say)
     write_report(out, out.with_suffix(".json"), build_rows, tree_rows, quality_rows, device_rows,
-                 device, command_line("wspd-cl bench-build"))
+                 pixel_rows, device, command_line("wspd-cl bench-build"))
     say(f"wrote {out} and {out.with_suffix('.json')}")
     return 0
 

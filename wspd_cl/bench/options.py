@@ -154,6 +154,10 @@ def add_bench_build_parser(sub) -> None:
                    help="VPLs of that table, at most a scene's own count (default: 20000)")
     p.add_argument("--device-quality-resolution", type=resolution, default=(64, 64),
                    metavar="WxH", help="its image size (default: 64x64)")
+    p.add_argument("--pixel-resolutions", type=resolution, nargs="+",
+                   default=[(64, 64), (256, 256), (1024, 1024), (1920, 1080)], metavar="WxH",
+                   help="image sizes of the pixel-tree table (default: 64x64 256x256 1024x1024 "
+                   "1920x1080)")
     p.add_argument("-o", "--output", default="docs/build-results.md", metavar="F.md",
                    help="markdown report; the measurements go beside it as .json "
                    "(default: docs/build-results.md)")

@@ -79,8 +79,8 @@ def add_bench_parser(sub) -> None:
                    "kernel build times, each method at its default on each device alone and on "
                    "all of them together (default: every device, or --device LIST), shadow-ray "
                    "throughput per device; writes the 'Devices' section of the results page (the "
-                   "rest is kept) and devices.csv / .json; 128x128 pixels and each scene's own "
-                   "VPL count unless --resolution / --vpls")
+                   "rest is kept) and devices.csv / .json; 128x128 pixels and 4096 VPLs "
+                   "unless --resolution / --vpls")
     p.add_argument("--truth", action="store_true", help="against the path-traced truth "
                    "instead (needs the truth and metrics extras): per scene a Mitsuba truth "
                    "(cached), brute force against it as the VPL count (1k-1M, or --vpls) and the "
@@ -226,12 +226,18 @@ def bench_plan(args):
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
 
 
+# bench --devices' VPLs per scene (brute force runs on every device set, three times each: the
+# scenes' own 50,000 would take it from 5 minutes to about an hour on 2 cores)
+DEVICE_VPLS = 4096
+
+
 def device_plan(args, plan):
     """The DevicePlan of `bench --devices` from plan (bench_plan(args)): the VPL count and the
-    resolution only where --vpls / --resolution (or --quick) set them, else each scene's own VPL
-    count at 128x128 pixels; --peer-rays rays per throughput run."""
+    resolution only where --vpls / --resolution (or --quick) set them, else DEVICE_VPLS VPLs at
+    128x128 pixels; --peer-rays rays per throughput run."""
     from .devices import DevicePlan
-    return DevicePlan(methods=plan.methods, vpls=plan.vpls[0] if args.vpls or args.quick else None,
+    vpls = plan.vpls[0] if args.vpls or args.quick else DEVICE_VPLS
+    return DevicePlan(methods=plan.methods, vpls=vpls,
                       resolution=plan.resolution if args.resolution or args.quick else (128, 128),
                       repeat=plan.repeat, rays=plan.peer_rays)
 

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
+from ..methods import DEFAULT_METHOD
 from .analysis import equal_error_ratios, error_ranges
 from .report import with_block, markdown_table, number
 
@@ -63,8 +64,9 @@ def comparison_line(recs: list[dict], keys: list[tuple[str, int]], a: str, b: st
 def figures_block(runs: dict, page: str = "docs/results.md") -> str:
     """The block's markdown from runs.json's content ({"meta", "records", ...}): per scene, at
     the largest VPL count of the knob sweep, every method at its default (render seconds of the
-    shading phase, speed-up over brute force, relative RMSE), then one line per comparison of
-    the time ratios at equal relative RMSE; page: the results page the block links to."""
+    shading phase, speed-up over brute force, time to image, relative RMSE), then one line per
+    comparison of the shading-time ratios at equal relative RMSE (the default method's also in
+    time to image); page: the results page the block links to."""
     meta, recs = runs["meta"], [r for r in runs["records"] if r["sweep"] == "knob"]
     if not recs:
         return "\n(Not measured yet: run `wspd-cl bench`.)\n"
@@ -90,14 +92,18 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
              "structure's build + shading) and relative RMSE against brute force over the same "
              "VPLs:", ""]
     lines += markdown_table(["method"] + [_label(s) for s in scenes], rows)
-    for time, what_time in (("render_s", "Shading time"), ("total_s", "Time to image")):
-        comparisons = [line for a, b, what, target in COMPARISONS
-                       if (line := comparison_line(recs, keys, a, b, what, target, time))]
-        if comparisons:
-            lines += ["", f"{what_time} of the baseline over that of the method at equal "
-                      "relative RMSE, on each method's error-time front (> 1: the method is "
-                      "faster):", ""]
-            lines += comparisons
+    comparisons = []
+    for a, b, what, target in COMPARISONS:
+        line = comparison_line(recs, keys, a, b, what, target)
+        if line and b == DEFAULT_METHOD:       # the default's line says the time to image too
+            total = comparison_line(recs, keys, a, b, what, target, "total_s")
+            line += " In time to image (build + shading): " + total[len(f"- {what}: "):]
+        if line:
+            comparisons.append(line)
+    if comparisons:
+        lines += ["", "Shading time of the baseline over that of the method at equal relative "
+                  "RMSE, on each method's error-time front (> 1: the method is faster):", ""]
+        lines += comparisons
     lines += ["", f"[{page}]({page}) has the rest: build times, p99 errors, FLIP, every knob "
               "setting, the same verdicts at equal p99 error, and what they mean."]
     return "\n".join(lines) + "\n\n"

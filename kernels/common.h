@@ -20,6 +20,18 @@ inline float luminance(float3 c)
     return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z;
 }
 
+/* lit_tree.normal_buckets: 2 x (dominant axis of the normal, the first of equal ones) + 1 where
+ * that component is negative (the light and lit trees' groups, the pixel tree's first split). */
+inline int normal_bucket(float3 n)
+{
+    float3 a = fabs(n);
+    if (a.x >= a.y && a.x >= a.z)
+        return n.x < 0.0f;
+    if (a.y >= a.z)
+        return 2 + (n.y < 0.0f);
+    return 4 + (n.z < 0.0f);
+}
+
 /* Orthonormal basis around unit vector n (Duff et al. 2017). */
 inline void make_basis(float3 n, float3 *t, float3 *b)
 {

@@ -22,6 +22,8 @@
  * compared exactly (each hi - lo as a float32 sum and its exact rounding error), so it is the
  * reference's choice (float64 differences of float32 coordinates); the normal cones, float64
  * in the reference, are computed in double-float arithmetic (normal_cone). */
+#include "common.h"
+
 #pragma OPENCL FP_CONTRACT OFF
 
 #if !defined(MAX_TILE) || !defined(VSTACK)
@@ -84,18 +86,10 @@ inline float2 df_sqrt(float2 a)               /* a >= 0: one Newton step from fl
     return df_fast(x, r.x / (2.0f * x));
 }
 
-/* lit_tree.normal_buckets: 2 x (dominant axis of the normal, the first of equal ones) + 1 where
- * that component is negative; MISS_BUCKET where the camera ray hit nothing. */
-inline int normal_bucket(float4 pos, float3 n)
+/* A pixel's key: its normal's bucket (common.h), MISS_BUCKET where the camera ray hit nothing. */
+inline int pixel_bucket(float4 pos, float3 n)
 {
-    if (!(pos.w > 0.5f))
-        return MISS_BUCKET;
-    float3 a = fabs(n);
-    if (a.x >= a.y && a.x >= a.z)
-        return n.x < 0.0f;
-    if (a.y >= a.z)
-        return 2 + (n.y < 0.0f);
-    return 4 + (n.z < 0.0f);
+    return pos.w > 0.5f ? normal_bucket(n) : MISS_BUCKET;
 }
 
 /* 1 when the extent hi - lo (as value + error) exceeds the other, exactly. */
@@ -212,7 +206,7 @@ __kernel void build_pixel_trees(int first_tile, int n_tiles, int width, int heig
     int at[MISS_BUCKET + 1] = {0};
     for (int p = 0; p < n; ++p) {
         int pixel = (y0 + p / w) * width + x0 + p % w;
-        bucket[p] = normal_bucket(g_pos[pixel], g_normal[pixel].xyz);
+        bucket[p] = pixel_bucket(g_pos[pixel], g_normal[pixel].xyz);
         ++at[bucket[p]];
     }
     for (int b = 0, sum = 0; b <= MISS_BUCKET; ++b) {

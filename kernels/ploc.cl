@@ -93,16 +93,6 @@ inline float merge_cost(__global const float4 *node_lo, __global const float4 *n
     return (node_power[i].w + node_power[j].w) * (dot(d, d) + c2 * k * k);
 }
 
-/* The normal bucket of a normal: 2 x (dominant axis) + (1 where negative), as
- * lit_tree.normal_buckets (ties: the first axis). */
-inline int normal_bucket(float3 n)
-{
-    float3 a = fabs(n);
-    int axis = (a.y > a.x) ? ((a.z > a.y) ? 2 : 1) : ((a.z > a.x) ? 2 : 0);
-    float v = axis == 0 ? n.x : (axis == 1 ? n.y : n.z);
-    return 2 * axis + (v < 0.0f);
-}
-
 /* Spread the low 21 bits of x two bits apart (morton.py's _spread). */
 inline ulong spread21(ulong x)
 {

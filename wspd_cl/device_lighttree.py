@@ -167,7 +167,7 @@ def _agglomerate(device: Device, positions, intensity, normals, seed: int,
                                          active=active, best=best, flag=flag.data,
                                          slot=slot.data, **node, gone=gone.data))
         events.append(scans["compact"](gone[:k], cla.Array(q, k, np.int32, data=active),
-                                       cla.Array(q, k, np.int32, data=other), total, queue=q))
+                                       cla.Array(q, k, np.int32, data=other), queue=q))
         batches.append((next_id, count))
         next_id += count
         k -= count

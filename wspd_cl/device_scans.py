@@ -20,8 +20,8 @@ def zeroed(queue: cl.CommandQueue, array: cla.Array) -> cl.Event:
 def device_scans(device: Device) -> dict:
     """The kernels, by name (each called with pyopencl arrays and queue=):
     slots(flag, slot, total): slot = the exclusive prefix sum of the int32 flag, total[0] its sum;
-    compact(gone, active, active_out, total): the entries of active where gone is 0, in order,
-        into active_out, total[0] their number;
+    compact(gone, active, active_out): the entries of active where gone is 0, in order, into
+        active_out;
     run_start(active, node_group, run_start): the first position of each position's run of one
         node_group[active[i]];
     sort: pyopencl's RadixSort of uint64 keys with int32 ids."""
@@ -43,9 +43,8 @@ def _make(context: cl.Context) -> dict:
             output_statement="slot[i] = prev_item; " + _TOTAL),
         "compact": GenericScanKernel(
             context, np.int32, arguments="__global const int *gone, __global const int *active, "
-            "__global int *active_out, __global int *total", input_expr="1 - gone[i]",
-            scan_expr="a + b", neutral="0",
-            output_statement="if (!gone[i]) active_out[prev_item] = active[i]; " + _TOTAL),
+            "__global int *active_out", input_expr="1 - gone[i]", scan_expr="a + b",
+            neutral="0", output_statement="if (!gone[i]) active_out[prev_item] = active[i];"),
         "run_start": GenericScanKernel(
             context, np.int32, arguments="__global const int *active, "
             "__global const int *node_group, __global int *run_start",

@@ -64,17 +64,18 @@ def test_methods_agree_across_devices(two_devices, method, scene_name):
         assert rmse <= 1e-3, (a.name, b.name, rmse)
 
 
-@pytest.mark.parametrize("method", ["brute", "wspd", "lightcuts", "wspd-tiles"])
-def test_rendering_on_all_devices_at_once_equals_one_device(two_devices, method):
+@pytest.mark.parametrize("method, spp", [("brute", 1), ("wspd", 1), ("lightcuts", 1),
+                                         ("wspd-tiles", 1), ("lightcuts", 4), ("wspd-tiles", 4)])
+def test_rendering_on_all_devices_at_once_equals_one_device(two_devices, method, spp):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
     a = two_devices[0]
     vpls, _ = generate_vpls(a, DeviceScene.upload(a, scene, bvh), 800, 2, 0)
     kw = dict(resolution=(48, 40), vpl_count=800, max_bounces=2, seed=0, clamp=0.01, vpls=vpls,
-              bvh=bvh)
+              bvh=bvh, spp=spp)
     one = render(scene, a, make_method(method), **kw)
     both = render(scene, two_devices, make_method(method), **kw)
     rmse = np.linalg.norm(both.image - one.image) / np.linalg.norm(one.image)
     assert rmse <= 1e-3
-    assert sum(d["pixels"] for d in both.stats["devices"]) == 48 * 40
+    assert sum(d["pixels"] for d in both.stats["devices"]) == 48 * 40 * spp   # gather points
     assert len(both.stats["devices"]) == 2

@@ -48,19 +48,21 @@ def _same(a, b):
     np.testing.assert_array_equal(a.clusters, b.clusters)
 
 
-@pytest.mark.parametrize("method, batch", [("brute", None), ("lightcuts", None), ("wspd", None),
-                                           ("wspd-tiles", None), ("brute", 7), ("wspd", 1)])
-def test_two_workers_give_the_one_process_image(cluster, client_device, scene, method, batch):
-    one = render(scene, client_device, make_method(method, seed=0), **SETTINGS)
+@pytest.mark.parametrize("method, batch, spp", [
+    ("brute", None, 1), ("lightcuts", None, 1), ("wspd", None, 1), ("wspd-tiles", None, 1),
+    ("brute", 7, 1), ("wspd", 1, 1), ("wspd-tiles", None, 4), ("lightcuts", 5, 4)])
+def test_two_workers_give_the_one_process_image(cluster, client_device, scene, method, batch,
+                                                spp):
+    one = render(scene, client_device, make_method(method, seed=0), **SETTINGS, spp=spp)
     with distributed.Client(cluster) as client:
         two = render_distributed(scene, client, client_device, make_method(method, seed=0),
-                                 **{**SETTINGS, "vpls": one.vpls}, batch=batch)
+                                 **{**SETTINGS, "vpls": one.vpls}, batch=batch, spp=spp)
     _same(two, one)
     d = two.stats["distributed"]
     assert d["workers"] == 2 and d["tasks"] >= 2
-    if batch is not None and method != "wspd-tiles":           # groups are pixels
-        assert d["tasks"] == -(-RES[0] * RES[1] // batch)
-    assert sum(w["pixels"] for w in two.stats["devices"]) == RES[0] * RES[1]
+    if batch is not None and method != "wspd-tiles":           # groups are gather points
+        assert d["tasks"] == -(-RES[0] * RES[1] * spp // batch)
+    assert sum(w["pixels"] for w in two.stats["devices"]) == RES[0] * RES[1] * spp
     assert sum(w["batches"] for w in two.stats["devices"]) == d["tasks"]
     assert d["bytes_to_each_worker"] > one.vpls.position.nbytes      # the VPLs travel once
 

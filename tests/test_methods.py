@@ -86,12 +86,14 @@ def _render(dev, occluders, vpls, method, **kw):
                   seed=1, clamp=0.01, vpls=vpls, bvh=bvh, **kw)
 
 
+@pytest.mark.parametrize("spp", [1, 6])
 @pytest.mark.parametrize("name", METHOD_NAMES)
-def test_every_method_is_consistent(dev, occluders, name):
+def test_every_method_is_consistent(dev, occluders, name, spp):
+    """At spp 6 (3 x 2 strata: tiles of gather points cut pixels unevenly) as at spp 1."""
     vpls = _vpls(dev, occluders)
-    brute = _render(dev, occluders, vpls, make_method("brute"))
-    r = _render(dev, occluders, vpls, make_method(name))
-    n = r.image.shape[0] * r.image.shape[1]
+    brute = _render(dev, occluders, vpls, make_method("brute"), spp=spp)
+    r = _render(dev, occluders, vpls, make_method(name), spp=spp)
+    n = r.image.shape[0] * r.image.shape[1] * spp          # diagnostics: per gather point
     assert r.image.shape == (20, 24, 3) and r.rays.shape == r.clusters.shape == (20, 24)
     assert np.isfinite(r.image).all() and (r.image >= 0).all()
     assert r.stats["shadow_rays"] == int(r.rays.sum()) and r.stats["method"] == name
@@ -103,13 +105,13 @@ def test_every_method_is_consistent(dev, occluders, name):
     assert (r.image[~hit] == 0).all()               # no surface seen: nothing to shade
     assert relative_rmse(r.image, brute.image) <= METHODS[name].rmse_at_defaults
     # batches: the smallest ones (many launches, offsets) give the same image bit for bit
-    small = _render(dev, occluders, vpls, make_method(name), ray_budget=1)
+    small = _render(dev, occluders, vpls, make_method(name), ray_budget=1, spp=spp)
     assert small.stats["devices"][0]["batches"] > 1
     np.testing.assert_array_equal(small.image, r.image)
     np.testing.assert_array_equal(small.rays, r.rays)
     np.testing.assert_array_equal(small.clusters, r.clusters)
     assert set(small.diagnostics) == set(r.diagnostics)       # read back launch by launch
-    for key, value in r.diagnostics.items():        # per-pixel records, n_pixels rows
+    for key, value in r.diagnostics.items():        # per-gather-point records
         assert isinstance(key, str) and len(value) == n
         np.testing.assert_array_equal(small.diagnostics[key], value, err_msg=key)
     with pytest.raises(ValueError, match="a structure of"):    # reused for another VPL set

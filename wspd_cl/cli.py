@@ -75,8 +75,12 @@ def add_render_parser(sub) -> None:
                    help="diffuse bounces of the light paths, 0 = direct light only (default: 2)")
     r.add_argument("--resolution", type=cli_types.resolution, metavar="WxH",
                    help="image size in pixels (scene default: 256x256)")
-    r.add_argument("--seed", type=cli_types.seed, metavar="S", help="seed of the light paths and "
-                   "of the clusters' representatives (default: 0)")
+    r.add_argument("--spp", type=cli_types.spp, metavar="N",
+                   help="gather points per pixel, stratified and jittered, the pixel their mean "
+                   "(a box filter): anti-aliased edges; 1 is the pixel centre (scene default: 1; "
+                   "at most 256)")
+    r.add_argument("--seed", type=cli_types.seed, metavar="S", help="seed of the light paths, "
+                   "of the gather points' jitter and of the clusters' representatives (default: 0)")
     r.add_argument("--clamp", type=cli_types.nonneg_float, metavar="C",
                    help="minimum VPL distance as a fraction of the scene's bounding-box diagonal "
                    "(default: 0.01); bounds the 1/d^2 spikes near VPLs")
@@ -126,11 +130,14 @@ DEFAULT_TRUTH_SPP = 1024
 
 def add_truth_parser(sub) -> None:
     """`wspd-cl truth SCENE`: the path-traced truth, by Mitsuba 3."""
+    from .truth import PIXEL_FILTERS
+
     t = sub.add_parser("truth", help="the path-traced truth of a scene, by Mitsuba 3",
                        description="Render the scene with Mitsuba 3's path tracer (pip install "
                        "'wspd-cl[truth]'), converted to the same triangles, Lambertian albedos, "
-                       "one-sided emitters and camera, one ray through each pixel centre like "
-                       "`wspd-cl render`, and max_depth = bounces + 2 without Russian roulette: "
+                       "one-sided emitters and camera, every sample through the pixel centre like "
+                       "`wspd-cl render` (or, --pixel-filter box, through a random point of the "
+                       "pixel), and max_depth = bounces + 2 without Russian roulette: "
                        "the solution the VPL image approximates. Uses Mitsuba's llvm_ad_rgb "
                        "variant when the system's LLVM allows (Debian: libllvm19), else "
                        "scalar_rgb (one core; said so). Cached on disk like the bench's references.")
@@ -145,6 +152,10 @@ def add_truth_parser(sub) -> None:
                    help="diffuse bounces, as in `render` (0 = direct light only; scene default: 2)")
     t.add_argument("--seed", type=cli_types.seed, default=0, metavar="S",
                    help="seed of the samples (default: 0)")
+    t.add_argument("--pixel-filter", choices=PIXEL_FILTERS, default="centre",
+                   help="box: every sample through a random point of the pixel's footprint, the "
+                   "truth of images rendered with --spp > 1; centre: through the pixel centre, "
+                   "the truth of --spp 1 (default: centre)")
     t.add_argument("--stats", metavar="F.json", help="write the noise estimate and timings as JSON")
     t.add_argument("--cache", metavar="DIR", help="folder of cached truths (default: "
                    "$XDG_CACHE_HOME/wspd-cl/truth or ~/.cache/wspd-cl/truth)")
@@ -200,6 +211,7 @@ def cmd_render(args) -> int:
     settings = check_settings(replace(scene.settings, **overrides), "options")
     resolution = (check_resolution(args.resolution, "--resolution") if args.resolution
                   else scene.resolution)
+    spp = scene.spp if args.spp is None else args.spp
     vpls = None
     if args.load_vpls:
         vpls = VPLs.load(args.load_vpls)
@@ -218,7 +230,7 @@ def cmd_render(args) -> int:
         devices = [Device.open(info) for info in infos]
         params = dict(resolution=resolution, vpl_count=settings.vpls,
                       max_bounces=settings.max_bounces, seed=settings.seed,
-                      clamp=settings.clamp, vpls=vpls, progress=not args.quiet)
+                      clamp=settings.clamp, vpls=vpls, progress=not args.quiet, spp=spp)
         if args.scheduler is None:
             result = render(scene, devices, method_with(seed=settings.seed), **params)
         else:
@@ -254,7 +266,8 @@ def cmd_render(args) -> int:
             d = stats["distributed"]
             where = (f"{d['workers']} Dask worker{'s' * (d['workers'] != 1)} ({d['tasks']} tiles, "
                      f"{d['bytes_to_each_worker'] / 2**20:.1f} MiB sent to each)")
-        print(f"{out}: {resolution[0]}x{resolution[1]}, {stats['vpls']} VPLs, "
+        samples = f" x {spp} spp" if spp > 1 else ""
+        print(f"{out}: {resolution[0]}x{resolution[1]}{samples}, {stats['vpls']} VPLs, "
               f"{stats['shadow_rays_per_pixel']:.0f} shadow rays/pixel, render "
               f"{stats['render_s']:.2f} s on {where}", file=sys.stderr)
     return 0
@@ -338,7 +351,7 @@ def cmd_truth(args) -> int:
         warnings.warn(f"Mitsuba's {variant} variant on one core ({why})", stacklevel=1)
     truth, cached = render_truth(scene, resolution, args.spp, bounces, args.seed,
                                  chosen_cache(args.cache, args.no_cache, "truth"),
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, pixel_filter=args.pixel_filter)
     stats = {"scene": scene.name, "resolution": list(resolution), **truth.stats(),
              "cached": cached, "output": str(out)}
     try:
@@ -350,8 +363,9 @@ def cmd_truth(args) -> int:
         raise UserError(f"cannot write the outputs: {exc}") from None
     if not args.quiet:
         origin = "from the cache" if cached else f"{truth.seconds:.1f} s"
-        print(f"{out}: {resolution[0]}x{resolution[1]}, {truth.spp} spp, {bounces} bounces, "
-              f"noise {truth.noise:.2%} rel. RMSE (two halves), {origin}, Mitsuba {variant}",
+        print(f"{out}: {resolution[0]}x{resolution[1]}, {truth.spp} spp, {truth.pixel_filter} "
+              f"pixel filter, {bounces} bounces, noise {truth.noise:.2%} rel. RMSE (two halves), "
+              f"{origin}, Mitsuba {variant}",
               file=sys.stderr)
     return 0
 

@@ -32,9 +32,13 @@ VSTACK = 32
 # PLOC_WINDOW floats per cluster).
 PLOC_WINDOW = 8
 
+# kernels/primary.cl: the stream of the gather points' jitter (kernels/rng.h; gbuffer.py draws the
+# same numbers in numpy).
+RNG_STREAM_CAMERA = 0x43414D52      # 'CAMR'
+
 SHARED = {"BVH_STACK_SIZE": BVH_STACK_SIZE, "CUT_ENTRY_BYTES": CUT_ENTRY_BYTES,
           "LIT_ENTRY_BYTES": LIT_ENTRY_BYTES, "MAX_TILE": MAX_TILE, "VSTACK": VSTACK,
-          "PLOC_WINDOW": PLOC_WINDOW}
+          "PLOC_WINDOW": PLOC_WINDOW, "RNG_STREAM_CAMERA": RNG_STREAM_CAMERA}
 
 
 def build_defines() -> list[str]:

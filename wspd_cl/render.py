@@ -1,5 +1,9 @@
 """The rendering pipeline: scene -> BVH -> VPLs -> G-buffer -> a method's shading -> image.
 
+Methods shade gather points (gbuffer.py: spp per pixel, a grid of strata); "pixel" below, in a
+method's batches, groups and rows, means a gather point, and `assemble` box-filters them into the
+image's pixels.
+
 One path for every render: `prepare_render` makes what every device shades from (the VPLs, the
 G-buffer, the method's host structure, the batches); a `DeviceShading` per device (here, or in
 a worker process of a distributed render) holds that device's side and shades batches into
@@ -15,10 +19,11 @@ import pyopencl as cl
 
 from .bvh import BVH, build_bvh
 from .device import Device, event_seconds, opencl_error
+from .errors import UserError
 from .device_scene import DeviceScene
-from .gbuffer import GBuffer, primary_gbuffer
+from .gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
 from .methods import ShadeInputs, ShadingMethod, Structure
-from .scene import Scene
+from .scene import Scene, check_spp
 from .vpl import VPLs, generate_vpls
 
 RAYS_PER_BATCH = 1 << 23     # shadow rays per kernel launch: keeps launches ~1 s on a CPU
@@ -26,12 +31,14 @@ RAYS_PER_BATCH = 1 << 23     # shadow rays per kernel launch: keeps launches ~1 
 
 @dataclass
 class RenderResult:
-    """image: (height, width, 3) float32 linear radiance; rays: (height, width) uint32 shadow
-    rays traced per pixel; clusters: (height, width) uint32 lights or clusters evaluated per
-    pixel; stats: timings (seconds) and counts, JSON-ready (clusters per pixel over the pixels
-    that see a surface); diagnostics: the method's records (see each method's docstring),
-    arrays of n_pixels rows, or of n_groups rows for records per pixel group; structure: the
-    method's host structure (reusable for another render of the same VPL set)."""
+    """image: (height, width, 3) float32 linear radiance, the mean of each pixel's gather
+    points; rays: (height, width) uint32 shadow rays traced per pixel (over its gather points);
+    clusters: (height, width) uint32 lights or clusters evaluated per pixel (summed likewise);
+    stats: timings (seconds) and counts, JSON-ready (clusters per gather point over those that
+    see a surface); diagnostics: the method's records (see each method's docstring), arrays of
+    one row per gather point (gather-grid order: see gbuffer.py; the pixels at spp 1), or of
+    n_groups rows for records per group; structure: the method's host structure (reusable for
+    another render of the same VPL set)."""
     image: np.ndarray
     rays: np.ndarray
     clusters: np.ndarray
@@ -45,9 +52,10 @@ class RenderResult:
 class PreparedRender:
     """What a render shades from: the scene, the method, the VPLs, the BVH, the G-buffer (None
     in what a distributed render sends: each worker traces its own), the squared clamp distance
-    dmin2 (scene units^2), the method's host structure, the image size, the batch size in
-    groups one launch shades, and the statistics so far. Pixel groups: see ShadingMethod.groups
-    (made again where needed, never sent)."""
+    dmin2 (scene units^2), the method's host structure, the image size in pixels, the batch size
+    in groups one launch shades, the statistics so far, the gather points per pixel (spp) and
+    the seed of their jitter. Groups: see ShadingMethod.groups, of the gather grid (made again
+    where needed, never sent)."""
     scene: Scene
     method: ShadingMethod
     vpls: VPLs
@@ -59,19 +67,32 @@ class PreparedRender:
     height: int
     batch: int
     stats: dict
+    spp: int = 1
+    seed: int = 0
     _groups: tuple | None = field(default=None, repr=False)
 
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_groups": None}
 
     @property
+    def grid(self) -> tuple[int, int]:
+        """(width, height) of the grid of gather points the method shades."""
+        return gather_grid(self.width, self.height, self.spp)
+
+    @property
     def n_pixels(self) -> int:
-        return self.width * self.height
+        """The gather points (the method's pixels)."""
+        return self.grid[0] * self.grid[1]
+
+    def trace_gbuffer(self, device: Device, dscene: DeviceScene) -> GBuffer:
+        """The render's G-buffer traced on device (the same gather points on every device)."""
+        return primary_gbuffer(device, dscene, self.scene, self.width, self.height, self.spp,
+                               self.seed)
 
     def groups(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The method's pixel groups of this image (order, bounds), or None (pixel by pixel)."""
+        """The method's groups of the gather grid (order, bounds), or None (one by one)."""
         if self._groups is None:
-            self._groups = (self.method.groups(self.width, self.height),)
+            self._groups = (self.method.groups(*self.grid),)
         return self._groups[0]
 
     @property
@@ -85,7 +106,7 @@ class PreparedRender:
         return [(o, min(self.batch, k - o)) for o in range(0, k, self.batch)]
 
     def pixels(self, offset: int, count: int) -> np.ndarray:
-        """The pixel ids of groups [offset, offset + count)."""
+        """The gather point ids of groups [offset, offset + count)."""
         g = self.groups()
         if g is None:
             return np.arange(offset, offset + count)
@@ -97,16 +118,20 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
                    resolution: tuple[int, int], vpl_count: int, max_bounces: int, seed: int,
                    clamp: float, vpls: VPLs | None = None, bvh: BVH | None = None,
                    structure: Structure | None = None, ray_budget: int = RAYS_PER_BATCH,
-                   shading_devices: int | None = None) -> tuple[PreparedRender, DeviceScene]:
+                   shading_devices: int | None = None,
+                   spp: int = 1) -> tuple[PreparedRender, DeviceScene]:
     """The first half of every render: kernels built on every device, the BVH, the VPLs and the
-    G-buffer traced on the first device, the method's host structure built (unless given: one
-    of the same method and VPL set) and the batches sized. Returns the PreparedRender and the
-    first device's DeviceScene. shading_devices: how many devices will share the batches
-    (default len(devices)), which sizes them."""
+    G-buffer of spp gather points per pixel traced on the first device (their jitter seeded by
+    seed too), the method's host structure built (unless given: one of the same method and VPL
+    set) and the batches sized. Returns the PreparedRender and the first device's DeviceScene.
+    shading_devices: how many devices will share the batches (default len(devices)), which
+    sizes them."""
     width, height = resolution
+    spp = check_spp(spp, "--spp")
     stats: dict = {"scene": scene.name, "method": method.name,
                    "device": " + ".join(d.name for d in devices),
-                   "resolution": list(resolution), "triangles": int(len(scene.triangles))}
+                   "resolution": list(resolution), "spp": spp,
+                   "triangles": int(len(scene.triangles))}
     t0 = time.perf_counter()
     for k, device in enumerate(devices):   # not timed below; VPLs, G-buffer traced on the first
         first = ((("vpl.cl",) if vpls is None else ()) + ("primary.cl",)) if k == 0 else ()
@@ -132,15 +157,19 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
     stats["vpls"], stats["light_paths"] = len(vpls), int(vpls.n_paths)
     stats["clamp"] = clamp
 
-    n = width * height
+    gw, gh = gather_grid(width, height, spp)
+    n = gw * gh
     t0 = time.perf_counter()
+    what = f"--resolution {width}x{height}" + (f" at --spp {spp}" if spp > 1 else "")
+    if n >= 2**31:
+        raise UserError(f"{what}: {n} gather points, more than a kernel can index (2^31)")
     for device in devices:
-        device.check_fits(n * (5 * 16 + 4) + 3 * 16 * len(vpls), n * 16,
-                          f"--resolution {width}x{height}")
-    gbuf = primary_gbuffer(devices[0], dscene, scene, width, height)
+        device.check_fits(n * (5 * 16 + 4) + 3 * 16 * len(vpls), n * 16, what)
+    gbuf = primary_gbuffer(devices[0], dscene, scene, width, height, spp, seed)
     dmin2 = float((clamp * dscene.diagonal) ** 2)
     stats["gbuffer_s"] = time.perf_counter() - t0
     stats["gbuffer_kernel_s"] = gbuf.seconds
+    stats["gather_points"] = n
 
     t0 = time.perf_counter()
     if structure is None:
@@ -149,7 +178,7 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
         raise ValueError(f"a structure of {structure.method} over {structure.n_vpls} VPLs given "
                          f"to a render of {method.name} over {len(vpls)}")
     prep = PreparedRender(scene, method, vpls, bvh, gbuf, dmin2, structure, width, height, 1,
-                          stats)
+                          stats, spp, seed)
     k = prep.n_groups
     per_pixel = max(1.0, method.rays_per_pixel(len(vpls), ray_budget))
     batch = int(min(n, max(256, ray_budget // per_pixel)))
@@ -202,8 +231,7 @@ class DeviceShading:
         for filename in ("primary.cl",) * (prep.gbuf is None) + method.kernel_files:
             device.programs.program(filename)
         self.dscene = dscene or DeviceScene.upload(device, prep.scene, prep.bvh)
-        gbuf = prep.gbuf or primary_gbuffer(device, self.dscene, prep.scene, prep.width,
-                                            prep.height)
+        gbuf = prep.gbuf or prep.trace_gbuffer(device, self.dscene)
         n = gbuf.n_pixels
         self._outputs = method.outputs(n)
         outputs = {}
@@ -260,7 +288,8 @@ class DeviceShading:
 
 def assemble(prep: PreparedRender, parts: list[ShadedPixels],
              devices: list[str] = ()) -> RenderResult:
-    """The RenderResult of a prepared render from its shaded parts (every pixel exactly once);
+    """The RenderResult of a prepared render from its shaded parts (every gather point exactly
+    once), box-filtered into pixels;
     devices: the names of the devices that shared the batches, in order (a device's entry in
     stats["devices"] is there even if it shaded nothing; others are added as they appear)."""
     n, stats = prep.n_pixels, prep.stats
@@ -297,23 +326,31 @@ def assemble(prep: PreparedRender, parts: list[ShadedPixels],
     hit = prep.gbuf.hit
     stats["devices"] = list(per_device.values())
     stats["render_kernel_s"] = sum(d["kernel_s"] for d in stats["devices"])
+    w, h, spp = prep.width, prep.height, prep.spp
     stats["shadow_rays"] = int(rays.sum(dtype=np.int64))
-    stats["shadow_rays_per_pixel"] = stats["shadow_rays"] / n
+    stats["shadow_rays_per_pixel"] = stats["shadow_rays"] / (w * h)
+    stats["shadow_rays_per_gather_point"] = stats["shadow_rays"] / n
     per_hit = clusters[hit] if hit.any() else np.zeros(1)
     stats["clusters_per_pixel"] = {"mean": float(per_hit.mean()),
                                    "p95": float(np.percentile(per_hit, 95)),
                                    "max": int(per_hit.max())}
-    w, h = prep.width, prep.height
-    return RenderResult(image.reshape(h, w, 3), rays.reshape(h, w), clusters.reshape(h, w),
-                        prep.vpls, stats, diagnostics, prep.structure)
+    if spp == 1:
+        image, rays, clusters = image.reshape(h, w, 3), rays.reshape(h, w), clusters.reshape(h, w)
+    else:
+        image = box_filter(image.astype(np.float64), w, h, spp).astype(np.float32)
+        rays, clusters = (box_filter(a, w, h, spp, np.sum).astype(np.uint32)
+                          for a in (rays, clusters))
+    return RenderResult(image, rays, clusters, prep.vpls, stats, diagnostics, prep.structure)
 
 
 def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[int, int],
            vpl_count: int, max_bounces: int, seed: int, clamp: float,
            vpls: VPLs | None = None, bvh: BVH | None = None, structure: Structure | None = None,
-           progress: bool = False, ray_budget: int = RAYS_PER_BATCH) -> RenderResult:
-    """Render scene with method on one Device or a list of them. Pass vpls to reuse a VPL set
-    (then vpl_count, max_bounces and seed are not used), bvh to reuse a BVH and structure to
+           progress: bool = False, ray_budget: int = RAYS_PER_BATCH,
+           spp: int = 1) -> RenderResult:
+    """Render scene with method on one Device or a list of them, spp gather points per pixel
+    (gbuffer.py; their jitter seeded by seed). Pass vpls to reuse a VPL set
+    (then vpl_count and max_bounces are not used), bvh to reuse a BVH and structure to
     reuse the method's structure of that VPL set (a RenderResult's); ray_budget: the shadow
     rays one kernel launch aims at (the batch size of pixels follows from it).
 
@@ -324,7 +361,7 @@ def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[in
     prep, dscene = prepare_render(scene, devices, method, resolution=resolution,
                                   vpl_count=vpl_count, max_bounces=max_bounces, seed=seed,
                                   clamp=clamp, vpls=vpls, bvh=bvh, structure=structure,
-                                  ray_budget=ray_budget)
+                                  ray_budget=ray_budget, spp=spp)
     t0 = time.perf_counter()
     shaders = [DeviceShading(d, prep, dscene if k == 0 else None)
                for k, d in enumerate(devices)]

@@ -50,6 +50,7 @@ class Scene:
     albedo:    (n, 3) float32, Lambertian reflectance in [0, 1]
     emission:  (n, 3) float32, emitted radiance (>= 0) on the side of the winding normal
     resolution: (width, height) in pixels
+    spp: gather points per pixel (wspd_cl/gbuffer.py)
     """
     name: str
     triangles: np.ndarray
@@ -58,6 +59,7 @@ class Scene:
     camera: Camera
     resolution: tuple[int, int] = (256, 256)
     settings: RenderSettings = field(default_factory=RenderSettings)
+    spp: int = 1
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -191,7 +193,7 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
 
 _SCHEMA = {
     "camera": {"position": "vec3", "look_at": "vec3", "up": "vec3", "fov": "float"},
-    "image": {"resolution": "int2"},
+    "image": {"resolution": "int2", "spp": "int"},
     "render": {"vpls": "int", "max_bounces": "int", "clamp": "float", "seed": "int"},
     "mesh": {"file": "str", "transform": "mat4", "albedo": "vec3", "emission": "vec3"},
 }
@@ -253,6 +255,17 @@ def check_resolution(resolution, source: str) -> tuple[int, int]:
     return int(w), int(h)
 
 
+MAX_SPP = 256                  # gather points per pixel, at most
+
+
+def check_spp(spp, source: str) -> int:
+    """spp (gather points per pixel) as an int in [1, MAX_SPP]; a UserError naming source
+    otherwise."""
+    if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or not 1 <= spp <= MAX_SPP:
+        raise UserError(f"{source} must be an integer from 1 to {MAX_SPP}, got {spp!r}")
+    return int(spp)
+
+
 def _check_camera(cam: Camera, source: str) -> Camera:
     pos, at, up = (np.asarray(v, dtype=float) for v in (cam.position, cam.look_at, cam.up))
     forward = at - pos
@@ -276,7 +289,8 @@ def default_camera(triangles: np.ndarray, fov: float = 45.0) -> Camera:
     return Camera(tuple(map(float, pos)), tuple(map(float, centre)), (0.0, 1.0, 0.0), fov)
 
 
-def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source) -> Scene:
+def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
+            spp: int = 1) -> Scene:
     kept = []
     for p in parts:
         where = f"{source}: {p.source}" if p.source != source else source
@@ -310,7 +324,8 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source) 
         camera = default_camera(tris)
     return Scene(name, tris.astype(np.float32), albedo.astype(np.float32),
                  emission.astype(np.float32), _check_camera(camera, source),
-                 check_resolution(resolution, source), check_settings(settings, source))
+                 check_resolution(resolution, source), check_settings(settings, source),
+                 check_spp(spp, f"{source}: [image] spp"))
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -366,4 +381,4 @@ def load_scene(path: str | Path) -> Scene:
                 part = replace(part, emission=np.tile(entry["emission"], (len(part.triangles), 1)))
             parts.append(part)
     return _finish(path.stem, parts, camera, tuple(image.get("resolution", (256, 256))),
-                   settings, str(path))
+                   settings, str(path), image.get("spp", 1))

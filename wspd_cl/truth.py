@@ -1,5 +1,7 @@
 """The path-traced truth: a scene converted to Mitsuba 3 and rendered with its `path` integrator,
-one ray through each pixel centre (the rays our camera shoots), so that pixels align.
+so that pixels align with ours. Each pixel's samples go through its centre (pixel filter
+"centre", the rays our camera shoots at --spp 1) or each through a uniformly random point of its
+square footprint (pixel filter "box": the footprint's mean, what --spp > 1 estimates).
 
 The conversion (docs/design.md, section 9, says why each choice is made): the same triangles,
 one mesh per material (a PLY written by trimesh, face normals from the winding); each surface a
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import itertools
 import os
 import subprocess
 import sys
@@ -35,6 +38,7 @@ LLVM_LIBRARIES = ("libLLVM.so.19.1", "libLLVM-19.so", "libLLVM-18.so", "libLLVM-
                   "libLLVM-16.so", "libLLVM-15.so")
 LIBRARY_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib64", "/usr/lib")
 SAMPLES_PER_LAUNCH = 1 << 22     # pixel samples traced together by the vectorised variant
+PIXEL_FILTERS = ("centre", "box")   # where a pixel's samples cross the image plane
 
 
 def require_mitsuba():
@@ -143,9 +147,32 @@ def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, in
     return d
 
 
+def sample_positions(pix: np.ndarray, width: int, height: int, pixel_filter: str,
+                     rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v): (len(pix),) float32 film positions in [0, 1) (u rightwards, v downwards) of one
+    sample per entry of pix (row-major pixel indices from the top, repeated for several
+    samples of a pixel). "centre": the pixel's centre, ((x + 0.5) / width, (y + 0.5) / height);
+    "box": ((x + r1) / width, (y + r2) / height), r1, r2 uniform in [0, 1) drawn from rng
+    independently per entry (rng unused by "centre")."""
+    x, y = pix % width, pix // width
+    if pixel_filter == "centre":
+        rx = ry = 0.5
+    elif pixel_filter == "box":
+        rx, ry = rng.random((2, len(pix)))
+    else:
+        raise ValueError(f"pixel filter {pixel_filter!r}: use one of {', '.join(PIXEL_FILTERS)}")
+    u = ((x + rx) / width).astype(np.float32)
+    v = ((y + ry) / height).astype(np.float32)
+    if pixel_filter == "box":       # float32 rounding may carry (x + r1) / width onto x + 1's edge
+        u = np.minimum(u, np.nextafter(((x + 1) / width).astype(np.float32), np.float32(0)))
+        v = np.minimum(v, np.nextafter(((y + 1) / height).astype(np.float32), np.float32(0)))
+    return u, v
+
+
 @dataclass
 class Truth:
-    """image: (height, width, 3) float32 linear radiance, the mean of spp pixel-centre samples;
+    """image: (height, width, 3) float32 linear radiance, the mean of spp samples per pixel
+    through the pixel's centre or its footprint (pixel_filter, one of PIXEL_FILTERS);
     noise: relative RMSE of image against the exact solution, estimated from the means a, b of
     its two independent halves of spp / 2 samples each (|a - b| / 2 |image|: each half has
     twice the image's variance); seconds: render wall
@@ -156,40 +183,51 @@ class Truth:
     spp: int
     max_bounces: int
     variant: str
+    pixel_filter: str = "centre"
 
     def stats(self) -> dict:
         return {"spp": self.spp, "max_bounces": self.max_bounces, "noise": self.noise,
-                "render_s": self.seconds, "variant": self.variant}
+                "render_s": self.seconds, "variant": self.variant,
+                "pixel_filter": self.pixel_filter}
 
     @classmethod
     def from_stats(cls, image: np.ndarray, stats: dict) -> "Truth":
+        """A cached truth; stats written before pixel filters existed are "centre"."""
         return cls(image, stats["noise"], stats["render_s"], stats["spp"], stats["max_bounces"],
-                   stats["variant"])
+                   stats["variant"], stats.get("pixel_filter", "centre"))
 
 
-def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, variant: str) -> str:
+def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, variant: str,
+              pixel_filter: str = "centre") -> str:
     """The cache key of a truth: the scene's arrays and camera, the settings, the variant,
-    Mitsuba's version and this module's source (a changed conversion makes entries stale)."""
+    Mitsuba's version and this module's source (a changed conversion makes entries stale).
+    The pixel filter enters only when it is not "centre" (so centre keys hash what they did)."""
     import mitsuba as mi
     h = hashlib.sha256()
     for a in (scene.triangles, scene.albedo, scene.emission):
         h.update(np.ascontiguousarray(a).tobytes())
-    h.update(repr((scene.camera, tuple(resolution), spp, max_bounces, seed, variant,
-                   mi.__version__)).encode())
+    settings = (scene.camera, tuple(resolution), spp, max_bounces, seed, variant, mi.__version__)
+    if pixel_filter != "centre":
+        settings += (pixel_filter,)
+    h.update(repr(settings).encode())
     h.update(Path(__file__).read_bytes())
     return h.hexdigest()[:32]
 
 
 class MitsubaTruth:
-    """A scene loaded into Mitsuba once, rendered at any spp with pixel-centre rays:
-    `__call__(spp, seed)` -> Truth. The samples of each pixel are split into two halves with
-    independent seeds (whose difference estimates the noise)."""
+    """A scene loaded into Mitsuba once, rendered at any spp with the rays of pixel_filter
+    (see sample_positions): `__call__(spp, seed)` -> Truth. The samples of each pixel are split
+    into two halves with independent seeds (whose difference estimates the noise)."""
 
-    def __init__(self, scene: Scene, resolution: tuple[int, int], max_bounces: int):
+    def __init__(self, scene: Scene, resolution: tuple[int, int], max_bounces: int,
+                 pixel_filter: str = "centre"):
+        if pixel_filter not in PIXEL_FILTERS:
+            raise UserError(f"pixel filter {pixel_filter!r}: use one of {', '.join(PIXEL_FILTERS)}")
         mi = require_mitsuba()
         self.variant, _ = choose_variant()
         mi.set_variant(self.variant)
         self.resolution, self.max_bounces = tuple(resolution), max_bounces
+        self.pixel_filter = pixel_filter
         self.groups = material_groups(scene)
         with tempfile.TemporaryDirectory(prefix="wspd-cl-truth-") as folder:
             self.mscene = mi.load_dict(mitsuba_scene_dict(scene, max_bounces, resolution,
@@ -202,13 +240,11 @@ class MitsubaTruth:
     def vectorised(self) -> bool:
         return self.variant != SLOW_VARIANT
 
-    def _rays(self, pix: np.ndarray):
-        """The sensor's rays through the centres of pixels pix (row-major indices from the top):
-        one Ray3f of len(pix) lanes (vectorised variants) or a list of Ray3f (scalar)."""
+    def _rays(self, u: np.ndarray, v: np.ndarray):
+        """The sensor's rays through film positions (u, v) ((n,) float32 each, see
+        sample_positions): one Ray3f of n lanes (vectorised variants) or a list of n Ray3f
+        (scalar)."""
         mi = self.mi
-        width, height = self.resolution
-        u = ((pix % width + 0.5) / width).astype(np.float32)
-        v = ((pix // width + 0.5) / height).astype(np.float32)
         if self.vectorised:
             ray, _ = self.sensor.sample_ray(0.0, 0.5, mi.Point2f(mi.Float(u), mi.Float(v)),
                                             mi.Point2f(0.5, 0.5))
@@ -216,11 +252,15 @@ class MitsubaTruth:
         return [self.sensor.sample_ray(0.0, 0.5, mi.Point2f(float(a), float(b)),
                                        mi.Point2f(0.5, 0.5))[0] for a, b in zip(u, v)]
 
+    def _centre_rays(self):
+        """The rays through every pixel's centre, row-major from the top (as _rays)."""
+        width, height = self.resolution
+        return self._rays(*sample_positions(np.arange(width * height), width, height, "centre"))
+
     def camera_rays(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3) float64 origins and unit directions of the sensor's pixel-centre rays,
-        row-major from the top (compare render.camera_rays)."""
-        width, height = self.resolution
-        rays = self._rays(np.arange(width * height))
+        row-major from the top (compare render.camera_rays), whatever the pixel filter."""
+        rays = self._centre_rays()
         if self.vectorised:
             o = np.stack([np.asarray(c, dtype=np.float64) for c in rays.o], axis=1)
             d = np.stack([np.asarray(c, dtype=np.float64) for c in rays.d], axis=1)
@@ -233,7 +273,7 @@ class MitsubaTruth:
         """(n,) int64: the scene triangle each pixel-centre ray hits first in Mitsuba (-1: none)."""
         mi = self.mi
         width, height = self.resolution
-        rays = self._rays(np.arange(width * height))
+        rays = self._centre_rays()
         ids = {f"material_{g}": tris for g, tris in enumerate(self.groups)}
         if not self.vectorised:
             out = []
@@ -250,7 +290,8 @@ class MitsubaTruth:
         return out
 
     def _radiance(self, seed: int, spp: int, bar) -> np.ndarray:
-        """(n_pixels, 3) float64: the sum of spp samples per pixel, seeded with seed."""
+        """(n_pixels, 3) float64: the sum of spp samples per pixel, seeded with seed (Mitsuba's
+        sampler and, for the box filter, numpy's film positions)."""
         mi = self.mi
         width, height = self.resolution
         n = width * height
@@ -258,8 +299,14 @@ class MitsubaTruth:
         sampler = mi.load_dict({"type": "independent"})
         if not self.vectorised:
             sampler.seed(seed)
-            for p, ray in enumerate(self._rays(np.arange(n))):
-                for _ in range(spp):
+            if self.pixel_filter == "centre":      # one ray per pixel, traced spp times
+                rays = (itertools.repeat(ray, spp) for ray in self._centre_rays())
+            else:
+                rng = np.random.default_rng(seed)
+                rays = (self._rays(*sample_positions(np.full(spp, p), width, height,
+                                                     self.pixel_filter, rng)) for p in range(n))
+            for p, pixel_rays in enumerate(rays):
+                for ray in pixel_rays:
                     spec, _, _ = self.integrator.sample(self.mscene, sampler, ray)
                     sampler.advance()
                     total[p] += list(spec)
@@ -269,7 +316,9 @@ class MitsubaTruth:
         for launch, start in enumerate(range(0, n, step)):
             pix = np.repeat(np.arange(start, min(n, start + step)), spp)
             sampler.seed(seed * 1_000_003 + launch, len(pix))
-            spec, _, _ = self.integrator.sample(self.mscene, sampler, self._rays(pix))
+            u, v = sample_positions(pix, width, height, self.pixel_filter,
+                                    np.random.default_rng((seed, launch)))
+            spec, _, _ = self.integrator.sample(self.mscene, sampler, self._rays(u, v))
             rgb = np.stack([np.asarray(c, dtype=np.float64) for c in spec], axis=1)
             total[start:start + len(pix) // spp] = rgb.reshape(-1, spp, 3).sum(axis=1)
             bar.update(len(pix))
@@ -291,20 +340,22 @@ class MitsubaTruth:
         norm = float(np.linalg.norm(image))
         noise = float(np.linalg.norm(a - b)) / half / (2 * norm) if norm > 0 else 0.0
         return Truth(image.reshape(height, width, 3).astype(np.float32), noise, seconds,
-                     2 * half, self.max_bounces, self.variant)
+                     2 * half, self.max_bounces, self.variant, self.pixel_filter)
 
 
 def render_truth(scene: Scene, resolution, spp: int, max_bounces: int, seed: int = 0,
-                 cache_folder: Path | None = None, progress: bool = False) -> tuple[Truth, bool]:
-    """The truth of scene, from the cache when it holds it (cache_folder None: no cache).
-    Returns (truth, whether it came from the cache). spp is rounded down to an even count."""
+                 cache_folder: Path | None = None, progress: bool = False,
+                 pixel_filter: str = "centre") -> tuple[Truth, bool]:
+    """The truth of scene with pixel_filter (one of PIXEL_FILTERS), from the cache when it
+    holds it (cache_folder None: no cache). Returns (truth, whether it came from the cache).
+    spp is rounded down to an even count."""
     from .cache import ReferenceCache
     cache = ReferenceCache(cache_folder)
     variant, _ = choose_variant()
-    key = truth_key(scene, resolution, spp // 2 * 2, max_bounces, seed, variant)
+    key = truth_key(scene, resolution, spp // 2 * 2, max_bounces, seed, variant, pixel_filter)
     hit = cache.load(key)
     if hit is not None:
         return Truth.from_stats(*hit), True
-    truth = MitsubaTruth(scene, resolution, max_bounces)(spp, seed, progress)
+    truth = MitsubaTruth(scene, resolution, max_bounces, pixel_filter)(spp, seed, progress)
     cache.store(key, truth.image, truth.stats())
     return truth, False

@@ -37,7 +37,7 @@ def obj_file(tmp_path):
 def test_cornell_box_loads_with_materials():
     scene = load_scene(SCENES / "cornell_box.toml")
     assert len(scene.triangles) == 32
-    assert scene.resolution == (256, 256) and scene.settings.vpls == 50000
+    assert scene.resolution == (256, 256) and scene.settings.vpls == 50000 and scene.spp == 1
     emitters = scene.emitter_mask
     np.testing.assert_allclose(scene.emission[emitters][0], [17, 12, 4])
     n = np.cross(*(scene.triangles[emitters][:, i] - scene.triangles[emitters][:, 0] for i in (1, 2)))
@@ -82,6 +82,8 @@ def test_toml_overrides_and_transform(tmp_path):
 [camera]
 position = [0, 0, 10]
 look_at = [0, 0, 0]
+[image]
+spp = 9
 [render]
 vpls = 100
 clamp = 0.05
@@ -95,7 +97,7 @@ emission = [1, 1, 1]
     lo, hi = scene.bounds
     np.testing.assert_allclose(lo, [4, -1, -1])
     np.testing.assert_allclose(hi, [6, 1, 1])
-    assert scene.settings.vpls == 100 and scene.settings.clamp == 0.05
+    assert scene.settings.vpls == 100 and scene.settings.clamp == 0.05 and scene.spp == 9
     np.testing.assert_allclose(scene.albedo, np.tile([0.1, 0.2, 0.3], (12, 1)))
 
 
@@ -124,6 +126,9 @@ BAD_TOML = {
                        "resolution must be positive"),
     "huge resolution": ('[image]\nresolution = [100000, 100000]\n[[mesh]]\nfile = "b.ply"',
                         "larger than"),
+    "zero spp": ('[image]\nspp = 0\n[[mesh]]\nfile = "b.ply"', "[image] spp must be an integer"),
+    "huge spp": ('[image]\nspp = 1000\n[[mesh]]\nfile = "b.ply"', "from 1 to 256, got 1000"),
+    "float spp": ('[image]\nspp = 4.0\n[[mesh]]\nfile = "b.ply"', "spp: expected an integer"),
     "bad camera": ('[camera]\nposition = [0,0,0]\nlook_at = [0,0,0]\n[[mesh]]\nfile = "b.ply"',
                    "position and look_at coincide"),
     "no emitter": ('[[mesh]]\nfile = "b.ply"\nalbedo = [0.5, 0.5, 0.5]', "no emitter"),

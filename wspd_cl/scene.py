@@ -324,8 +324,7 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
         camera = default_camera(tris)
     return Scene(name, tris.astype(np.float32), albedo.astype(np.float32),
                  emission.astype(np.float32), _check_camera(camera, source),
-                 check_resolution(resolution, source), check_settings(settings, source),
-                 check_spp(spp, f"{source}: [image] spp"))
+                 check_resolution(resolution, source), check_settings(settings, source), spp)
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -355,6 +354,7 @@ def load_scene(path: str | Path) -> Scene:
         camera = Camera(tuple(cam["position"]), tuple(cam["look_at"]),
                         tuple(cam.get("up", (0.0, 1.0, 0.0))), float(cam.get("fov", 45.0)))
     image = _check_table(doc.get("image", {}), "image", str(path))
+    spp = check_spp(image.get("spp", 1), f"{path}: [image] spp")
     render = _check_table(doc.get("render", {}), "render", str(path))
     settings = RenderSettings(**{k: (float(v) if k == "clamp" else v) for k, v in render.items()})
     meshes = doc.get("mesh", [])
@@ -381,4 +381,4 @@ def load_scene(path: str | Path) -> Scene:
                 part = replace(part, emission=np.tile(entry["emission"], (len(part.triangles), 1)))
             parts.append(part)
     return _finish(path.stem, parts, camera, tuple(image.get("resolution", (256, 256))),
-                   settings, str(path), image.get("spp", 1))
+                   settings, str(path), spp)

@@ -58,13 +58,14 @@ class ReferenceCache:
         return cache_folder("references")
 
     @staticmethod
-    def key(scene: Scene, vpls: VPLs, resolution, clamp: float, device: Device) -> str:
+    def key(scene: Scene, vpls: VPLs, resolution, clamp: float, device: Device,
+            spp: int = 1) -> str:
         h = hashlib.sha256()
         for a in (scene.triangles, scene.albedo, scene.emission, vpls.position, vpls.normal,
                   vpls.intensity):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((scene.camera, tuple(resolution), float(clamp), device.name,
-                       kernel_sources_digest())).encode())
+                       kernel_sources_digest()) + ((int(spp),) if spp != 1 else ())).encode())
         return h.hexdigest()[:32]
 
     def load(self, key: str) -> tuple[np.ndarray, dict] | None:

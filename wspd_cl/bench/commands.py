@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .options import bench_plan, check_bench_options, device_plan, results_page_path, truth_plan
+from .options import (bench_plan, check_bench_options, device_plan, results_page_path,
+                      samples_plan, truth_plan)
 from .shared import bundled_scenes
 
 BUNDLED_SCENES = ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml")
@@ -58,6 +59,19 @@ def run_bench(args) -> int:
     import pyopencl as cl
     try:
         bench = Bench(Device.open(info), plan, cache, say)
+        if args.samples:
+            import dataclasses
+            import importlib.util
+
+            from .samples import samples_bench, write_samples
+            splan = samples_plan(args)
+            truths = chosen_cache(args.cache, args.no_cache, "truth")
+            if splan.truth_spp and importlib.util.find_spec("mitsuba") is None:
+                splan = dataclasses.replace(splan, truth_spp=0)
+                say("Mitsuba 3 is not installed: no truth comparison (pip install "
+                    "'wspd-cl[truth]')")
+            result = samples_bench(bench, scenes, splan, truths)
+            return _write_bench_page(write_samples, out, result)
         result = bench.stress(scenes, seed_scenes) if args.stress else bench(scenes)
     except cl.Error as exc:
         raise opencl_error(info.name, exc) from None

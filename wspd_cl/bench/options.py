@@ -89,8 +89,15 @@ def add_bench_parser(sub) -> None:
                    "path-traced truth' section of the results page (the rest is kept) and "
                    "truth.csv / .json; 64x64 pixels unless --resolution; about 37 minutes on 2 "
                    "cores, 28 with the truths cached")
+    p.add_argument("--samples", action="store_true", help="gather points per pixel instead: "
+                   "every method at its default at 1, 4, 16 and 64 spp (errors against brute force "
+                   "at the same spp up to 16), every knob swept at 16 spp, an edge picture at 1 and "
+                   "16 spp and, with the truth extra, brute force against Mitsuba's centre and box "
+                   "truths; writes the 'Samples per pixel' section of the results page (the rest "
+                   "is kept) and samples.csv / .json; 32x32 pixels and 50,000 VPLs unless "
+                   "--resolution / --vpls; about 25 minutes on 2 cores")
     p.add_argument("--truth-spp", type=positive_int, metavar="N",
-                   help="--truth: samples per pixel of the truth (default: 32768)")
+                   help="--truth, --samples: samples per pixel of the truth (default: 32768)")
     p.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
                    "(2000 VPLs, 24x24 pixels, 3 knob values, growth 500-8000 VPLs, one repeat); "
                    "the other options override it")
@@ -183,11 +190,20 @@ def check_bench_options(args) -> None:
     from ..scene import check_resolution
     if args.cache and args.no_cache:
         raise UserError("--cache and --no-cache exclude each other")
-    modes = [f"--{m}" for m in ("stress", "devices", "truth") if getattr(args, m)]
+    modes = [f"--{m}" for m in ("stress", "devices", "truth", "samples") if getattr(args, m)]
     if len(modes) > 1:
         raise UserError(f"{' and '.join(modes)} exclude each other")
-    if args.truth_spp is not None and not args.truth:
-        raise UserError("--truth-spp applies to --truth only")
+    if args.truth_spp is not None and not (args.truth or args.samples):
+        raise UserError("--truth-spp applies to --truth and --samples only")
+    if args.samples:
+        if args.vpls and len(args.vpls) > 1:
+            raise UserError("--samples takes one --vpls count")
+        unused = [f"--{k.replace('_', '-')}" for k in ("growth_vpls", "growth_resolution",
+                                                         "peer_rays")
+                  if getattr(args, k) is not None]
+        if unused:
+            raise UserError(f"--samples sweeps the gather points: {', '.join(unused)} do not "
+                            "apply")
     if args.truth:
         if args.truth_spp is not None and (args.truth_spp < 2 or args.truth_spp % 2):
             raise UserError(f"--truth-spp {args.truth_spp}: use an even count of at least 2")
@@ -257,6 +273,19 @@ def truth_plan(args):
         below = [n for n in plan.vpls if n <= base.clamp_vpls]
         plan = replace(plan, clamp_vpls=max(below) if below else min(plan.vpls))
     return plan
+
+
+def samples_plan(args):
+    """The SamplesPlan of `bench --samples`: QUICK_SAMPLES_PLAN with --quick, else the full
+    plan; --vpls (one count), --resolution and --truth-spp replace its values."""
+    from dataclasses import replace
+
+    from .samples import QUICK_SAMPLES_PLAN, SamplesPlan
+    base = QUICK_SAMPLES_PLAN if args.quick else SamplesPlan()
+    given = {k: v for k, v in (("vpls", args.vpls and args.vpls[0]),
+                               ("resolution", args.resolution), ("truth_spp", args.truth_spp))
+             if v is not None}
+    return replace(base, **given)
 
 
 def _tuple(values):

@@ -84,13 +84,16 @@ class Bench(Timed):
 
     def _reference(self, scene: Scene, common: dict) -> Reference:
         vpls = common["vpls"]
-        key = self.cache.key(scene, vpls, common["resolution"], common["clamp"], self.device)
+        key = self.cache.key(scene, vpls, common["resolution"], common["clamp"], self.device,
+                             common.get("spp", 1))
         hit = self.cache.load(key)
         if hit is not None:
             self._log(f"{scene.name} {len(vpls)} VPLs: brute-force reference from the cache")
             return Reference(hit[0], hit[1], True)
+        spp = common.get("spp", 1)
         self._log(f"{scene.name} {len(vpls)} VPLs: rendering the brute-force reference "
-                  f"({common['resolution'][0]}x{common['resolution'][1]})")
+                  f"({common['resolution'][0]}x{common['resolution'][1]}"
+                  f"{f' x {spp} spp' if spp > 1 else ''})")
         r = render(scene, self.device, make_method("brute"), progress=True, **common)
         stats = {**r.stats, "render_s_no_shadow_rays": render(scene, self.no_rays,
                  make_method("brute"), **common).stats["render_s"]}

@@ -146,6 +146,43 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
     assert text.count("## Devices") == 1 and "## Stability" in text
 
 
+def test_samples_bench_writes_its_section_and_keeps_the_rest(tmp_path):
+    from wspd_cl.bench.samples import QUICK_SAMPLES_PLAN, SAMPLES_COLUMNS
+    page, cache = tmp_path / "results.md", tmp_path / "cache"
+    page.write_text("# Results\n\n<!-- discussion: hand-written, kept when wspd-cl bench "
+                    "regenerates this page -->\nwords of a person\n<!-- /discussion -->\n")
+    assert main(["bench", "--samples", "--quick", "--methods", "lightcuts,wspd-tiles",
+                 str(SCENES / "cornell_box.toml"), "-o", str(page), "--cache", str(cache)]) == 0
+    text = page.read_text()
+    assert "## Samples per pixel" in text and "\nwords of a person\n" in text
+    assert "### Equal error at 4 spp" in text
+    assets = tmp_path / "results"
+    header, rows = _rows(assets / "samples.csv")
+    assert header == SAMPLES_COLUMNS
+    # every method at every spp at its default, brute force as the reference at each spp
+    defaults = {(r["method"], int(r["spp"])) for r in rows
+                if r["default"] == "True" or r["method"] == "brute"}
+    assert defaults == {(m, n) for m in ("brute", "lightcuts", "wspd-tiles")
+                        for n in QUICK_SAMPLES_PLAN.spp}
+    # the fronts: every knob at front_spp
+    knobs = [(r["method"], float(r["knob"])) for r in rows
+             if r["sweep"] == "knob" and r["method"] != "brute"]
+    assert sorted(knobs) == sorted((m, k) for m in ("lightcuts", "wspd-tiles")
+                                   for k in QUICK_PLAN.knobs(m))
+    for r in rows:          # errors against brute force at the same spp: 0 for brute itself
+        assert (float(r["rel_rmse"]) == 0) == (r["method"] == "brute")
+        assert r["resolution"] == "12x12" and int(r["vpls"]) == QUICK_SAMPLES_PLAN.vpls
+    assert read_image(assets / "samples-edges.png").shape[2] == 3
+    assert (assets / "samples-front-rmse.png").is_file()
+    # the main bench keeps the section, before the discussion
+    assert main(["bench", str(SCENES / "cornell_box.toml"), "--quick", "--methods", "lightcuts",
+                 "--growth-vpls", "0", "--peer-rays", "0", "-o", str(page),
+                 "--cache", str(cache)]) == 0
+    text = page.read_text()
+    assert text.count("## Samples per pixel") == 1 and "### Equal error at 4 spp" in text
+    assert text.index("## Samples per pixel") < text.index("words of a person")
+
+
 def _infos_default_first():
     from wspd_cl.device import default_device, list_devices
     infos = list_devices()
@@ -166,7 +203,10 @@ def _infos_default_first():
     (["--devices", "--device", "pocl,nosuchdevice"], "no such OpenCL device"),
     (["--devices", "--eps", "0.3", "--no-cache"], "--eps, --no-cache do not apply"),
     (["--truth", "--stress"], "--stress and --truth exclude each other"),
-    (["--truth-spp", "64"], "--truth-spp applies to --truth only"),
+    (["--truth-spp", "64"], "--truth-spp applies to --truth and --samples only"),
+    (["--samples", "--stress"], "--stress and --samples exclude each other"),
+    (["--samples", "--vpls", "10", "20"], "--samples takes one --vpls count"),
+    (["--samples", "--growth-vpls", "10"], "--growth-vpls do not apply"),
     (["--truth", "--truth-spp", "3"], "--truth-spp 3: use an even count"),
     (["--truth", "--eps", "0.3", "--repeat", "2"], "--eps, --repeat do not apply"),
 ])

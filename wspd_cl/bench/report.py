@@ -19,6 +19,10 @@ TRUTH_START = "<!-- truth: written by wspd-cl bench --truth, kept by the other b
 TRUTH_END = "<!-- /truth -->"
 NO_TRUTH = ("\n## Against the path-traced truth (Mitsuba 3)\n\n(Not measured yet: run "
             "`wspd-cl bench --truth`.)\n")
+SAMPLES_START = "<!-- samples: written by wspd-cl bench --samples, kept by the other benches -->"
+SAMPLES_END = "<!-- /samples -->"
+NO_SAMPLES = ("\n## Samples per pixel (--spp)\n\n(Not measured yet: run "
+              "`wspd-cl bench --samples`.)\n")
 NO_DEVICES = "\n## Devices\n\n(Not measured yet: run `wspd-cl bench --devices`.)\n"
 NO_DISCUSSION = "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
 NO_STABILITY = "\n## Stability\n\n(Not measured yet: run `wspd-cl bench --stress`.)\n"

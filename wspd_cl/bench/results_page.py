@@ -10,7 +10,8 @@ from pathlib import Path
 from .analysis import equal_error_ratios, error_ranges, growth_exponents
 from .records import CSV_COLUMNS, BenchResult
 from .report import (DEVICES_END, DEVICES_START, DISCUSSION_END, DISCUSSION_START, NO_DEVICES,
-                     NO_DISCUSSION, NO_STABILITY, NO_TRUTH, STABILITY_END, STABILITY_START,
+                     NO_DISCUSSION, NO_SAMPLES, NO_STABILITY, NO_TRUTH, SAMPLES_END,
+                     SAMPLES_START, STABILITY_END, STABILITY_START,
                      TRUTH_END, TRUTH_START, json_text, kept_block, markdown_table, number,
                      records_csv)
 
@@ -37,10 +38,10 @@ def asset_names(result: BenchResult) -> dict[str, str]:
 
 
 def markdown(result: BenchResult, assets: str, names: dict[str, str], command: str,
-             discussion: str, stability: str, devices: str, truth: str) -> str:
+             discussion: str, stability: str, devices: str, truth: str, samples: str) -> str:
     """The page's markdown: assets, the assets folder's name relative to the page; names, its
     files by role (asset_names); command, the command line that made it; discussion, stability,
-    devices, truth: the kept sections' text between their markers."""
+    devices, truth, samples: the kept sections' text between their markers."""
     meta, recs = result.meta, result.records
     knob = [r for r in recs if r["sweep"] == "knob"]
     plan = meta["plan"]
@@ -114,7 +115,7 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
                       r["cut_truncated_pixels"]] for r in knob])
     lines += ["", STABILITY_START + stability + STABILITY_END, "",
               DEVICES_START + devices + DEVICES_END, "", TRUTH_START + truth + TRUTH_END, "",
-              DISCUSSION_START + discussion + DISCUSSION_END]
+              SAMPLES_START + samples + SAMPLES_END, "", DISCUSSION_START + discussion + DISCUSSION_END]
     return "\n".join(lines) + "\n"
 
 
@@ -308,7 +309,8 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
             kept_block(path, DISCUSSION_START, DISCUSSION_END, NO_DISCUSSION),
             kept_block(path, STABILITY_START, STABILITY_END, NO_STABILITY),
             kept_block(path, DEVICES_START, DEVICES_END, NO_DEVICES),
-            kept_block(path, TRUTH_START, TRUTH_END, NO_TRUTH)))
+            kept_block(path, TRUTH_START, TRUTH_END, NO_TRUTH),
+            kept_block(path, SAMPLES_START, SAMPLES_END, NO_SAMPLES)))
     for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
         if stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-"):
             stale.unlink()

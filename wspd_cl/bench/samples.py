@@ -1,12 +1,13 @@
 """`wspd-cl bench --samples`: gather points per pixel (--spp). Per scene one VPL set serves
-every method at every spp; brute force at the same spp (the same gather points) is the reference
-wherever it is affordable (up to SamplesPlan.reference_spp). Measured: each method's render time
-and error at its default as spp grows (the cost growth with samples, beside the growth with VPLs
-of the main bench), every method's knob swept at front_spp (the equal-error fronts against brute
-force at that spp), the picture of edges at spp 1 and front_spp, and, where Mitsuba 3 is
-installed, brute force at spp 1 and front_spp against the path-traced truth with pixel-centre
-rays and with a box filter over the pixel (what --spp integrates). Writes the "Samples per
-pixel" section of the results page and samples.csv / .json beside it."""
+every method at every spp. Measured: each method's render time at its default as spp grows, at
+a resolution where brute force is not needed (the cost growth with samples, beside the growth
+with VPLs of the main bench); at a smaller resolution, where brute force at the same spp (the
+same gather points) is affordable as the reference, each method's error at its default at each
+spp and every method's knob swept at front_spp (the equal-error fronts); the picture of edges at
+spp 1 and front_spp; and, where Mitsuba 3 is installed, brute force at spp 1 and front_spp
+against the path-traced truth with pixel-centre rays and with a box filter over the pixel (what
+--spp integrates). Writes the "Samples per pixel" section of the results page and samples.csv /
+.json beside it."""
 from __future__ import annotations
 
 import statistics
@@ -21,11 +22,10 @@ from ..render import render
 from .analysis import equal_error_ratios
 from .plan import default_knob, knob_name
 from .records import CSV_COLUMNS, BenchResult, brute_record
-from .report import json_text, markdown_table, number, records_csv, write_section
+from .report import (SAMPLES_END, SAMPLES_START, json_text, markdown_table, number, records_csv,
+                     write_section)
 from .shared import run_meta, shared_inputs
 
-SAMPLES_START = "<!-- samples: written by wspd-cl bench --samples, kept by the other benches -->"
-SAMPLES_END = "<!-- /samples -->"
 SAMPLES_CSV, SAMPLES_JSON = "samples.csv", "samples.json"
 FRONT_CHART, EDGES = "samples-front-rmse.png", "samples-edges.png"
 SAMPLES_COLUMNS = CSV_COLUMNS[:CSV_COLUMNS.index("resolution") + 1] + ["spp"] + \
@@ -35,28 +35,32 @@ HEAD, PEER = "wspd-tiles", "lightcuts"    # the default method and the baseline 
 
 @dataclass(frozen=True)
 class SamplesPlan:
-    """spp: the counts of the sweep at the defaults; reference_spp: the largest with a
-    brute-force reference (beyond it, times only); front_spp: the spp of the knob sweeps; vpls,
-    resolution (width, height in pixels): every render's; edge_resolution: the edge picture's;
+    """spp: the counts of the errors at the defaults, each against brute force at that spp;
+    front_spp: the spp of the knob sweeps; resolution (width, height in pixels): theirs;
+    timing_spp, timing_resolution: the counts and the resolution of the render times at the
+    defaults (no reference); vpls: every render's; edge_resolution: the edge picture's;
     truth_spp: Mitsuba's samples per pixel of each truth (0: no truth comparison)."""
-    spp: tuple[int, ...] = (1, 4, 16, 64)
-    reference_spp: int = 16
+    spp: tuple[int, ...] = (1, 4, 16)
     front_spp: int = 16
-    vpls: int = 50_000
     resolution: tuple[int, int] = (32, 32)
+    timing_spp: tuple[int, ...] = (1, 4, 16, 64)
+    timing_resolution: tuple[int, int] = (64, 64)
+    vpls: int = 50_000
     edge_resolution: tuple[int, int] = (128, 128)
     truth_spp: int = 32768
 
 
-QUICK_SAMPLES_PLAN = SamplesPlan(spp=(1, 4), reference_spp=4, front_spp=4, vpls=600,
-                                 resolution=(12, 12), edge_resolution=(16, 16), truth_spp=0)
+QUICK_SAMPLES_PLAN = SamplesPlan(spp=(1, 4), front_spp=4, resolution=(12, 12),
+                                 timing_spp=(1, 4), timing_resolution=(16, 16), vpls=600,
+                                 edge_resolution=(16, 16), truth_spp=0)
 
 
 def samples_bench(bench, scenes, plan: SamplesPlan, truth_cache: Path | None) -> BenchResult:
     """The sweep of plan on bench's device, cache and BenchPlan (its methods, knobs and
-    repeats): records of sweep "spp" (the defaults, every spp; error fields None beyond
-    reference_spp) and "knob" (front_spp's knob sweeps), meta["edges"] (the edge picture's
-    images) and meta["truth"] (rows against Mitsuba)."""
+    repeats): records of sweep "spp" (the defaults at each spp, against brute force), "knob"
+    (front_spp's knob sweeps) and "timing" (the defaults' render times at timing_resolution,
+    no error), meta["edges"] (the edge picture's images) and meta["truth"] (rows against
+    Mitsuba)."""
     result = BenchResult(meta=run_meta(bench.device, scenes, bench.plan))
     result.meta["samples_plan"] = dict(vars(plan))
     result.meta["truth"] = []
@@ -66,22 +70,19 @@ def samples_bench(bench, scenes, plan: SamplesPlan, truth_cache: Path | None) ->
         refs = {}
         for spp in plan.spp:
             c = {**common, "spp": spp}
-            if spp <= plan.reference_spp:
-                refs[spp] = ref = bench._reference(scene, c)
-                result.records.append(brute_record("knob" if spp == plan.front_spp else "spp",
-                                                   scene, ref, c))
+            refs[spp] = ref = bench._reference(scene, c)
+            sweep = "knob" if spp == plan.front_spp else "spp"
+            result.records.append(brute_record(sweep, scene, ref, c))
             for method in bench.plan.methods:
-                if method == "brute":
-                    continue
-                knobs = (bench.plan.knobs(method) if spp == plan.front_spp
-                         else [default_knob(method)])
-                for knob in knobs:
-                    if spp in refs:
-                        rec = bench._measure("knob" if spp == plan.front_spp else "spp", scene,
-                                             method, knob, c, refs[spp])[0]
-                    else:
-                        rec = _timed(bench, scene, method, knob, c)
-                    result.records.append(rec)
+                if method != "brute":
+                    knobs = bench.plan.knobs(method) if sweep == "knob" else [default_knob(method)]
+                    result.records += [bench._measure(sweep, scene, method, knob, c, ref)[0]
+                                       for knob in knobs]
+        timing = shared_inputs(bench.device, scene, bvh, plan.vpls, plan.timing_resolution)
+        result.records += [_timed(bench, scene, method, default_knob(method),
+                                  {**timing, "spp": spp})
+                           for spp in plan.timing_spp for method in bench.plan.methods
+                           if method != "brute"]
         if plan.truth_spp and plan.front_spp in refs:
             result.meta["truth"] += _against_truth(bench, scene, common, refs, plan, truth_cache)
     result.meta["edges"] = _edges(bench, scenes[0], plan)
@@ -90,7 +91,7 @@ def samples_bench(bench, scenes, plan: SamplesPlan, truth_cache: Path | None) ->
 
 
 def _timed(bench, scene, method_name: str, knob, common: dict) -> dict:
-    """The record of a setting without a reference: its times and counts, no error."""
+    """The record (sweep "timing") of a setting without a reference: its times and counts."""
     method = make_method(method_name, seed=scene.settings.seed,
                          **bench.plan.method_params(method_name, knob))
     first = render(scene, bench.device, method, **common)
@@ -99,9 +100,9 @@ def _timed(bench, scene, method_name: str, knob, common: dict) -> dict:
     st, w, h = first.stats, *common["resolution"]
     median = statistics.median(r.stats["render_s"] for r in runs)
     build_s = st["structure_build_s"]
-    bench._log(f"{scene.name} {method_name} at {common['spp']} spp: render {median:.2f} s, "
-               f"{st['shadow_rays_per_pixel']:.0f} rays/px (no reference at this spp)")
-    return {"sweep": "spp", "scene": scene.name, "triangles": int(len(scene.triangles)),
+    bench._log(f"{scene.name} {method_name} at {common['spp']} spp, {w}x{h}: render "
+               f"{median:.2f} s, {st['shadow_rays_per_pixel']:.0f} rays/px (times only)")
+    return {"sweep": "timing", "scene": scene.name, "triangles": int(len(scene.triangles)),
             "method": method_name, "knob_name": knob_name(method_name), "knob": knob,
             "default": knob == default_knob(method_name), "vpls": len(common["vpls"]),
             "resolution": f"{w}x{h}", "spp": common["spp"], "clamp": common["clamp"],
@@ -160,33 +161,38 @@ def growth_rows(records: list[dict], spp_counts) -> list[dict]:
 def samples_block(result: BenchResult, assets: str, command: str) -> str:
     """The "Samples per pixel" section of the results page."""
     meta, recs = result.meta, result.records
-    plan = SamplesPlan(**{**meta["samples_plan"], "spp": tuple(meta["samples_plan"]["spp"]),
-                          "resolution": tuple(meta["samples_plan"]["resolution"]),
-                          "edge_resolution": tuple(meta["samples_plan"]["edge_resolution"])})
-    w, h = plan.resolution
+    given = meta["samples_plan"]
+    plan = SamplesPlan(**{k: tuple(v) if isinstance(v, list) else v for k, v in given.items()})
+    (w, h), (tw, th) = plan.resolution, plan.timing_resolution
     lines = ["", "## Samples per pixel (--spp)", "",
              f"Generated by `{command}` on {meta['date']} ({meta['bench_s'] / 60:.1f} minutes, "
-             f"{meta['device']}). Every scene at {w}x{h} pixels with {plan.vpls} VPLs (one VPL "
-             f"set per scene for every method and spp), spp gather points per pixel (stratified, "
-             f"jittered, box-filtered). Errors are against brute force at the same spp (the same "
-             f"gather points), up to {plan.reference_spp} spp (brute force took "
-             f"{_brute_seconds(recs, plan.reference_spp):.0f} s there over the scenes, and grows "
-             f"with spp); beyond it only times are given. Every run: "
+             f"{meta['device']}). {plan.vpls} VPLs, one VPL set per scene for every method and "
+             "spp; spp gather points per pixel (stratified, jittered, box-filtered). Every run: "
              f"[{assets}/{SAMPLES_CSV}]({assets}/{SAMPLES_CSV}).", "",
              "### Cost growth with samples, at the defaults", "",
-             "Render seconds (shading), its growth over spp 1 in brackets, and the rel. RMSE "
-             "against brute force at that spp:", ""]
-    counts = plan.spp
-    rows = growth_rows([r for r in recs if r["sweep"] in ("spp", "knob")], counts)
+             f"Render seconds (shading, median of {meta['plan']['repeat']}) at {tw}x{th} pixels, "
+             "their growth over spp 1 in brackets (no reference here: brute force's cost is "
+             "linear in spp by construction):", ""]
+    timing = growth_rows([r for r in recs if r["sweep"] == "timing"], plan.timing_spp)
     lines += markdown_table(
-        ["scene", "method"] + [f"{n} spp" for n in counts] + [f"RMSE {n} spp" for n in counts
-                                                              if n <= plan.reference_spp],
+        ["scene", "method"] + [f"{n} spp" for n in plan.timing_spp]
+        + [f"rays/pixel at {max(plan.timing_spp)} spp"],
         [[r["scene"], r["method"]]
          + [f"{r['render_s'][n]:.3f} ({r['growth'].get(n, 0):.1f}x)" if n in r["render_s"]
-            else "" for n in counts]
-         + [number(r["rel_rmse"].get(n)) if r["method"] != "brute" else "0"
-            for n in counts if n <= plan.reference_spp] for r in rows])
-    lines += _growth_verdict(rows, plan)
+            else "" for n in plan.timing_spp]
+         + [f"{r['rays'][max(r['rays'])]:.0f}"] for r in timing])
+    lines += _growth_verdict(timing, plan)
+    errors = growth_rows([r for r in recs if r["sweep"] in ("spp", "knob")], plan.spp)
+    lines += ["", "### Error at the defaults, against brute force at the same spp", "",
+              f"At {w}x{h} pixels (brute force, the reference, took "
+              f"{_brute_seconds(recs, plan.front_spp):.1f} s at {plan.front_spp} spp over the "
+              "scenes): rel. RMSE, and the render seconds with their growth over spp 1:", ""]
+    lines += markdown_table(
+        ["scene", "method"] + [f"RMSE {n} spp" for n in plan.spp] + [f"{n} spp s" for n in plan.spp],
+        [[r["scene"], r["method"]]
+         + [number(r["rel_rmse"].get(n)) for n in plan.spp]
+         + [f"{r['render_s'][n]:.3f} ({r['growth'].get(n, 0):.1f}x)" if n in r["render_s"]
+            else "" for n in plan.spp] for r in errors if r["method"] != "brute"])
     lines += _equal_error_lines(recs, plan, assets)
     lines += _truth_lines(meta.get("truth", []), plan)
     edges = meta.get("edges")
@@ -206,6 +212,7 @@ def _brute_seconds(recs: list[dict], spp: int) -> float:
 
 
 def _growth_verdict(rows: list[dict], plan: SamplesPlan) -> list[str]:
+    """A line per scene for the default method and the baseline: their growth at front_spp."""
     n = plan.front_spp
     out = [""]
     for r in rows:

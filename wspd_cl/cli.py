@@ -58,8 +58,8 @@ def add_render_parser(sub) -> None:
                    help=f"wspd / octree-cut: separation epsilon, larger is coarser and faster "
                    f"(default: {DEFAULT_EPS})")
     r.add_argument("--tile", type=cli_types.positive_int, metavar="T",
-                   help=f"wspd-tiles: pixels along the side of an image tile, 1 to 16 (default: "
-                   f"{TILE})")
+                   help=f"wspd-tiles: gather points (pixels at --spp 1) along the side of a tile of "
+                   f"the image, 1 to 16 (default: {TILE})")
     r.add_argument("--no-shared-visibility", dest="shared_visibility", action="store_const",
                    const=False, help="wspd-tiles: every pixel traces its own shadow ray for "
                    "every light cluster it receives, instead of sharing a few rays per pixel node")

@@ -32,7 +32,8 @@ SLOT_BYTES = sum(np.dtype(d).itemsize * int(np.prod(r)) for d, r in SLOT_SCRATCH
 class WspdTiles(ShadingMethod):
     """Per image tile, a dual traversal of its pixel tree and the lit tree: pairs (P, L) whose
     bound holds for every pixel of P are accepted at error x the least estimate of P's pixels;
-    the pixels of P share L's shadow rays (shared_visibility). tile: pixels along a tile's side;
+    the pixels of P share L's shadow rays (shared_visibility); "pixels" are gather points
+    (gbuffer.py: the pixels at spp 1). tile: gather points along a tile's side;
     shared_visibility: False traces every pixel's own ray for every accepted pair;
     record_pairs: pairs of each tile kept as a diagnostic; tree_build: where the lit tree is
     built (base.TREE_BUILDS); pixel_tree: where each launch builds its tiles' pixel trees,

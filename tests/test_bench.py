@@ -160,16 +160,24 @@ def test_samples_bench_writes_its_section_and_keeps_the_rest(tmp_path):
     header, rows = _rows(assets / "samples.csv")
     assert header == SAMPLES_COLUMNS
     # every method at every spp at its default, brute force as the reference at each spp
-    defaults = {(r["method"], int(r["spp"])) for r in rows
+    measured = [r for r in rows if r["sweep"] != "timing"]
+    defaults = {(r["method"], int(r["spp"])) for r in measured
                 if r["default"] == "True" or r["method"] == "brute"}
     assert defaults == {(m, n) for m in ("brute", "lightcuts", "wspd-tiles")
                         for n in QUICK_SAMPLES_PLAN.spp}
+    # ... and timed at the timing resolution, without a reference
+    timing = [r for r in rows if r["sweep"] == "timing"]
+    assert sorted((r["method"], int(r["spp"])) for r in timing) == sorted(
+        (m, n) for n in QUICK_SAMPLES_PLAN.timing_spp for m in ("lightcuts", "wspd-tiles"))
+    w, h = QUICK_SAMPLES_PLAN.timing_resolution
+    assert all(float(r["render_s"]) > 0 and r["resolution"] == f"{w}x{h}" and r["rel_rmse"] == ""
+               for r in timing)
     # the fronts: every knob at front_spp
     knobs = [(r["method"], float(r["knob"])) for r in rows
              if r["sweep"] == "knob" and r["method"] != "brute"]
     assert sorted(knobs) == sorted((m, k) for m in ("lightcuts", "wspd-tiles")
                                    for k in QUICK_PLAN.knobs(m))
-    for r in rows:          # errors against brute force at the same spp: 0 for brute itself
+    for r in measured:      # errors against brute force at the same spp: 0 for brute itself
         assert (float(r["rel_rmse"]) == 0) == (r["method"] == "brute")
         assert r["resolution"] == "12x12" and int(r["vpls"]) == QUICK_SAMPLES_PLAN.vpls
     assert read_image(assets / "samples-edges.png").shape[2] == 3

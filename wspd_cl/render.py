@@ -334,12 +334,8 @@ def assemble(prep: PreparedRender, parts: list[ShadedPixels],
     stats["clusters_per_pixel"] = {"mean": float(per_hit.mean()),
                                    "p95": float(np.percentile(per_hit, 95)),
                                    "max": int(per_hit.max())}
-    if spp == 1:
-        image, rays, clusters = image.reshape(h, w, 3), rays.reshape(h, w), clusters.reshape(h, w)
-    else:
-        image = box_filter(image.astype(np.float64), w, h, spp).astype(np.float32)
-        rays, clusters = (box_filter(a, w, h, spp, np.sum).astype(np.uint32)
-                          for a in (rays, clusters))
+    image = box_filter(image.astype(np.float64), w, h, spp).astype(np.float32)
+    rays, clusters = (box_filter(a, w, h, spp, np.sum).astype(np.uint32) for a in (rays, clusters))
     return RenderResult(image, rays, clusters, prep.vpls, stats, diagnostics, prep.structure)
 
 

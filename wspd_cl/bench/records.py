@@ -69,6 +69,26 @@ def image_checks(image: np.ndarray, ref: np.ndarray) -> dict:
             "reference_max": peak, "max_abs_error": err / peak if peak > 0 else err}
 
 
+def timing_record(sweep: str, scene: Scene, method: str, knob, common: dict, st: dict,
+                  render_s: list[float], build_s: float) -> dict:
+    """What a measured setting's record says without a reference: what ran (common, the shared
+    render inputs; st, its first render's statistics), its render seconds (each run and their
+    median), build_s and total_s (as in setting_record) and its counts."""
+    median = statistics.median(render_s)
+    w, h = common["resolution"]
+    return {"sweep": sweep, "scene": scene.name, "triangles": int(len(scene.triangles)),
+            "method": method, "knob_name": knob_name(method), "knob": knob,
+            "default": knob == default_knob(method), "vpls": len(common["vpls"]),
+            "resolution": f"{w}x{h}", "spp": common.get("spp", 1), "clamp": common["clamp"],
+            "device": st["device"],
+            "repeats": len(render_s), "render_s": median, "render_s_runs": render_s,
+            "build_s": build_s, "total_s": median + build_s,
+            "shadow_rays_per_pixel": st["shadow_rays_per_pixel"],
+            "clusters_mean": st["clusters_per_pixel"]["mean"],
+            "clusters_p95": st["clusters_per_pixel"]["p95"],
+            "clusters_max": st["clusters_per_pixel"]["max"]}
+
+
 def setting_record(sweep: str, scene: Scene, method: str, knob, common: dict, st: dict,
                    render_s: list[float], kernel_s: list[float], bare_s: list[float],
                    build_s: float, image: np.ndarray, ref: Reference) -> dict:
@@ -83,21 +103,10 @@ def setting_record(sweep: str, scene: Scene, method: str, knob, common: dict, st
     ref_s = ref.stats["render_s"]
     m = compare_images(ref.image, image)
     e = m["relative_error"]
-    w, h = common["resolution"]
-    return {"sweep": sweep, "scene": scene.name, "triangles": int(len(scene.triangles)),
-            "method": method, "knob_name": knob_name(method), "knob": knob,
-            "default": knob == default_knob(method), "vpls": len(common["vpls"]),
-            "resolution": f"{w}x{h}", "spp": common.get("spp", 1), "clamp": common["clamp"],
-            "device": st["device"],
-            "repeats": len(render_s), "render_s": median, "render_s_runs": render_s,
-            "render_kernel_s": statistics.median(kernel_s), "build_s": build_s,
-            "total_s": median + build_s,
+    return {**timing_record(sweep, scene, method, knob, common, st, render_s, build_s),
+            "render_kernel_s": statistics.median(kernel_s),
             "render_s_no_shadow_rays": bare,
             "shadow_ray_share": max(0.0, 1.0 - bare / median) if median > 0 else 0.0,
-            "shadow_rays_per_pixel": st["shadow_rays_per_pixel"],
-            "clusters_mean": st["clusters_per_pixel"]["mean"],
-            "clusters_p95": st["clusters_per_pixel"]["p95"],
-            "clusters_max": st["clusters_per_pixel"]["max"],
             "rel_rmse": m["relative_rmse"], "rel_err_mean": e["mean"], "rel_err_p95": e["p95"],
             "rel_err_p99": e["p99"], "rel_err_max": e["max"], "psnr_db": m["psnr_db"],
             "flip": m["flip"], "ssim": m["ssim"],

@@ -10,7 +10,6 @@ against the path-traced truth with pixel-centre rays and with a box filter over 
 .json beside it."""
 from __future__ import annotations
 
-import statistics
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,8 +19,8 @@ from ..methods import make_method
 from ..metrics import compare_images
 from ..render import render
 from .analysis import equal_error_ratios
-from .plan import default_knob, knob_name
-from .records import CSV_COLUMNS, BenchResult, brute_record
+from .plan import default_knob
+from .records import CSV_COLUMNS, BenchResult, brute_record, timing_record
 from .report import (SAMPLES_END, SAMPLES_START, json_text, markdown_table, number, records_csv,
                      write_section)
 from .shared import run_meta, shared_inputs
@@ -97,20 +96,11 @@ def _timed(bench, scene, method_name: str, knob, common: dict) -> dict:
     first = render(scene, bench.device, method, **common)
     runs = [first] + [render(scene, bench.device, method, **common, structure=first.structure)
                       for _ in range(bench.plan.repeat - 1)]
-    st, w, h = first.stats, *common["resolution"]
-    median = statistics.median(r.stats["render_s"] for r in runs)
-    build_s = st["structure_build_s"]
-    bench._log(f"{scene.name} {method_name} at {common['spp']} spp, {w}x{h}: render "
-               f"{median:.2f} s, {st['shadow_rays_per_pixel']:.0f} rays/px (times only)")
-    return {"sweep": "timing", "scene": scene.name, "triangles": int(len(scene.triangles)),
-            "method": method_name, "knob_name": knob_name(method_name), "knob": knob,
-            "default": knob == default_knob(method_name), "vpls": len(common["vpls"]),
-            "resolution": f"{w}x{h}", "spp": common["spp"], "clamp": common["clamp"],
-            "device": st["device"], "repeats": len(runs), "render_s": median,
-            "build_s": build_s, "total_s": median + build_s,
-            "shadow_rays_per_pixel": st["shadow_rays_per_pixel"],
-            "clusters_mean": st["clusters_per_pixel"]["mean"],
-            "rel_rmse": None, "rel_err_p99": None}
+    rec = timing_record("timing", scene, method_name, knob, common, first.stats,
+                        [r.stats["render_s"] for r in runs], first.stats["structure_build_s"])
+    bench._log(f"{scene.name} {method_name} at {common['spp']} spp, {rec['resolution']}: render "
+               f"{rec['render_s']:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px (times only)")
+    return {**rec, "rel_rmse": None, "rel_err_p99": None}
 
 
 def _against_truth(bench, scene, common, refs, plan: SamplesPlan, cache: Path | None) -> list:

@@ -58,7 +58,8 @@ def test_methods_stay_finite(dev, cases, case, method):
 
 @pytest.mark.parametrize("case", SMALL)
 def test_limits_reproduce_brute_force(dev, cases, case):
-    """eps -> 0 (every cluster a leaf) and error -> 0 (every cut the leaves) give brute force."""
+    """eps -> 0 (every cluster a leaf), error -> 0 and a cut of every VPL (every cut the leaves)
+    give brute force."""
     scene = cases[case]
     n = min(300, scene.settings.vpls)
     kw = dict(resolution=(16, 16), vpl_count=n, max_bounces=scene.settings.max_bounces, seed=0,
@@ -67,6 +68,7 @@ def test_limits_reproduce_brute_force(dev, cases, case):
     kw["vpls"] = ref.vpls
     for method in (make_method("wspd", eps=1e-9), make_method("octree-cut", eps=1e-9),
                    make_method("lightcuts", error=0.0, max_cut=n),
+                   make_method("slc", cut_size=n),
                    make_method("wspd-lit", error=0.0)):
         img = render(scene, dev, method, **kw).image
         assert relative_rmse(img, ref.image) <= 1e-4, method.name

@@ -34,6 +34,7 @@ def add_render_parser(sub) -> None:
     from .methods import DEFAULT_METHOD, METHOD_NAMES, METHODS
     from .methods.base import TREE_BUILDS
     from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
+    from .methods.slc import DEFAULT_CUT_SIZE
     from .methods.wspd import DEFAULT_EPS
     from .pixel_tree import TILE
 
@@ -54,6 +55,10 @@ def add_render_parser(sub) -> None:
                    f"times the pixel's estimate (default: {DEFAULT_ERROR})")
     r.add_argument("--max-cut", type=cli_types.positive_int, metavar="K",
                    help=f"lightcuts: at most K clusters per pixel (default: {DEFAULT_MAX_CUT})")
+    r.add_argument("--cut-size", type=cli_types.positive_int, metavar="K",
+                   help=f"slc: nodes of each pixel's cut, one VPL drawn and one shadow ray each; "
+                   f"above the VPL count it is clamped to it, with a warning (default: "
+                   f"{DEFAULT_CUT_SIZE})")
     r.add_argument("--eps", type=cli_types.positive_float, metavar="E",
                    help=f"wspd / octree-cut: separation epsilon, larger is coarser and faster "
                    f"(default: {DEFAULT_EPS})")
@@ -64,7 +69,7 @@ def add_render_parser(sub) -> None:
                    const=False, help="wspd-tiles: every pixel traces its own shadow ray for "
                    "every light cluster it receives, instead of sharing a few rays per pixel node")
     r.add_argument("--tree-build", choices=TREE_BUILDS,
-                   help="lightcuts / wspd-lit / wspd-tiles: where the light tree is built: device "
+                   help="lightcuts / slc / wspd-lit / wspd-tiles: where the light tree is built: device "
                    "(OpenCL kernels on the render's first device) or numpy (the host reference, "
                    "several times slower; default: device)")
     r.add_argument("--cluster-map", metavar="F.png",
@@ -189,7 +194,8 @@ def cmd_render(args) -> int:
     if len({p.resolve() for p in outputs}) < len(outputs):
         raise UserError("two outputs name the same file")
     method_with = functools.partial(make_method, args.method, eps=args.eps, error=args.error,
-                                    max_cut=args.max_cut, tile=args.tile,
+                                    max_cut=args.max_cut, cut_size=args.cut_size,
+                                    tile=args.tile,
                                     shared_visibility=args.shared_visibility,
                                     tree_build=args.tree_build)
     method_with(seed=0)     # an option the method does not take fails before the devices

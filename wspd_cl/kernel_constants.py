@@ -36,9 +36,15 @@ PLOC_WINDOW = 8
 # same numbers in numpy).
 RNG_STREAM_CAMERA = 0x43414D52      # 'CAMR'
 
+# kernels/slc.cl: one entry of a shading point's cut (SlcEntry: float priority, int node), and
+# the stream of its draws down the light tree (kernels/rng.h).
+SLC_ENTRY_BYTES = 8
+RNG_STREAM_SLC = 0x534C4331         # 'SLC1'
+
 SHARED = {"BVH_STACK_SIZE": BVH_STACK_SIZE, "CUT_ENTRY_BYTES": CUT_ENTRY_BYTES,
           "LIT_ENTRY_BYTES": LIT_ENTRY_BYTES, "MAX_TILE": MAX_TILE, "VSTACK": VSTACK,
-          "PLOC_WINDOW": PLOC_WINDOW, "RNG_STREAM_CAMERA": RNG_STREAM_CAMERA}
+          "PLOC_WINDOW": PLOC_WINDOW, "RNG_STREAM_CAMERA": RNG_STREAM_CAMERA,
+          "SLC_ENTRY_BYTES": SLC_ENTRY_BYTES, "RNG_STREAM_SLC": RNG_STREAM_SLC}
 
 
 def build_defines() -> list[str]:

@@ -54,6 +54,7 @@ class MethodSpec:
 def _registry() -> dict[str, MethodSpec]:
     from .brute import BruteForce
     from .lightcuts import Lightcuts
+    from .slc import DEFAULT_CUT_SIZE, StochasticLightcuts
     from .wspd import DEFAULT_EPS, OctreeClusters
     from .wspd_lit import WspdLit
     from .wspd_tiles import WspdTiles
@@ -72,6 +73,9 @@ def _registry() -> dict[str, MethodSpec]:
         MethodSpec("wspd-tiles", "pairs of pixel nodes (image tiles) and lit-tree nodes: one "
                    "error-bounded decision and shared shadow rays for a whole pixel node",
                    WspdTiles, "error", DEFAULT_ERROR, "light clusters per pixel", 0.005),
+        MethodSpec("slc", "Stochastic Lightcuts: a cut of the light tree per pixel, one VPL "
+                   "drawn through each cut node by importance, unbiased", StochasticLightcuts,
+                   "cut_size", DEFAULT_CUT_SIZE, "cut size per pixel", 0.1),
     ]
     return {s.name: s for s in specs}
 

@@ -19,6 +19,28 @@ HEAP_BUDGET = 256 << 20    # bytes of cut heaps per batch of pixels
 RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most
 
 
+def light_tree_structure(vpls, device, tree_build: str, seed: int,
+                         tree_builder: Callable | None = None):
+    """(tree, arrays, stats) of the light tree of vpls, shared by the methods that cut it: built
+    by tree_builder on the host where one is given, else where tree_build says (on device, or by
+    numpy); arrays: lighttree.light_tree_arrays; stats: where and how long it was built, its
+    nodes and bytes."""
+    t0 = time.perf_counter()
+    on = None if tree_builder else device_for(tree_build, device)
+    if on is None:
+        tree = (tree_builder or build_light_tree)(
+            vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3], seed=seed)
+        stats = {"structure_build": "numpy"}
+    else:
+        tree, times = build_light_tree_on_device(on, vpls.position, vpls.intensity,
+                                                 vpls.normal, seed=seed)
+        stats = times.stats()
+    arrays = light_tree_arrays(tree)
+    stats["structure_build_s"] = time.perf_counter() - t0
+    return tree, arrays, {**stats, "light_tree_nodes": len(tree),
+                          "light_tree_bytes": int(arrays_bytes(arrays))}
+
+
 @dataclass(frozen=True)
 class Lightcuts(ShadingMethod):
     """error: refine until every cluster's bound is below error x the pixel's estimate;
@@ -49,23 +71,11 @@ class Lightcuts(ShadingMethod):
         object.__setattr__(self, "record_cuts", int(self.record_cuts))
 
     def build(self, vpls, device=None) -> Structure:
-        t0 = time.perf_counter()
-        on = None if self.tree_builder else device_for(self.tree_build, device)
-        if on is None:
-            tree = (self.tree_builder or build_light_tree)(
-                vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3], seed=self.seed)
-            stats = {"structure_build": "numpy"}
-        else:
-            tree, times = build_light_tree_on_device(on, vpls.position, vpls.intensity,
-                                                     vpls.normal, seed=self.seed)
-            stats = times.stats()
-        arrays = light_tree_arrays(tree)
-        stats["structure_build_s"] = time.perf_counter() - t0
-        nbytes = arrays_bytes(arrays)
+        tree, arrays, stats = light_tree_structure(vpls, device, self.tree_build, self.seed,
+                                                   self.tree_builder)
         return Structure(arrays, {"root": tree.root, "max_cut": min(self.max_cut, len(vpls))},
-                         {"error": self.error, "max_cut": self.max_cut, **stats,
-                          "light_tree_nodes": len(tree),
-                          "light_tree_bytes": int(nbytes)}, tree, "the light tree")
+                         {"error": self.error, "max_cut": self.max_cut, **stats}, tree,
+                         "the light tree")
 
     def prepare(self, device) -> None:
         if self.tree_build == "device" and self.tree_builder is None:

@@ -13,6 +13,15 @@
 #include "bounds.h"
 #include "rng.h"
 
+/* Built with -DWSPD_CL_SLC_SKIP_DESCENT a cut node's light is taken at its representative and
+ * nothing is drawn (biased): docs/slc_measure.py's measure of what choosing the cut alone costs,
+ * the most that a cut shared by a block of pixels (Lin and Yuksel 2020) could save. */
+#ifdef WSPD_CL_SLC_SKIP_DESCENT
+#define SLC_DESCENDS 0
+#else
+#define SLC_DESCENDS 1
+#endif
+
 #ifndef RNG_STREAM_SLC
 #error "RNG_STREAM_SLC is defined by the host (wspd_cl/kernel_constants.py)"
 #endif
@@ -150,7 +159,7 @@ __kernel void shade_slc(int offset, int n_pixels,
             int c = cut[k].node;
             float p = 1.0f;
             float4 u;
-            for (int level = 0; !slc_exact(lt_lo, lt_hi, lt_cone, c); ++level) {
+            for (int level = 0; SLC_DESCENDS && !slc_exact(lt_lo, lt_hi, lt_cone, c); ++level) {
                 if ((level & 3) == 0)
                     u = uniform4(seed, RNG_STREAM_SLC, (uint)i, (uint)k, (uint)(level >> 2));
                 float ui = (level & 3) == 0 ? u.x : (level & 3) == 1 ? u.y

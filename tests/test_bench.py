@@ -63,13 +63,24 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
         assert all(r["mrays_per_s"] > 0 and r["agreement"] > 0.999 for r in p["rows"])
     text = page.read_text()
     for name in ("error-time-rmse.png", "error-time-p99.png", "rays-error.png", "growth.png",
-                 "runs.csv", "runs.json", *(f"maps-{s}.png" for s in BUNDLED)):
+                 "runs.csv", "runs.json", *(f"maps-{s}.png" for s in BUNDLED),
+                 *(f"equal-time-{s}.png" for s in BUNDLED)):
         assert f"results/{name}" in text
         if name.endswith(".png"):
             assert read_image(assets / name).shape[2] == 3
     for heading in ("## At the defaults", "Is WSPD ≥ 4× faster than Lightcuts",
-                    "Does WSPD beat its octree-cut ablation", "cost grow", "Embree"):
+                    "Does WSPD beat its octree-cut ablation", "cost grow", "Embree",
+                    "Is Stochastic Lightcuts faster than Lightcuts",
+                    "Is the default method (wspd-tiles) faster than Stochastic Lightcuts",
+                    "## Noise at equal render time"):
         assert heading in text
+    # the equal-time pictures: the default's default beside the slc run of the nearest time
+    for scene in BUNDLED:
+        knob = [r for r in rows if r["scene"] == scene and r["sweep"] == "knob"]
+        default = next(r for r in knob if r["method"] == "wspd-tiles" and r["default"] == "True")
+        slc = [r for r in knob if r["method"] == "slc"]
+        near = min(slc, key=lambda r: abs(math.log(float(r["render_s"]) / float(default["render_s"]))))
+        assert f"slc cut_size {float(near['knob']):g}: {float(near['render_s']):.2f} s" in text
     assert len(list(cache.glob("*.exr"))) == len(BUNDLED) * (1 + len(QUICK_PLAN.growth_vpls))
 
     # a second run takes the references from the cache and keeps the hand-written discussion

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 COLOURS = {"brute": "grey", "lightcuts": "C0", "wspd": "C1", "octree-cut": "C2", "wspd-lit": "C3",
-           "wspd-tiles": "C4"}
+           "wspd-tiles": "C4", "slc": "C5"}
 MARKERS = {"brute": "x", "lightcuts": "o", "wspd": "s", "octree-cut": "^", "wspd-lit": "D",
-           "wspd-tiles": "P"}
+           "wspd-tiles": "P", "slc": "v"}
 LABELS = {"render_s": "render seconds (shading: query or cut + shadow rays)",
           "shadow_rays_per_pixel": "shadow rays per pixel", "rel_rmse": "relative RMSE",
           "rel_err_p99": "p99 per-pixel relative error", "build_s": "structure build seconds",

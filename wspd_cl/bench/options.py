@@ -116,6 +116,8 @@ def add_bench_parser(sub) -> None:
                    "0.2)")
     p.add_argument("--max-cut", type=positive_int, metavar="K",
                    help=f"lightcuts max cut (default: {DEFAULT_MAX_CUT})")
+    p.add_argument("--cut-size", type=positive_int, nargs="+", metavar="K",
+                   help="cut sizes of slc (default: 8 16 32 64 128 256 512 1024)")
     p.add_argument("--repeat", type=positive_int, metavar="K",
                    help="runs per setting, medians reported (default: 3)")
     p.add_argument("--growth-vpls", type=nonneg_int, nargs="+", metavar="N",
@@ -207,7 +209,8 @@ def check_bench_options(args) -> None:
     if args.truth:
         if args.truth_spp is not None and (args.truth_spp < 2 or args.truth_spp % 2):
             raise UserError(f"--truth-spp {args.truth_spp}: use an even count of at least 2")
-        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "repeat",
+        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "cut_size",
+                                                         "repeat",
                                                          "growth_vpls", "growth_resolution",
                                                          "peer_rays")
                   if getattr(args, k) is not None]
@@ -217,7 +220,8 @@ def check_bench_options(args) -> None:
     if args.devices:
         if args.vpls and len(args.vpls) > 1:
             raise UserError("--devices takes one --vpls count")
-        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "growth_vpls",
+        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "cut_size",
+                                                         "growth_vpls",
                                                          "growth_resolution", "cache")
                   if getattr(args, k) is not None] + (["--no-cache"] if args.no_cache else [])
         if unused:
@@ -237,7 +241,8 @@ def bench_plan(args):
     base = QUICK_PLAN if args.quick else BenchPlan(repeat=1) if args.stress else BenchPlan()
     return plan_with(base, methods=args.methods,
                      vpls=_tuple(args.vpls), resolution=args.resolution, eps=_tuple(args.eps),
-                     errors=_tuple(args.error), max_cut=args.max_cut, repeat=args.repeat,
+                     errors=_tuple(args.error), cut_sizes=_tuple(args.cut_size),
+                     max_cut=args.max_cut, repeat=args.repeat,
                      growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
 

@@ -51,9 +51,11 @@ class BenchResult:
     heat-map data of the knob sweep's defaults (largest VPL count; every stress case) and
     references: the brute-force image (h, w, 3) float32 they are compared with, per scene;
     peers: shadow-ray throughput of ours and of Embree per scene; meta: plan, device and
-    machine."""
+    machine; equal_time: per scene (largest VPL count) the default method's maps at its default
+    and the peer's (runner.EQUAL_TIME_PEER) at the knob of the nearest render time, in pairs."""
     records: list[dict] = field(default_factory=list)
     maps: list[DefaultMaps] = field(default_factory=list)
+    equal_time: list[DefaultMaps] = field(default_factory=list)
     references: dict[str, np.ndarray] = field(default_factory=dict)
     peers: list[dict] = field(default_factory=list)
     meta: dict = field(default_factory=dict)

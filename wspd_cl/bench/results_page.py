@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..methods import DEFAULT_METHOD
 from .analysis import equal_error_ratios, error_ranges, growth_exponents
 from .records import CSV_COLUMNS, BenchResult
 from .report import (DEVICES_END, DEVICES_START, DISCUSSION_END, DISCUSSION_START, NO_DEVICES,
@@ -32,6 +33,8 @@ def asset_names(result: BenchResult) -> dict[str, str]:
     names = dict(ASSET_NAMES)
     for scene in dict.fromkeys(m.scene for m in result.maps):
         names[f"maps:{scene}"] = f"maps-{scene}.png"
+    for scene in dict.fromkeys(m.scene for m in result.equal_time):
+        names[f"equal_time:{scene}"] = f"equal-time-{scene}.png"
     if not any(r["sweep"] == "growth" for r in result.records):
         del names["growth"]
     return names
@@ -103,6 +106,7 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
     for name, file in names.items():
         if name.startswith("maps:"):
             lines += [f"![{name[5:]}: images, clusters and error per pixel]({assets}/{file})", ""]
+    lines += _equal_time_lines(result, assets, names)
     lines += _peer_lines(result.peers, result.meta.get("bvh_scale"))
     lines += ["## All knob settings", ""]
     lines += markdown_table(["scene", "VPLs", "method", "knob", "render s", "speedup", "build s",
@@ -189,6 +193,12 @@ def _answers(result: BenchResult) -> list[str]:
                           "aim)?", "(lightcuts or wspd-tiles was not run)", target=4.0)
     lines += _ratio_lines(recs, "wspd-lit", "wspd-tiles", "Does wspd-tiles beat the per-point "
                           "wspd-lit at equal error?", "(wspd-lit or wspd-tiles was not run)")
+    lines += _ratio_lines(recs, "lightcuts", "slc", "Is Stochastic Lightcuts faster than "
+                          "Lightcuts at equal error (its paper: more than 10×)?",
+                          "(lightcuts or slc was not run)", target=10.0)
+    lines += _ratio_lines(recs, "slc", DEFAULT_METHOD, f"Is the default method ({DEFAULT_METHOD}) "
+                          "faster than Stochastic Lightcuts at equal error?",
+                          f"(slc or {DEFAULT_METHOD} was not run)")
     exps = growth_exponents(recs)
     if exps:
         lines += ["### How does each method's cost grow with the number of VPLs?", "",
@@ -199,6 +209,36 @@ def _answers(result: BenchResult) -> list[str]:
                           number(e["render_exponent"], ".2f"), number(e["build_exponent"], ".2f")]
                          for e in exps])
         lines.append("")
+    return lines
+
+
+def equal_time_title(result: BenchResult, pair, sep: str = "; ") -> str:
+    """The title of an equal-time picture: the scene, then each method's knob, render seconds and
+    errors (from the knob sweep's records at the pair's scene and VPL count), joined by sep."""
+    parts = []
+    for m in pair:
+        r = next(r for r in result.records if r["sweep"] == "knob" and r["scene"] == m.scene
+                 and r["vpls"] == m.vpls and r["method"] == m.method and r["knob"] == m.knob)
+        parts.append(f"{m.method} {_knob(r)}: {r['render_s']:.2f} s, rel. RMSE "
+                     f"{r['rel_rmse']:.4f}, p99 {r['rel_err_p99']:.3f}")
+    return sep.join([f"{pair[0].scene}, {pair[0].vpls} VPLs, at about equal render time", *parts])
+
+
+def _equal_time_lines(result: BenchResult, assets: str, names: dict[str, str]) -> list[str]:
+    """The noise section: per scene the default method beside the peer at its nearest render
+    time (none: no lines)."""
+    if not result.equal_time:
+        return []
+    lines = ["## Noise at equal render time", "",
+             f"The default method at its default beside Stochastic Lightcuts at the cut size whose "
+             "render time is nearest (one render each, the one the error columns measure; the "
+             "brute-force image on the left; images, clusters per pixel, relative error per "
+             "pixel):", ""]
+    pairs = [result.equal_time[k:k + 2] for k in range(0, len(result.equal_time), 2)]
+    for pair in pairs:
+        lines += [f"- {equal_time_title(result, pair)}", ""]
+        lines += [f"![{pair[0].scene}: equal render time]({assets}/"
+                  f"{names['equal_time:' + pair[0].scene]})", ""]
     return lines
 
 
@@ -301,6 +341,10 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
             maps = [m for m in result.maps if m.scene == scene]
             heatmap_grid(tmp[f"maps:{scene}"], f"{scene}, {maps[0].vpls} VPLs: each method at "
                          "its default", result.references[scene], maps)
+        for k in range(0, len(result.equal_time), 2):
+            pair = result.equal_time[k:k + 2]
+            heatmap_grid(tmp[f"equal_time:{pair[0].scene}"], equal_time_title(result, pair, "\n"),
+                         result.references[pair[0].scene], pair)
         tmp["csv"].write_text(records_csv(result.records, CSV_COLUMNS))
         tmp["json"].write_text(json_text({"meta": result.meta, "records": result.records,
                                           "peers": result.peers}))
@@ -312,6 +356,7 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
             kept_block(path, TRUTH_START, TRUTH_END, NO_TRUTH),
             kept_block(path, SAMPLES_START, SAMPLES_END, NO_SAMPLES)))
     for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
-        if stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-"):
+        if (stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-")
+                or stale.name.startswith("equal-time-")):
             stale.unlink()
     return paths

@@ -14,7 +14,7 @@ import time
 
 from ..bvh import build_bvh
 from ..device import Device
-from ..methods import make_method
+from ..methods import DEFAULT_METHOD, make_method
 from ..render import RenderResult, render
 from ..scene import Scene
 from ..cache import ReferenceCache
@@ -23,6 +23,9 @@ from .records import BenchResult, Reference, brute_record, default_maps, setting
 from .shared import Timed, bundled_scenes, run_meta, shared_inputs
 
 SKIP_SHADOW_RAYS = "-DWSPD_CL_SKIP_SHADOW_RAYS"
+# the method whose images the knob sweep shows beside the default method's at equal render time
+# (its noise: results_page's "Noise at equal render time")
+EQUAL_TIME_PEER = "slc"
 
 
 class Bench(Timed):
@@ -39,10 +42,11 @@ class Bench(Timed):
         for scene in scenes:
             bvh = build_bvh(scene.triangles)
             for n in self.plan.vpls:
-                records, maps, ref = self._knob_sweep(scene, bvh, n)
+                records, maps, ref, equal_time = self._knob_sweep(scene, bvh, n)
                 result.records += records
                 if n == max(self.plan.vpls):
                     result.maps += maps
+                    result.equal_time += equal_time
                     result.references[scene.name] = ref.image
             if self.plan.growth_vpls:
                 result.records += self._growth(scene, bvh)
@@ -104,7 +108,7 @@ class Bench(Timed):
         common = shared_inputs(self.device, scene, bvh, n, self.plan.resolution)
         ref = self._reference(scene, common)
         records = [brute_record("knob", scene, ref, common)]
-        maps = []
+        maps, peer = [], []
         for method in self.plan.methods:
             if method == "brute":
                 continue
@@ -113,7 +117,22 @@ class Bench(Timed):
                 records.append(rec)
                 if knob == default_knob(method):
                     maps.append(default_maps(scene, common, method, knob, first, ref))
-        return records, maps, ref
+                if method == EQUAL_TIME_PEER:
+                    peer.append((rec, first))
+        return records, maps, ref, self._equal_time(scene, common, ref, records, maps, peer)
+
+    @staticmethod
+    def _equal_time(scene, common, ref, records, maps, peer) -> list:
+        """[the default method's maps at its default, the peer's at the knob whose render time
+        is nearest it (log ratio)], or [] where either did not run."""
+        import math
+        mine = [m for m in maps if m.method == DEFAULT_METHOD]
+        default = [r for r in records if r["method"] == DEFAULT_METHOD and r["default"]]
+        if not mine or not default or not peer:
+            return []
+        t = default[0]["render_s"]
+        rec, first = min(peer, key=lambda p: abs(math.log(p[0]["render_s"] / t)))
+        return [mine[0], default_maps(scene, common, EQUAL_TIME_PEER, rec["knob"], first, ref)]
 
     def _growth(self, scene: Scene, bvh) -> list[dict]:
         records = []

@@ -75,7 +75,7 @@ def _registry() -> dict[str, MethodSpec]:
                    WspdTiles, "error", DEFAULT_ERROR, "light clusters per pixel", 0.005),
         MethodSpec("slc", "Stochastic Lightcuts: a cut of the light tree per pixel, one VPL "
                    "drawn through each cut node by importance, unbiased", StochasticLightcuts,
-                   "cut_size", DEFAULT_CUT_SIZE, "cut size per pixel", 0.1),
+                   "cut_size", DEFAULT_CUT_SIZE, "cut size per pixel", 0.01),
     ]
     return {s.name: s for s in specs}
 

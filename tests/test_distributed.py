@@ -50,7 +50,8 @@ def _same(a, b):
 
 @pytest.mark.parametrize("method, batch, spp", [
     ("brute", None, 1), ("lightcuts", None, 1), ("wspd", None, 1), ("wspd-tiles", None, 1),
-    ("brute", 7, 1), ("wspd", 1, 1), ("wspd-tiles", None, 4), ("lightcuts", 5, 4)])
+    ("brute", 7, 1), ("wspd", 1, 1), ("wspd-tiles", None, 4), ("lightcuts", 5, 4),
+    ("slc", 9, 4)])
 def test_two_workers_give_the_one_process_image(cluster, client_device, scene, method, batch,
                                                 spp):
     one = render(scene, client_device, make_method(method, seed=0), **SETTINGS, spp=spp)

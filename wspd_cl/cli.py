@@ -85,7 +85,8 @@ def add_render_parser(sub) -> None:
                    "(a box filter): anti-aliased edges; 1 is the pixel centre (scene default: 1; "
                    "at most 256)")
     r.add_argument("--seed", type=cli_types.seed, metavar="S", help="seed of the light paths, "
-                   "of the gather points' jitter and of the clusters' representatives (default: 0)")
+                   "of the gather points' jitter, of the clusters' representatives and of slc's "
+                   "draws (default: 0)")
     r.add_argument("--clamp", type=cli_types.nonneg_float, metavar="C",
                    help="minimum VPL distance as a fraction of the scene's bounding-box diagonal "
                    "(default: 0.01); bounds the 1/d^2 spikes near VPLs")
@@ -226,7 +227,7 @@ def cmd_render(args) -> int:
         if ignored:
             warnings.warn(f"--load-vpls {args.load_vpls}: {', '.join(ignored)} ignored "
                           f"(the file holds {len(vpls)} VPLs; --seed still seeds the clusters' "
-                          "representatives)", stacklevel=1)
+                          "representatives and slc's draws)", stacklevel=1)
         if vpls.scene and vpls.scene != scene.fingerprint():
             warnings.warn(f"--load-vpls {args.load_vpls}: the VPLs were drawn in another scene "
                           f"({vpls.scene})", stacklevel=1)

@@ -21,12 +21,15 @@ FIGURES_START = ("<!-- figures: written by wspd-cl bench from docs/results/runs.
                  "(python -m wspd_cl.bench.readme_figures); do not edit by hand -->")
 FIGURES_END = "<!-- /figures -->"
 SCENE_LABELS = {"cornell_box": "Cornell box", "sphere_hall": "sphere hall", "lamp_city": "lamp city"}
-# (baseline, method, what the line says, the speed-up it is held to or None)
+# (baseline, method, what the line says, the speed-up it is held to or None): the founding
+# claim, the default and the peer; the other pairs (wspd-lit, the octree-cut ablation) are
+# answered in docs/results.md
 COMPARISONS = (("lightcuts", "wspd", "wspd against Lightcuts (Bus, Mustafa and Biri report about "
                 "4x at comparable quality)", 4.0),
-               ("octree-cut", "wspd", "wspd against its octree-cut ablation", None),
-               ("lightcuts", "wspd-lit", "wspd-lit against Lightcuts (its aim: 1.5x)", 1.5),
-               ("lightcuts", "wspd-tiles", "wspd-tiles against Lightcuts (its aim: 4x)", 4.0))
+               ("lightcuts", "wspd-tiles", "wspd-tiles against Lightcuts (its aim: 4x)", 4.0),
+               ("lightcuts", "slc", "Stochastic Lightcuts against Lightcuts (its paper reports "
+                "more than 10x)", 10.0),
+               ("slc", "wspd-tiles", "wspd-tiles against Stochastic Lightcuts, the peer", None))
 
 
 def _label(scene: str) -> str:

@@ -11,9 +11,14 @@
    is the Lightcuts bound (kernels/slc.cl); the other is pbrt-v4's form (the distance to the
    box centre clamped by its half-diagonal, cosine bounds from the bounding sphere), built here
    from a copy of the kernels with the bound's lines replaced, as it ships nowhere.
+3. At 16 gather points per pixel (the regime of the paper's figures, where a pixel's samples
+   average SLC's noise): slc's cut sizes and the error knobs of lightcuts and wspd-tiles swept at
+   32x32 pixels and 50k VPLs (the samples bench's inputs), against brute force at 16 spp on the
+   same VPLs and gather points, and the equal-error ratios of their fronts.
 
-python docs/slc_measure.py [RESOLUTION] (128 by default, as the bench's; about 6 minutes on 2
-cores, the brute-force references of the bench cached)."""
+python docs/slc_measure.py [RESOLUTION] [--part=N ...] (128 by default, as the bench's, for part 1; about 15
+minutes on 2 cores with the bench's brute-force references cached, those of part 3 rendered
+and cached if missing, about 4 minutes)."""
 import statistics
 import sys
 import warnings
@@ -24,6 +29,7 @@ import numpy as np
 from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.bvh import build_bvh
+from wspd_cl.cache import ReferenceCache
 from wspd_cl.device import KERNEL_DIR, Device, select_device
 from wspd_cl.methods import make_method
 from wspd_cl.metrics import relative_rmse
@@ -120,8 +126,55 @@ def importances(info):
     shutil.rmtree(variant.parent)
 
 
+def many_samples(info, spp=16, resolution=(32, 32), n=50_000):
+    from wspd_cl.bench.analysis import equal_error_ratios
+    from wspd_cl.metrics import relative_error_map
+    print(f"\nAt {spp} spp ({resolution[0]}x{resolution[1]} pixels, {n} VPLs; render s, median "
+          "of 3; rel. RMSE and p99 against brute force at the same spp):\n")
+    sweeps = {"slc": ("cut_size", (4, 8, 16, 32, 64, 128, 256)),
+              "lightcuts": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)),
+              "wspd-tiles": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2))}
+    dev = Device.open(info)
+    cache = ReferenceCache(ReferenceCache.default_folder())
+    records = []
+    print("| scene | method | knob | render s | rays per gather point | rel. RMSE | p99 |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
+    for name in SCENES:
+        scene = load_scene(f"scenes/{name}.toml")
+        common = {**shared_inputs(dev, scene, build_bvh(scene.triangles), n, resolution),
+                  "spp": spp}
+        key = cache.key(scene, common["vpls"], resolution, common["clamp"], dev, spp)
+        hit = cache.load(key)
+        if hit is None:
+            r = render(scene, dev, make_method("brute"), **common)
+            cache.store(key, r.image, r.stats)
+            ref = r.image
+        else:
+            ref = hit[0]
+        for method, (knob, values) in sweeps.items():
+            for v in values:
+                m = make_method(method, seed=scene.settings.seed, **{knob: v})
+                first = render(scene, dev, m, **common)
+                t = median_render_s(dev, scene, m, common, {"structure": first.structure})
+                rmse = relative_rmse(first.image, ref)
+                p99 = float(np.percentile(relative_error_map(first.image, ref), 99))
+                records.append({"scene": name, "vpls": n, "method": method, "sweep": "knob",
+                                "render_s": t, "rel_rmse": rmse, "rel_err_p99": p99})
+                rays = first.stats["shadow_rays"] / (resolution[0] * resolution[1] * spp)
+                print(f"| {name} | {method} | {v:g} | {t:.3f} | {rays:.0f} | {rmse:.4f} | "
+                      f"{p99:.3f} |")
+    for a, b in (("slc", "wspd-tiles"), ("lightcuts", "slc")):
+        for metric in ("rel_rmse", "rel_err_p99"):
+            ratios = equal_error_ratios(records, a, b, metric)
+            text = "; ".join(f"{r['scene']} {r['error']:.4f}: {r['ratio']:.2f}x" for r in ratios)
+            print(f"\n{a} s / {b} s at equal {metric}: {text or 'no common error'}")
+
+
 if __name__ == "__main__":
     warnings.simplefilter("ignore")
     info = select_device(None)
-    time_split(info)
-    importances(info)
+    parts = [a for a in sys.argv[1:] if a.startswith("--part=")]
+    chosen = {int(p.split("=")[1]) for p in parts} or {1, 2, 3}
+    for part, run in ((1, time_split), (2, importances), (3, many_samples)):
+        if part in chosen:
+            run(info)

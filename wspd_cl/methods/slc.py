@@ -13,7 +13,10 @@ from ..device_lighttree import prepare_tree_build
 from .base import ShadeInputs, ShadingMethod, Structure, checked_tree_build
 from .lightcuts import HEAP_BUDGET, light_tree_structure
 
-DEFAULT_CUT_SIZE = 256   # chosen on the bench's fronts (docs/results.md, docs/design.md)
+# Chosen on the bench's fronts (docs/results.md): at 100k VPLs and one gather point per pixel it
+# matches the default method's error at its default on the Cornell box (rel. RMSE 0.0010) and is
+# within 1.4x of it on the other scenes (which need 330-400 to match it).
+DEFAULT_CUT_SIZE = 256
 
 
 def checked_cut_size(value) -> int:

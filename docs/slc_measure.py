@@ -29,7 +29,6 @@ import numpy as np
 from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.bvh import build_bvh
-from wspd_cl.cache import ReferenceCache
 from wspd_cl.device import KERNEL_DIR, Device, select_device
 from wspd_cl.methods import make_method
 from wspd_cl.metrics import relative_rmse
@@ -135,7 +134,6 @@ def many_samples(info, spp=16, resolution=(32, 32), n=50_000):
               "lightcuts": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)),
               "wspd-tiles": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2))}
     dev = Device.open(info)
-    cache = ReferenceCache(ReferenceCache.default_folder())
     records = []
     print("| scene | method | knob | render s | rays per gather point | rel. RMSE | p99 |")
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
@@ -143,14 +141,7 @@ def many_samples(info, spp=16, resolution=(32, 32), n=50_000):
         scene = load_scene(f"scenes/{name}.toml")
         common = {**shared_inputs(dev, scene, build_bvh(scene.triangles), n, resolution),
                   "spp": spp}
-        key = cache.key(scene, common["vpls"], resolution, common["clamp"], dev, spp)
-        hit = cache.load(key)
-        if hit is None:
-            r = render(scene, dev, make_method("brute"), **common)
-            cache.store(key, r.image, r.stats)
-            ref = r.image
-        else:
-            ref = hit[0]
+        ref = reference(dev, scene, common)
         for method, (knob, values) in sweeps.items():
             for v in values:
                 m = make_method(method, seed=scene.settings.seed, **{knob: v})

@@ -30,8 +30,11 @@ RUNS = [("lightcuts", {}), ("wspd-lit", {}), ("wspd-tiles", {}),
 
 
 def reference(dev, scene, common):
+    """Brute force's image of the render inputs common (their spp too), from the bench's cache,
+    rendered and cached if missing."""
     cache = ReferenceCache(ReferenceCache.default_folder())
-    key = cache.key(scene, common["vpls"], common["resolution"], common["clamp"], dev)
+    key = cache.key(scene, common["vpls"], common["resolution"], common["clamp"], dev,
+                    common.get("spp", 1))
     hit = cache.load(key)
     if hit is None:
         r = render(scene, dev, make_method("brute"), **common)

@@ -212,6 +212,11 @@ def _answers(result: BenchResult) -> list[str]:
     return lines
 
 
+def equal_time_pairs(result: BenchResult) -> list[list]:
+    """result.equal_time as its pairs: [default's maps, peer's maps] per scene."""
+    return [result.equal_time[k:k + 2] for k in range(0, len(result.equal_time), 2)]
+
+
 def equal_time_title(result: BenchResult, pair, sep: str = "; ") -> str:
     """The title of an equal-time picture: the scene, then each method's knob, render seconds and
     errors (from the knob sweep's records at the pair's scene and VPL count), joined by sep."""
@@ -234,8 +239,7 @@ def _equal_time_lines(result: BenchResult, assets: str, names: dict[str, str]) -
              "render time is nearest (one render each, the one the error columns measure; the "
              "brute-force image on the left; images, clusters per pixel, relative error per "
              "pixel):", ""]
-    pairs = [result.equal_time[k:k + 2] for k in range(0, len(result.equal_time), 2)]
-    for pair in pairs:
+    for pair in equal_time_pairs(result):
         lines += [f"- {equal_time_title(result, pair)}", ""]
         lines += [f"![{pair[0].scene}: equal render time]({assets}/"
                   f"{names['equal_time:' + pair[0].scene]})", ""]
@@ -341,8 +345,7 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
             maps = [m for m in result.maps if m.scene == scene]
             heatmap_grid(tmp[f"maps:{scene}"], f"{scene}, {maps[0].vpls} VPLs: each method at "
                          "its default", result.references[scene], maps)
-        for k in range(0, len(result.equal_time), 2):
-            pair = result.equal_time[k:k + 2]
+        for pair in equal_time_pairs(result):
             heatmap_grid(tmp[f"equal_time:{pair[0].scene}"], equal_time_title(result, pair, "\n"),
                          result.references[pair[0].scene], pair)
         tmp["csv"].write_text(records_csv(result.records, CSV_COLUMNS))

@@ -123,17 +123,19 @@ def _statements(text: str):
             yield start, line, words
 
 
-def _face_vertices(corners: list[str], counts: list[int], highest: list[int], where: str) -> str:
-    """The 1-based vertex indices of a face's corners (`v`, `v/vt`, `v//vn` or `v/vt/vn`), as
-    text; every index checked: 0 refused, a negative one counted back from counts (the v, vt, vn
-    declared so far), the highest of each list recorded in highest (checked against the file's
-    totals at its end). where names the line in messages."""
-    vertices = []
+def _face_corners(corners: list[str], counts: list[int], highest: list[int],
+                  where: str) -> list[tuple[int, int, int]]:
+    """The 1-based (v, vt, vn) indices of a face's corners (`v`, `v/vt`, `v//vn` or `v/vt/vn`;
+    0 where a corner gives no vt or vn); every index checked: 0 refused, a negative one counted
+    back from counts (the v, vt, vn declared so far), the highest of each list recorded in
+    highest (checked against the file's totals at its end). where names the line in messages."""
+    out = []
     for corner in corners:
         parts = corner.split("/")
         if len(parts) > 3 or not parts[0]:
             raise UserError(f"{where}: malformed face corner {corner!r} (expected v, v/vt, "
                             f"v//vn or v/vt/vn)")
+        indices = [0, 0, 0]
         for k, part in enumerate(parts):
             if not part:                              # v//vn (or a trailing slash)
                 continue
@@ -154,9 +156,9 @@ def _face_vertices(corners: list[str], counts: list[int], highest: list[int], wh
                 index += counts[k] + 1
             if index > highest[k]:
                 highest[k] = index
-            if k == 0:
-                vertices.append(str(index))
-    return " ".join(vertices)
+            indices[k] = index
+        out.append(tuple(indices))
+    return out
 
 
 def canonical_obj(data: bytes, source: str) -> bytes:
@@ -167,10 +169,13 @@ def canonical_obj(data: bytes, source: str) -> bytes:
       declared before the face (each list counted on its own). Every index is checked: 0, a
       relative index before the first element and an index past the file's last element are
       errors naming the line; so is a face of fewer than 3 corners.
-    - Faces keep their vertex indices only (`f 1 2 3 4`, triangulated by trimesh as a fan from
-      the first corner), and `vt` and `vn` statements are dropped: the renderer uses neither
-      texture coordinates nor normals, and one corner form throughout spares trimesh's parser
-      its confusion of different forms with equal numbers of fields.
+    - Faces are written as triangles (a polygon as a fan from its first corner, as trimesh
+      splits one without texture coordinates; with them it splits otherwise), in one corner
+      form throughout the file, which spares trimesh's parser
+      its confusion of different forms with equal numbers of fields: `v` when no face gives
+      texture coordinates or normals, else `v/vt`, `v//vn` or `v/vt/vn` as the file uses them,
+      a corner without one referring to a placeholder appended at the end (`vt 0 0`, or the
+      zero normal `vn 0 0 0`, which the loader reads as "flat": wspd_cl/surface.py).
     - Every statement on one line, its keyword and first argument one space apart (`v`, `f`:
       all words), whatever the file's spacing; comment lines, comments at the end of `v`, `vt`,
       `vn` and `f` lines (not of others: names may hold '#') and blank lines dropped,
@@ -179,20 +184,19 @@ def canonical_obj(data: bytes, source: str) -> bytes:
     Bytes that are not UTF-8 pass through unchanged (surrogateescape), for trimesh to decode.
     Costs about 1.5 microseconds per line (CPython, this project's machine): 1M triangles, 2 s."""
     text = data.decode("utf-8", "surrogateescape").replace("\r\n", "\n").replace("\r", "\n")
-    counts, highest, out = [0, 0, 0], [0, 0, 0], []
+    counts, highest, out, faces = [0, 0, 0], [0, 0, 0], [], []
     lists = {key: k for k, (key, _, _) in enumerate(_LISTS)}
     for number, line, words in _statements(text):
         key = words[0]
         if key in lists:
             counts[lists[key]] += 1
-            if key == "v":
-                out.append(" ".join(words))
+            out.append(" ".join(words[:4]) if key != "v" else " ".join(words))
         elif key == "f" or key == "fo":               # `fo`: the superseded spelling of `f`
             if len(words) < 4:
                 raise UserError(f"{source}: line {number}: a face needs at least 3 corners, got "
                                 f"{len(words) - 1}")
-            out.append("f " + _face_vertices(words[1:], counts, highest,
-                                             f"{source}: line {number}"))
+            faces.append(len(out))
+            out.append(_face_corners(words[1:], counts, highest, f"{source}: line {number}"))
         else:                                         # usemtl, mtllib, o, g, s, ...: as written
             rest = line.strip()[len(key):].strip()
             out.append(f"{key} {rest}" if rest else key)
@@ -200,6 +204,18 @@ def canonical_obj(data: bytes, source: str) -> bytes:
         if top > count:
             raise UserError(f"{source}: a face refers to {one} {top}, but the file declares "
                             f"{count} {many}")
+    used = [any(c[k] for i in faces for c in out[i]) for k in (1, 2)]
+    missing = [any(not c[k] for i in faces for c in out[i]) for k in (1, 2)]
+    placeholder = [counts[1] + 1, counts[2] + 1]
+    form = {(False, False): "{0}", (True, False): "{0}/{1}", (False, True): "{0}//{2}",
+            (True, True): "{0}/{1}/{2}"}[tuple(used)]
+    for i in faces:                               # polygons as fans from their first corner
+        c = [form.format(v, t or placeholder[0], n or placeholder[1]) for v, t, n in out[i]]
+        out[i] = "\n".join(f"f {c[0]} {c[k]} {c[k + 1]}" for k in range(1, len(c) - 1))
+    if used[0] and missing[0]:
+        out.append("vt 0 0")
+    if used[1] and missing[1]:
+        out.append("vn 0 0 0")
     return ("\n".join(out) + "\n").encode("utf-8", "surrogateescape")
 
 

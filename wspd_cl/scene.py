@@ -1,8 +1,9 @@
 """Scenes: a TOML file over standard mesh files, or a bare mesh file, loaded into flat arrays.
 
 The scene format is documented in docs/scene-format.md. Everything is modelled as the scenes
-need it and no more: Lambertian surfaces (two-sided), emissive triangles (one-sided, emitting on
-the side of their winding normal) and a pinhole camera.
+need it and no more: Lambertian surfaces (two-sided), optionally textured, cut out or smooth
+shaded, perfect mirrors and smooth glass (wspd_cl/surface.py), emissive triangles (one-sided,
+emitting on the side of their winding normal) and a pinhole camera.
 """
 from __future__ import annotations
 
@@ -16,7 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
+from .materials import Dropped, file_normals, gltf_json, gltf_surface, mtl_files, mtl_surface, \
+    parse_mtl
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
+from .surface import Surface
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 MESH_SUFFIXES = set(SUFFIX_FORMATS)
@@ -51,6 +55,8 @@ class Scene:
     emission:  (n, 3) float32, emitted radiance (>= 0) on the side of the winding normal
     resolution: (width, height) in pixels
     spp: gather points per pixel (wspd_cl/gbuffer.py)
+    surface: textures, shading normals, cut-outs, mirrors and glass per triangle
+             (wspd_cl/surface.py); None where every triangle is flat, plain and diffuse
     """
     name: str
     triangles: np.ndarray
@@ -60,6 +66,7 @@ class Scene:
     resolution: tuple[int, int] = (256, 256)
     settings: RenderSettings = field(default_factory=RenderSettings)
     spp: int = 1
+    surface: Surface | None = None
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -105,6 +112,27 @@ class _MeshPart:
     albedo: np.ndarray      # (n, 3)
     emission: np.ndarray    # (n, 3)
     source: str             # the mesh file, for messages
+    surface: Surface | None = None
+
+    def transformed(self, m: np.ndarray) -> "_MeshPart":
+        """The part under the affine 4x4 m (normals by its inverse transpose)."""
+        surface = self.surface
+        if surface is not None:
+            surface = replace(surface, normals=_transformed_normals(surface.normals, m))
+        return replace(self, triangles=self.triangles @ m[:3, :3].T + m[:3, 3], surface=surface)
+
+
+def _transformed_normals(normals: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) normals under the affine 4x4 m: by the inverse transpose of its 3x3 part
+    (zero rows stay zero: flat; a singular m makes every normal zero)."""
+    if not normals.any():
+        return normals
+    m = np.asarray(m, dtype=np.float64)[:3, :3]
+    try:
+        inv_t = np.linalg.inv(m).T
+    except np.linalg.LinAlgError:
+        return np.zeros_like(normals)
+    return (normals.astype(np.float64) @ inv_t.T).astype(np.float32)
 
 
 def _floats(values, what: str, source: str) -> np.ndarray:
@@ -165,6 +193,12 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
         if isinstance(exc, ImportError):   # trimesh guessing the encoding of undecodable text
             msg = f"not a valid {path.suffix} file"
         raise UserError(f"{path}: cannot read mesh file ({msg})") from None
+    dropped = Dropped(str(path))
+    mtls = {}
+    if fmt == "obj":
+        for mtl in mtl_files(obj, path):
+            mtls.update({name: (props, mtl) for name, props in parse_mtl(mtl).items()})
+    doc = gltf_json(path) if fmt in ("glb", "gltf") else {}
     parts = []
     for node in scene.graph.nodes_geometry:           # every instance, with its transform
         transform, name = scene.graph[node]
@@ -183,10 +217,44 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
             raise UserError(f"{path}: face index out of range (mesh has {len(vertices)} vertices)")
         vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
         albedo, emission = _material_colors(geom, str(path))
-        parts.append(_MeshPart(vertices[faces], albedo, emission, str(path)))
+        surface, factor = _file_surface(geom, faces, fmt, mtls, doc, str(path), dropped)
+        if factor is not None:
+            albedo[:] = factor
+        if surface is not None:
+            surface = replace(surface, normals=_transformed_normals(surface.normals, transform))
+        parts.append(_MeshPart(vertices[faces], albedo, emission, str(path), surface))
     if not parts:
         raise UserError(f"{path}: mesh file holds no triangles")
+    dropped.say()
     return parts
+
+
+def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str,
+                  dropped: Dropped) -> tuple[Surface | None, np.ndarray | None]:
+    """The surface of a trimesh geometry's triangles (None when plain) and the albedo factor its
+    material implies (None: the one _material_colors read)."""
+    n = len(faces)
+    visual = getattr(geom, "visual", None)
+    material = getattr(visual, "material", None)
+    uv = getattr(visual, "uv", None)
+    uv = None if uv is None or len(uv) != len(geom.vertices) else \
+        np.asarray(uv, dtype=np.float64)[faces]
+    surface, factor = Surface.plain(n), None
+    if fmt == "obj" and material is not None and getattr(material, "name", None) in mtls:
+        props, mtl = mtls[material.name]
+        surface, factor = mtl_surface(props, material.name, mtl, n,
+                                      np.zeros((n, 3, 2)) if uv is None else uv, dropped)
+        if uv is None and (surface.texture >= 0).any():
+            dropped.add(material.name, "map_Kd on faces without texture coordinates")
+            surface = Surface.plain(n) if factor is None else surface
+    elif fmt == "obj":         # no material, or one no MTL file defines (trimesh: its 0.4 grey)
+        factor = np.asarray(DEFAULT_ALBEDO)
+    elif fmt in ("glb", "gltf") and material is not None and hasattr(material, "baseColorTexture"):
+        surface, factor = gltf_surface(material, doc, source, n, uv, dropped)
+    normals = file_normals(geom)
+    if normals is not None:
+        surface.normals[:] = normals[faces]
+    return (None if surface.is_plain else surface), factor
 
 
 # --------------------------------------------------------------------------- TOML
@@ -309,8 +377,9 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
         if not keep.all():
             warnings.warn(f"{where}: dropped {int((~keep).sum())} zero-area triangle(s)",
                           stacklevel=3)
+        surface = None if p.surface is None else p.surface.take(keep)
         kept.append(replace(p, triangles=p.triangles[keep], albedo=p.albedo[keep],
-                            emission=p.emission[keep]))
+                            emission=p.emission[keep], surface=surface))
     tris = np.concatenate([p.triangles for p in kept])
     albedo = np.concatenate([p.albedo for p in kept])
     emission = np.concatenate([p.emission for p in kept])
@@ -320,11 +389,18 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
         hint = (" (PLY files carry no emission: set `emission` for a mesh in a TOML scene)"
                 if any(p.source.lower().endswith(".ply") for p in kept) else "")
         raise UserError(f"{source}: scene has no emitter (no triangle with emission > 0){hint}")
+    surface = None
+    if any(p.surface is not None for p in kept):
+        surface = Surface.concatenate([
+            p.surface if p.surface is not None else Surface.plain(len(p.triangles))
+            for p in kept]).check(source)
+        surface = None if surface.is_plain else surface
     if camera is None:
         camera = default_camera(tris)
     return Scene(name, tris.astype(np.float32), albedo.astype(np.float32),
                  emission.astype(np.float32), _check_camera(camera, source),
-                 check_resolution(resolution, source), check_settings(settings, source), spp)
+                 check_resolution(resolution, source), check_settings(settings, source), spp,
+                 surface)
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -371,10 +447,9 @@ def load_scene(path: str | Path) -> Scene:
                 m = np.asarray(entry["transform"], dtype=np.float64)
                 if not np.array_equal(m[3], [0, 0, 0, 1]):
                     raise UserError(f"{where}: transform must be affine (last row 0 0 0 1)")
-                t = part.triangles @ m[:3, :3].T + m[:3, 3]
-                if not np.isfinite(t).all():
+                part = part.transformed(m)
+                if not np.isfinite(part.triangles).all():
                     raise UserError(f"{where}: transform gives non-finite vertices")
-                part = replace(part, triangles=t)
             if "albedo" in entry:
                 part = replace(part, albedo=np.tile(entry["albedo"], (len(part.triangles), 1)))
             if "emission" in entry:

@@ -1,6 +1,5 @@
 /* Camera rays -> G-buffer. */
-#include "bvh.h"
-#include "rng.h"
+#include "surface.h"
 
 #ifndef RNG_STREAM_CAMERA
 #error "RNG_STREAM_CAMERA must be defined (wspd_cl/kernel_constants.py)"
@@ -10,12 +9,19 @@
  * top; wspd_cl/gbuffer.py): jittered: 0, the ray through the stratum's centre; 1, through a
  * point of the stratum drawn from (seed, RNG_STREAM_CAMERA, gather point id).
  * camera: origin, forward (unit), right and up scaled by tan(fov / 2) (and the aspect ratio).
- * Outputs (float4 per pixel): position (w = 1 on a hit), normal facing the camera, albedo,
- * emitted radiance towards the camera (emitters are one-sided). */
-__kernel void primary_rays(int width, int height, uint seed, int jittered,
+ * The ray follows mirrors and glass (surface.h: specular_bounce, the glass's Fresnel choice drawn
+ * from (seed, RNG_STREAM_SPECULAR, gather point id, depth, 0)) to the first diffuse surface, at
+ * most MAX_SPECULAR_DEPTH bounces (beyond: black, as a miss); eps offsets the bounces' origins.
+ * Outputs (float4 per gather point), of that diffuse hit: position (w = 1 on a hit), shading
+ * normal facing the ray, albedo times the specular path's throughput, emitted radiance towards
+ * the camera times that throughput (emitters are one-sided). */
+__kernel void primary_rays(int width, int height, uint seed, int jittered, float eps,
                            float4 origin, float4 forward, float4 right, float4 up,
                            __global const float4 *nodes, __global const float4 *tris,
                            __global const float4 *albedo, __global const float4 *emission,
+                           int has_surface, __global const float4 *surface,
+                           __global const int4 *tex_info, __global const uchar4 *texels,
+                           __global const float *srgb,
                            __global float4 *g_pos, __global float4 *g_normal,
                            __global float4 *g_albedo, __global float4 *g_emission)
 {
@@ -29,19 +35,32 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered,
     float sx = (2.0f * (x + j.x) / width) - 1.0f;
     float sy = 1.0f - (2.0f * (y + j.y) / height);
     float3 d = normalize(forward.xyz + sx * right.xyz + sy * up.xyz);
-    float t;
-    int tri = closest_hit(origin.xyz, d, 0.0f, INFINITY, nodes, &t);
-    if (tri < 0) {
-        g_pos[i] = (float4)(0.0f);
-        g_normal[i] = (float4)(0.0f);
-        g_albedo[i] = (float4)(0.0f);
-        g_emission[i] = (float4)(0.0f);
-        return;
+    float3 o = origin.xyz, throughput = (float3)(1.0f);
+    SurfaceData sd = {has_surface, surface, tex_info, texels, srgb};
+    for (int depth = 0; depth <= MAX_SPECULAR_DEPTH; ++depth) {
+        float t;
+        int tri = closest_hit(o, d, 0.0f, INFINITY, nodes, &t);
+        if (tri < 0)
+            break;
+        float3 p = o + t * d;
+        SurfaceHit h = surface_at(&sd, tri, p, tris, albedo);
+        if (h.kind == SURFACE_DIFFUSE) {
+            float facing = dot(h.ng, d) < 0.0f ? 1.0f : 0.0f;   /* front side of the winding */
+            g_pos[i] = (float4)(p, 1.0f);
+            g_normal[i] = (float4)(facing > 0.0f ? h.ns : -h.ns, 0.0f);
+            g_albedo[i] = (float4)(throughput * h.albedo, 0.0f);
+            g_emission[i] = facing * (float4)(throughput * emission[tri].xyz, 0.0f);
+            return;
+        }
+        float3 weight;
+        float side;
+        float u = uniform4(seed, RNG_STREAM_SPECULAR, (uint)i, (uint)depth, 0u).x;
+        d = specular_bounce(&h, d, u, &weight, &side);
+        o = p + (side * eps) * h.ng;
+        throughput *= weight;
     }
-    float3 n = normalize(triangle_normal(tris, tri));
-    float facing = dot(n, d) < 0.0f ? 1.0f : 0.0f;   /* front side of the winding */
-    g_pos[i] = (float4)(origin.xyz + t * d, 1.0f);
-    g_normal[i] = (float4)(facing > 0.0f ? n : -n, 0.0f);
-    g_albedo[i] = albedo[tri];
-    g_emission[i] = facing * emission[tri];
+    g_pos[i] = (float4)(0.0f);
+    g_normal[i] = (float4)(0.0f);
+    g_albedo[i] = (float4)(0.0f);
+    g_emission[i] = (float4)(0.0f);
 }

@@ -1,6 +1,5 @@
 /* Light paths from the emitters -> virtual point lights. */
-#include "bvh.h"
-#include "rng.h"
+#include "surface.h"
 
 /* Index of the first cdf entry > u (cdf: inclusive prefix sums normalised to 1). */
 inline int sample_cdf(__global const float *cdf, int n, float u)
@@ -20,13 +19,20 @@ inline int sample_cdf(__global const float *cdf, int n, float u)
  * in count[gid]. Intensities are for ONE path: the host divides by the number of paths kept.
  *   direct VPL   : I = Le * P / lum(Le), P = sum over emitters of lum(Le) * area (so pi * I is
  *                  the flux the path carries)
- *   indirect VPL : flux *= albedo at the hit, I = flux / pi (a diffuse reflector of that flux). */
+ *   indirect VPL : flux *= albedo at the hit, I = flux / pi (a diffuse reflector of that flux),
+ *                  its normal the shading normal there, facing the path.
+ * Mirrors and glass leave no VPL: the path goes on (surface.h: specular_bounce, the glass's
+ * Fresnel choice drawn from (seed, RNG_STREAM_SPECULAR, path, k, 1) at its k-th specular bounce),
+ * flux times the bounce's weight, at most MAX_SPECULAR_DEPTH specular bounces per path, which
+ * do not count as bounces. */
 __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounces, float eps,
                           __global const float *emitter_cdf, __global const int *emitter_tri,
                           int n_emitters, float total_power,
                           __global const float4 *nodes, __global const float4 *tris,
                           __global const float4 *albedo, __global const float4 *emission,
-                          __global float4 *vpl_pos, __global float4 *vpl_normal,
+                          int has_surface, __global const float4 *surface,
+                          __global const int4 *tex_info, __global const uchar4 *texels,
+                          __global const float *srgb, __global float4 *vpl_pos, __global float4 *vpl_normal,
                           __global float4 *vpl_intensity, __global int *count)
 {
     int gid = get_global_id(0);
@@ -52,16 +58,34 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
 
     float3 flux = PI_F * intensity;
     float3 d = cosine_direction(n, r1.x, r1.y);
-    for (int bounce = 1; bounce <= max_bounces; ++bounce) {
+    float3 offset = n;                           /* lifts the next ray's origin off the surface */
+    SurfaceData sd = {has_surface, surface, tex_info, texels, srgb};
+    int specular = 0;
+    for (int bounce = 1; bounce <= max_bounces;) {
         float t;
-        int hit = closest_hit(x + eps * n, d, 0.0f, INFINITY, nodes, &t);
+        int hit = closest_hit(x + eps * offset, d, 0.0f, INFINITY, nodes, &t);
         if (hit < 0)
             break;
-        x = x + eps * n + t * d;
-        n = normalize(triangle_normal(tris, hit));
-        if (dot(n, d) > 0.0f)
-            n = -n;                              /* two-sided: face the incoming path */
-        flux *= albedo[hit].xyz;                 /* flux leaving the bounce */
+        x = x + eps * offset + t * d;
+        SurfaceHit h = surface_at(&sd, hit, x, tris, albedo);
+        if (h.kind != SURFACE_DIFFUSE) {
+            if (specular == MAX_SPECULAR_DEPTH)
+                break;
+            float3 weight;
+            float side;
+            float u = uniform4(seed, RNG_STREAM_SPECULAR, path, (uint)specular, 1u).x;
+            d = specular_bounce(&h, d, u, &weight, &side);
+            offset = side * h.ng;
+            flux *= weight;
+            ++specular;
+            if (luminance(flux) <= 0.0f)
+                break;
+            continue;
+        }
+        int back = dot(h.ng, d) > 0.0f;          /* two-sided: face the incoming path */
+        n = back ? -h.ns : h.ns;
+        offset = back ? -h.ng : h.ng;
+        flux *= h.albedo;                        /* flux leaving the bounce */
         if (luminance(flux) <= 0.0f)
             break;                               /* black surface: no VPL, path ends */
         vpl_pos[slot + written] = (float4)(x, (float)bounce);
@@ -70,6 +94,7 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
         ++written;
         float4 r = uniform4(seed, 1u, path, (uint)bounce, 0u);
         d = cosine_direction(n, r.x, r.y);
+        ++bounce;
     }
     count[gid] = written;
 }

@@ -1,14 +1,18 @@
-"""The scene on a device: BVH, triangles and materials in BVH order, emitter sampling table."""
+"""The scene on a device: BVH, triangles and materials in BVH order, emitter sampling table, and
+the surfaces beyond Lambertian (kernels/surface.h) where the scene has any."""
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .arrays import LUMINANCE, padded4
+from .arrays import LUMINANCE, int_bits, padded4
 from .bvh import BVH, device_nodes, device_triangles
 from .device import Device, DeviceArray
+from .kernel_constants import SURFACE_ROWS
 from .scene import Scene, triangle_areas
+from .surface import SRGB_TABLE, Surface
 
 RAY_EPSILON = 2e-5    # ray-origin offset, as a fraction of the scene diagonal ...
 ULP_EPSILON = 1e-6    # ... and at least ~8 float32 ulps of the largest coordinate
@@ -20,7 +24,10 @@ class DeviceScene:
     leaves' triangles included); tris: 3 float4 each (v0, e1, e2), for normals and sampling;
     albedo, emission: float4 per triangle; all in BVH order. emitter_cdf: (k,) float32
     inclusive CDF over the emitter triangles ∝ luminance power, emitter_tri: (k,) int32 their
-    BVH-order indices, total_power: sum of luminance(Le) * area (scene units^2)."""
+    BVH-order indices, total_power: sum of luminance(Le) * area (scene units^2).
+    surface: the kernels' surface arguments (kernels/surface.h: has_surface, surface, tex_info,
+    texels, srgb), one-element buffers and has_surface 0 for a scene without Scene.surface;
+    texel_bytes, surface_bytes: their sizes, upload_seconds: the time to pack and upload them."""
     nodes: DeviceArray
     tris: DeviceArray
     albedo: DeviceArray
@@ -31,6 +38,10 @@ class DeviceScene:
     total_power: float
     eps: float
     diagonal: float
+    surface: dict
+    texel_bytes: int = 0
+    surface_bytes: int = 0
+    upload_seconds: float = 0.0
 
     @classmethod
     def upload(cls, device: Device, scene: Scene, bvh: BVH) -> "DeviceScene":
@@ -45,6 +56,13 @@ class DeviceScene:
         cdf[-1] = 1.0
         diag = scene.diagonal
         eps = max(RAY_EPSILON * diag, ULP_EPSILON * float(np.abs(scene.triangles).max()))
+        t0 = time.perf_counter()
+        rows, tex_info, texels = surface_records(scene.surface, bvh.order)
+        surface = {"has_surface": int(scene.surface is not None),
+                   "surface": device.upload(rows), "tex_info": device.upload(tex_info),
+                   "texels": device.upload(texels), "srgb": device.upload(SRGB_TABLE)}
+        device.queue.finish()
+        upload_seconds = time.perf_counter() - t0
         return cls(
             nodes=device.upload(device_nodes(bvh, scene.triangles)),
             tris=device.upload(device_triangles(scene.triangles, bvh)),
@@ -53,4 +71,35 @@ class DeviceScene:
             emitter_cdf=device.upload(cdf),
             emitter_tri=device.upload(emitters),
             n_emitters=len(emitters), total_power=total,
-            eps=eps, diagonal=diag)
+            eps=eps, diagonal=diag, surface=surface,
+            texel_bytes=texels.nbytes if scene.surface is not None else 0,
+            surface_bytes=rows.nbytes if scene.surface is not None else 0,
+            upload_seconds=upload_seconds)
+
+
+def surface_records(surface: Surface | None, order: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surface in kernels/surface.h's layout, triangles in BVH order (order): rows
+    (n * SURFACE_ROWS, 4) float32, tex_info (k, 4) int32, texels (m, 4) uint8 (all textures,
+    one after the other); one-element arrays for None."""
+    if surface is None:
+        return (np.zeros((1, 4), np.float32), np.zeros((1, 4), np.int32),
+                np.zeros((1, 4), np.uint8))
+    s = surface.take(order)
+    n = len(s)
+    rows = np.zeros((n, SURFACE_ROWS, 4), np.float32)
+    rows[:, :3, :3] = s.normals
+    rows[:, 3] = s.uv[:, :2].reshape(n, 4)
+    rows[:, 4, :2] = s.uv[:, 2]
+    rows[:, 4, 2] = int_bits(s.texture)
+    rows[:, 4, 3] = int_bits(s.kind)
+    rows[:, 5, :3] = s.tint
+    rows[:, 5, 3] = s.ior
+    sizes = [t.width * t.height for t in s.textures]
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if sizes else []
+    tex_info = np.array([[f, t.width, t.height, t.wrap] for f, t in zip(first, s.textures)],
+                        dtype=np.int32).reshape(-1, 4)
+    texels = (np.concatenate([t.texels.reshape(-1, 4) for t in s.textures])
+              if s.textures else np.zeros((1, 4), np.uint8))
+    return (rows.reshape(-1, 4), tex_info if len(tex_info) else np.zeros((1, 4), np.int32),
+            texels)

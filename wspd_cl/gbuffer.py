@@ -123,9 +123,9 @@ def primary_gbuffer(device: Device, dscene: DeviceScene, scene: Scene, width: in
     kernel = device.programs.kernel("primary.cl", "primary_rays")
     origin, forward, right, up = camera_vectors(scene, width, height)
     ev = kernel(device.queue, (n,), width=gw, height=gh, seed=np.uint32(seed),
-                jittered=int(spp > 1), origin=origin, forward=forward, right=right, up=up,
-                nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
-                emission=dscene.emission, **bufs)
+                jittered=int(spp > 1), eps=dscene.eps, origin=origin, forward=forward,
+                right=right, up=up, nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
+                emission=dscene.emission, **dscene.surface, **bufs)
     ev.wait()
     arrays = [device.read(bufs[k]) for k in GBuffer.NAMES]
     return GBuffer(*arrays, gw, gh, event_seconds([ev]), spp)

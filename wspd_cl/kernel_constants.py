@@ -41,10 +41,19 @@ RNG_STREAM_CAMERA = 0x43414D52      # 'CAMR'
 SLC_ENTRY_BYTES = 8
 RNG_STREAM_SLC = 0x534C4331         # 'SLC1'
 
+# kernels/surface.h: float4 rows of a triangle's surface record (wspd_cl/device_scene.py), the
+# specular bounces a camera ray or light path follows at most, and the stream of glass's
+# Fresnel choices.
+SURFACE_ROWS = 6
+MAX_SPECULAR_DEPTH = 8
+RNG_STREAM_SPECULAR = 0x53504543    # 'SPEC'
+
 SHARED = {"BVH_STACK_SIZE": BVH_STACK_SIZE, "CUT_ENTRY_BYTES": CUT_ENTRY_BYTES,
           "LIT_ENTRY_BYTES": LIT_ENTRY_BYTES, "MAX_TILE": MAX_TILE, "VSTACK": VSTACK,
           "PLOC_WINDOW": PLOC_WINDOW, "RNG_STREAM_CAMERA": RNG_STREAM_CAMERA,
-          "SLC_ENTRY_BYTES": SLC_ENTRY_BYTES, "RNG_STREAM_SLC": RNG_STREAM_SLC}
+          "SLC_ENTRY_BYTES": SLC_ENTRY_BYTES, "RNG_STREAM_SLC": RNG_STREAM_SLC,
+          "SURFACE_ROWS": SURFACE_ROWS, "MAX_SPECULAR_DEPTH": MAX_SPECULAR_DEPTH,
+          "RNG_STREAM_SPECULAR": RNG_STREAM_SPECULAR}
 
 
 def build_defines() -> list[str]:

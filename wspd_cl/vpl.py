@@ -98,7 +98,8 @@ def generate_vpls(device: Device, dscene: DeviceScene, count: int, max_bounces: 
                                    emitter_cdf=dscene.emitter_cdf, emitter_tri=dscene.emitter_tri,
                                    n_emitters=dscene.n_emitters, total_power=dscene.total_power,
                                    nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
-                                   emission=dscene.emission, vpl_pos=bufs[0],
+                                   emission=dscene.emission, **dscene.surface,
+                                   vpl_pos=bufs[0],
                                    vpl_normal=bufs[1], vpl_intensity=bufs[2], count=counts.data))
         events.append(scans["slots"](counts, offsets, total_count, queue=q))
         launches.append((first, batch, bufs, counts, offsets, total))

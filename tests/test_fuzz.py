@@ -111,3 +111,154 @@ def test_absurd_parameters_render_or_refuse(tmp_path, capsys, option, value):
     extra = ["--method", method] if method else []
     # the helper's own --resolution / --vpls come first, so the fuzzed value wins
     _render_or_refuse(tmp_path, capsys, SCENES / "cornell_box.toml", *extra, option, value)
+
+
+# --------------------------------------------------------------------------- textures and normals
+
+FLOOR_OBJ = """mtllib m.mtl
+v -2 0 -2
+v 2 0 -2
+v 2 0 2
+v -2 0 2
+v 0 1 0
+v 1 1 0
+v 0 1 1
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+usemtl tex
+f 1/1 4/4 3/3 2/2
+usemtl light
+f 5/1 6/2 7/3
+"""
+
+
+def _png_bytes(tmp_path) -> bytes:
+    import OpenImageIO as oiio
+    p = tmp_path / "source.png"
+    pixels = np.random.default_rng(1).integers(0, 256, (16, 12, 3), dtype=np.uint8)
+    out = oiio.ImageOutput.create(str(p))
+    out.open(str(p), oiio.ImageSpec(12, 16, 3, oiio.UINT8))
+    out.write_image(pixels)
+    out.close()
+    return p.read_bytes()
+
+
+def _load_textured(tmp_path, name: str, data: bytes):
+    """load_scene of a floor whose map_Kd is `name` holding data: a one-line UserError naming
+    the file and the material, or a scene (a texture read, or the factor colour with a warning)."""
+    import warnings
+    (tmp_path / name).write_bytes(data)
+    (tmp_path / "m.mtl").write_text(f"newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd {name}\n"
+                                    "newmtl light\nKd 0 0 0\nKe 5 5 5\n")
+    (tmp_path / "m.obj").write_text(FLOOR_OBJ)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        try:
+            scene = load_scene(tmp_path / "m.obj")
+        except UserError as exc:
+            msg = str(exc)
+            assert "\n" not in msg and name in msg and "'tex'" in msg, msg
+            return None
+    if scene.surface is None:        # the factor colour: only when the file was not there
+        assert any(name in str(w.message) for w in said)
+    else:
+        (tex,) = scene.surface.textures
+        assert tex.texels.dtype == np.uint8 and tex.texels.ndim == 3 and tex.texels.shape[2] == 4
+    return scene
+
+
+@pytest.mark.parametrize("case", ["truncated", "random bytes", "zero bytes", "png named jpg",
+                                  "png named tga", "png named exr", "flipped bytes"])
+def test_damaged_texture_files_refuse_in_one_line_or_load(tmp_path, capsys, case):
+    png = _png_bytes(tmp_path)
+    rng = np.random.default_rng(7)
+    name, data = {
+        "truncated": ("t.png", png[:len(png) // 2]),
+        "random bytes": ("t.png", rng.integers(0, 256, 500, dtype=np.uint8).tobytes()),
+        "zero bytes": ("t.png", b""),
+        "png named jpg": ("t.jpg", png),
+        "png named tga": ("t.tga", png),
+        "png named exr": ("t.exr", png),
+        "flipped bytes": ("t.png", bytes(b ^ 0x5A if i % 97 == 50 else b for i, b in enumerate(png))),
+    }[case]
+    _load_textured(tmp_path, name, data)
+    _render_or_refuse(tmp_path, capsys, tmp_path / "m.obj")
+
+
+@FUZZ
+@given(cut=st.floats(0, 1), flips=st.integers(0, 30), seed=st.integers(0, 2**32 - 1))
+def test_fuzzed_texture_files_refuse_in_one_line_or_load(tmp_path, cut, flips, seed):
+    data = bytearray(_png_bytes(tmp_path))
+    data = data[:int(len(data) * cut)]
+    rng = np.random.default_rng(seed)
+    for i in rng.integers(0, max(1, len(data)), flips if data else 0):
+        data[i] = int(rng.integers(0, 256))
+    _load_textured(tmp_path, "t.png", bytes(data))
+
+
+NORMAL_VALUES = ["0 0 0", "nan nan nan", "nan 0 1", "inf 0 0", "0 -inf 1", "1e39 0 0",
+                 "1e30 1e30 0", "1e-30 0 0", "0 0 1", "0.3 -0.4 2", "-1 -1 -1"]
+
+
+def _usable(words: str) -> bool:
+    """Whether a normal (as written) survives float32 and has a length >= 1e-8."""
+    with np.errstate(over="ignore"):
+        v = np.asarray([float(w) for w in words.split()], dtype=np.float32).astype(np.float64)
+    return bool(np.isfinite(v).all() and np.linalg.norm(v) >= 1e-8)
+
+
+def _check_normals(scene, given: dict):
+    """given: {vertex position: normal as written}. Each triangle is smooth with the normalised
+    file normals when all its corners' normals are usable, else flat (all zero)."""
+    assert np.isfinite(scene.triangles).all()
+    normals = np.zeros(scene.triangles.shape, np.float32) if scene.surface is None \
+        else scene.surface.normals
+    assert np.isfinite(normals).all()
+    lengths = np.linalg.norm(normals.astype(np.float64), axis=2)
+    assert (np.isclose(lengths, 1, atol=1e-5) | (lengths == 0)).all()
+    for tri, n in zip(scene.triangles, normals):
+        words = [given.get(tuple(float(x) for x in p)) for p in tri]
+        if None in words:                                  # the emitter
+            assert not n.any()
+        elif all(_usable(w) for w in words):
+            for w, got in zip(words, n):
+                v = np.asarray([float(x) for x in w.split()], np.float32).astype(np.float64)
+                assert np.allclose(got, v / np.linalg.norm(v), atol=1e-5), (w, got)
+        else:
+            assert not n.any(), (words, n)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(picks=st.lists(st.sampled_from(NORMAL_VALUES), min_size=6, max_size=6))
+def test_damaged_obj_normals_load_flat_where_unusable(tmp_path, picks):
+    import warnings
+    positions = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (2, 0, 0), (3, 0, 0), (2, 1, 0)]
+    lines = [f"v {x} {y} {z}" for x, y, z in positions]
+    lines += [f"vn {w}" for w in picks]
+    lines += ["f 1//1 2//2 3//3", "f 4//4 5//5 6//6", "v 0 5 0", "v 1 5 0", "v 0 5 1", "f 7 8 9"]
+    (tmp_path / "n.obj").write_text("\n".join(lines) + "\n")
+    (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "n.obj"\nemission = [1, 1, 1]\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(tmp_path / "s.toml")
+    _check_normals(scene, {tuple(map(float, p)): w for p, w in zip(positions, picks)})
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(picks=st.lists(st.sampled_from(NORMAL_VALUES), min_size=4, max_size=4))
+def test_damaged_ply_normals_load_flat_where_unusable(tmp_path, picks):
+    import warnings
+    positions = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    lines = ["ply", "format ascii 1.0", "element vertex 4"]
+    lines += [f"property float {c}" for c in ("x", "y", "z", "nx", "ny", "nz")]
+    lines += ["element face 2", "property list uchar int vertex_indices", "end_header"]
+    lines += [f"{x} {y} {z} {w}" for (x, y, z), w in zip(positions, picks)]
+    lines += ["3 0 1 2", "3 0 2 3"]
+    (tmp_path / "n.ply").write_text("\n".join(lines) + "\n")
+    (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "n.ply"\nemission = [1, 1, 1]\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(tmp_path / "s.toml")
+    _check_normals(scene, {tuple(map(float, p)): w for p, w in zip(positions, picks)})

@@ -7,16 +7,21 @@ z in [-10, 10]) containing
 
 * a 10 x 10 grid of icospheres (trimesh.creation.icosphere(subdivisions=3),
   1280 triangles each) with random radii 0.35..0.6 and a small random jitter,
-  in four colour groups; most rest on the floor, some sit on box pedestals,
+  in four colour groups; most rest on the floor, some sit on box pedestals.
+  The spheres are smooth shaded: their PLY files carry per-vertex normals
+  (``nx ny nz``, float), the exact unit sphere normal
+  (vertex - centre) / |vertex - centre| at each icosphere vertex,
 * box pedestals under some of the spheres,
 * eight square columns (floor to ceiling) along the two side walls,
 * six rectangular area lights, 2 x 1 units, 0.02 below the ceiling, wound so
   that their normals point down (-y); two neutral, two warm, two cool.
 
-About 130k triangles in total. The geometry is written as binary PLY files,
-one per material group, into ``sphere_hall/`` next to this script, and the
-scene description into ``sphere_hall.toml`` (also next to this script), which
-gives each group its albedo (and the lights their emission).
+Everything but the spheres (floor, walls, columns, pedestals, lights) is flat:
+its PLY files carry no normals. About 130k triangles in total. The geometry is
+written as binary PLY files, one per material group, into ``sphere_hall/``
+next to this script, and the scene description into ``sphere_hall.toml``
+(also next to this script), which gives each group its albedo (and the lights
+their emission).
 
 Regenerate
 ----------
@@ -83,10 +88,17 @@ def box(extents, center):
     return m
 
 
-def plain(meshes):
-    """Concatenate into one bare mesh (no visuals, normals from winding)."""
+def plain(meshes, normals=None):
+    """Concatenate into one bare mesh (no visuals). Without ``normals`` it is flat
+    (normals from winding, none written); with ``normals`` (one (n, 3) array per
+    mesh, in vertex order) the mesh carries them as vertex normals."""
     m = trimesh.util.concatenate(meshes)
-    return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.faces), process=False)
+    vertices, faces = np.asarray(m.vertices), np.asarray(m.faces)
+    if normals is None:
+        return trimesh.Trimesh(vertices, faces, process=False)
+    normals = np.concatenate(normals)
+    assert normals.shape == vertices.shape
+    return trimesh.Trimesh(vertices, faces, vertex_normals=normals, process=False)
 
 
 def build():
@@ -120,6 +132,7 @@ def build():
     coords = (np.arange(GRID_N) - (GRID_N - 1) / 2) * GRID_SPACING
     names = list(SPHERE_GROUPS)
     spheres = {n: [] for n in names}
+    sphere_normals = {n: [] for n in names}
     pedestals = []
     for gx in coords:
         for gz in coords:
@@ -134,10 +147,14 @@ def build():
             s = base.copy()
             s.apply_scale(r)
             lowest = s.vertices[:, 1].min()
-            s.apply_translation((cx, support + FLOOR_GAP - lowest, cz))
-            spheres[names[rng.integers(len(names))]].append(s)
+            centre = np.array([cx, support + FLOOR_GAP - lowest, cz])
+            s.apply_translation(centre)
+            d = np.asarray(s.vertices) - centre
+            group = names[rng.integers(len(names))]
+            spheres[group].append(s)
+            sphere_normals[group].append(d / np.linalg.norm(d, axis=1, keepdims=True))
     for n in names:
-        groups[n] = plain(spheres[n])
+        groups[n] = plain(spheres[n], sphere_normals[n])
     groups["pedestals"] = plain(pedestals)
 
     # ceiling lights, wound to face down
@@ -202,12 +219,13 @@ def main():
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     total = 0
     for name, mesh in groups.items():
+        smooth = name in SPHERE_GROUPS  # only the spheres carry vertex normals
         data = trimesh.exchange.ply.export_ply(
-            mesh, encoding="binary", vertex_normal=False, include_attributes=False
+            mesh, encoding="binary", vertex_normal=smooth, include_attributes=False
         )
         (OUT_DIR / f"{name}.ply").write_bytes(data)
         total += len(mesh.faces)
-        print(f"{name:16s} {len(mesh.faces):7d} triangles")
+        print(f"{name:16s} {len(mesh.faces):7d} triangles" + (" (vertex normals)" if smooth else ""))
     write_toml(list(groups))
     print(f"{'total':16s} {total:7d} triangles -> {OUT_DIR}, {TOML_PATH}")
 

@@ -146,6 +146,10 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
     stats["bvh_build_s"] = time.perf_counter() - t0
     stats["bvh_nodes"], stats["bvh_depth"] = int(len(bvh.nodes)), int(bvh.depth)
     dscene = DeviceScene.upload(devices[0], scene, bvh)
+    if scene.surface is not None:      # textures, shading normals, mirrors, glass
+        stats["textures"] = len(scene.surface.textures)
+        stats["texture_bytes"], stats["surface_bytes"] = dscene.texel_bytes, dscene.surface_bytes
+        stats["surface_upload_s"] = dscene.upload_seconds
 
     t0 = time.perf_counter()
     vpl_kernel_s = 0.0

@@ -584,10 +584,7 @@ def test_cli_renders_a_textured_scene(tmp_path):
 
 @pytest.mark.parametrize("case", [
     "garbage",
-    pytest.param("truncated", marks=pytest.mark.xfail(strict=True, reason=(
-        "TEMPORARY, loader bug: libpng prints 'libpng error: IHDR: Read error: hit end of file "
-        "in png reader' on file descriptor 2 besides wspd-cl's error line "
-        "(wspd_cl/surface.py read_texture, OpenImageIO's PNG reader)")))])
+    "truncated"])
 def test_cli_refuses_an_unreadable_texture_in_one_line(tmp_path, case):
     (tmp_path / "bad.png").write_bytes(b"not a png" * 20 if case == "garbage"
                                        else png_header(3, 2)[:30])

@@ -21,6 +21,7 @@ from .errors import UserError
 from .surface import (DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture,
                       check_texture_size, read_texture, rgba8)
 
+DEFAULT_ALBEDO = (0.8, 0.8, 0.8)   # of a material without Kd (wspd_cl/scene.py's default)
 MIRROR_MIN_KS = 0.5          # MTL illum 3/5: a mirror when max(Ks) >= this and max(Kd) <= ...
 MIRROR_MAX_KD = 0.05
 SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= this
@@ -119,10 +120,11 @@ def _mtl_texture(args, mtl, material, what, dropped) -> Texture | None:
 def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: np.ndarray,
                 dropped: Dropped) -> tuple[Surface, np.ndarray | None]:
     """The surface of n triangles of MTL material `name` (props from parse_mtl) and the albedo
-    factor it implies for illum 3-7 (None: Kd as trimesh read it)."""
+    factor it implies: 0 for mirrors and glass (illum 3/5 with Ks >= MIRROR_MIN_KS and no Kd or
+    Kd <= MIRROR_MAX_KD; illum 4/6/7), DEFAULT_ALBEDO without Kd, None: Kd as trimesh read it."""
     where = f"{mtl} (material '{name}')"
     surface = Surface.plain(n)
-    kd = _numbers(props["kd"], 3, "Kd", where) if "kd" in props else np.full(3, 0.8)
+    kd = _numbers(props["kd"], 3, "Kd", where) if "kd" in props else None
     ks = _numbers(props["ks"], 3, "Ks", where) if "ks" in props else np.zeros(3)
     illum = int(float(props["illum"][0])) if props.get("illum") else 2
     albedo = None
@@ -133,7 +135,7 @@ def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: n
         if "tf" in props:
             surface.tint[:] = np.clip(_numbers(props["tf"], 3, "Tf", where), 0, 1)
         albedo = np.zeros(3)
-    elif illum in (3, 5) and ks.max() >= MIRROR_MIN_KS and kd.max() <= MIRROR_MAX_KD:
+    elif illum in (3, 5) and ks.max() >= MIRROR_MIN_KS and (kd is None or kd.max() <= MIRROR_MAX_KD):
         surface.kind[:] = MIRROR
         surface.tint[:] = np.clip(ks, 0, 1)
         albedo = np.zeros(3)
@@ -156,6 +158,8 @@ def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: n
             dropped.add(name, f"transparency (Tr {tr:g})")
     if surface.kind[0] != DIFFUSE:
         return surface, albedo
+    if kd is None:                  # trimesh's default is its 0.4 grey; ours, the loader's
+        albedo = np.asarray(DEFAULT_ALBEDO, dtype=np.float64)
     texture = _mtl_texture(props["map_kd"], mtl, name, "map_Kd", dropped) \
         if "map_kd" in props else None
     if "map_d" in props:

@@ -17,12 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .materials import Dropped, file_normals, gltf_json, gltf_surface, mtl_files, mtl_surface, \
+from .materials import DEFAULT_ALBEDO, Dropped, file_normals, gltf_json, gltf_surface, mtl_files, mtl_surface, \
     parse_mtl
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
 from .surface import Surface
 
-DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 MESH_SUFFIXES = set(SUFFIX_FORMATS)
 
 
@@ -377,7 +376,7 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
         if not keep.all():
             warnings.warn(f"{where}: dropped {int((~keep).sum())} zero-area triangle(s)",
                           stacklevel=3)
-        surface = None if p.surface is None else p.surface.take(keep)
+        surface = None if p.surface is None else p.surface.take(keep).check(where)
         kept.append(replace(p, triangles=p.triangles[keep], albedo=p.albedo[keep],
                             emission=p.emission[keep], surface=surface))
     tris = np.concatenate([p.triangles for p in kept])
@@ -393,7 +392,8 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
     if any(p.surface is not None for p in kept):
         surface = Surface.concatenate([
             p.surface if p.surface is not None else Surface.plain(len(p.triangles))
-            for p in kept]).check(source)
+            for p in kept])
+        surface.check_texels(source)
         surface = None if surface.is_plain else surface
     if camera is None:
         camera = default_camera(tris)

@@ -7,6 +7,9 @@ docs/scene-format.md's material table says what each file format's fields become
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,20 +83,36 @@ def read_texture(path, material: str, wrap: int = WRAP_REPEAT) -> Texture:
     import OpenImageIO as oiio
 
     where = f"{path} (material '{material}')"
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        msg = (oiio.geterror() or "unreadable").splitlines()[0]
-        raise UserError(f"{where}: cannot read texture ({msg})")
-    try:
-        spec = inp.spec()
-        check_texture_size(spec.width, spec.height, where)
-        pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT8)
-    finally:
-        inp.close()
+    with _stderr_muted():             # image libraries (libpng) print their errors themselves
+        inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            msg = (oiio.geterror() or "unreadable").splitlines()[0]
+            raise UserError(f"{where}: cannot read texture ({msg})")
+        try:
+            spec = inp.spec()
+            check_texture_size(spec.width, spec.height, where)
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT8)
+        finally:
+            inp.close()
     if pixels is None or getattr(pixels, "size", 0) == 0:
         raise UserError(f"{where}: cannot read texture ({oiio.geterror() or 'no pixels'})")
     return Texture(rgba8(np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)),
                    str(path), wrap)
+
+
+@contextlib.contextmanager
+def _stderr_muted():
+    """File descriptor 2 sent to /dev/null for the duration (what C libraries write there
+    directly; OpenImageIO's error text is read with geterror instead)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def check_texture_size(width: int, height: int, where: str) -> None:
@@ -171,6 +190,13 @@ class Surface:
         return Surface(cat("normals"), cat("uv"), np.concatenate([t for _, t in pieces]),
                        cat("kind"), cat("tint"), cat("ior"), textures)
 
+    def check_texels(self, where: str) -> None:
+        """A UserError naming where when the textures hold more than MAX_TEXTURE_TEXELS."""
+        texels = sum(t.width * t.height for t in self.textures)
+        if texels > MAX_TEXTURE_TEXELS:
+            raise UserError(f"{where}: textures of {texels} texels in all (at most "
+                            f"{MAX_TEXTURE_TEXELS})")
+
     def check(self, where: str) -> "Surface":
         """This surface with unusable shading normals (zero-length or NaN at a corner) made
         flat, said in one warning, the others made unit length; a
@@ -184,10 +210,7 @@ class Surface:
             raise UserError(f"{where}: texture coordinates hold NaN or infinite values")
         if np.abs(self.uv[textured]).max(initial=0) > 1e6:
             raise UserError(f"{where}: texture coordinates beyond +-1e6")
-        texels = sum(t.width * t.height for t in self.textures)
-        if texels > MAX_TEXTURE_TEXELS:
-            raise UserError(f"{where}: textures of {texels} texels in all (at most "
-                            f"{MAX_TEXTURE_TEXELS})")
+        self.check_texels(where)
         glass = self.kind == GLASS
         if not ((self.ior[glass] >= 1) & (self.ior[glass] <= 10)).all():
             raise UserError(f"{where}: index of refraction must lie in [1, 10], got "

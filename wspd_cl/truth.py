@@ -11,6 +11,33 @@ BSDF; a `perspective` sensor with the same pose and vertical fov; `path` with ma
 for B diffuse bounces and no Russian roulette. Mitsuba is an optional extra
 (`pip install 'wspd-cl[truth]'`).
 
+A scene with a `Surface` (wspd_cl/surface.py) is converted with it; a scene without one is
+converted exactly as above. One mesh per (albedo, emission, texture, kind, tint, ior) and
+per flat / smooth (a PLY written here: positions; per-corner shading normals with face_normals
+false for smooth triangles, each triangle's normals turned to its winding side as our kernels
+turn them, since Mitsuba emits, and enters glass, on the shading normal's side; texture
+coordinates for textured ones). Textured diffuse: its `bitmap` is the texture decoded to linear
+rgb times the albedo (the factor), written as a float EXR and read `raw` with `bilinear`
+filtering and the texture's wrap mode, because our kernels interpolate decoded (linear) texels
+and Mitsuba's bitmap has no factor. Mitsuba's bitmap puts v = 0 at the image's top row (row 0)
+and its PLY loader keeps u, v as written, while our v = 0 is the bottom row: the image is
+written upside down so that the coordinates go through unchanged. Mirror: a `twosided`
+`conductor` of material `none` (reflects 100 %) with specular_reflectance = tint, so it
+reflects tint about the shading normal on both sides, as ours. Glass: a `dielectric` (not two-
+sided: it has an inside) with int_ior = ior, ext_ior = 1, specular_transmittance = tint. Mitsuba
+scales radiance by (eta_i / eta_t)^2 on each refraction (the solid angle's compression) and our
+kernels do not; the factors cancel along a path that enters and leaves glass (a closed glass
+object seen and lit from outside) but not where a path ends behind one interface only (a
+diffuse surface inside glass, a lone glass sheet's one side).
+
+Path depth with mirrors or glass: our camera rays follow up to MAX_SPECULAR_DEPTH = 8 specular
+bounces before their first diffuse hit, and light paths up to 8 in all, none counted as a
+bounce; Mitsuba counts every bounce, so such scenes get max_depth = B + 2 + 8 (rr_depth above
+it). Mitsuba then spends depth that specular bounces leave unused on further diffuse bounces,
+so its truth carries slightly more indirect light than ours; and caustics (light reaching a
+diffuse surface through glass or off a mirror, seen from there directly) are in Mitsuba's
+truth but not in a VPL renderer's direct light.
+
 The fastest variant available is used: `llvm_ad_rgb` (vectorised, every core) needs the
 system's LLVM (Debian's libllvm19); it is probed once per process in a subprocess, because an
 unusable LLVM aborts the process rather than raising. Otherwise `scalar_rgb`, much slower.
@@ -30,8 +57,14 @@ from pathlib import Path
 
 import numpy as np
 
+from . import kernel_constants
 from .errors import UserError
 from .scene import Scene
+from .surface import DIFFUSE, GLASS, MIRROR, WRAP_CLAMP
+
+# the specular bounces our kernels follow at most (kernels/surface.h; 8 where this checkout's
+# kernel_constants predates them)
+MAX_SPECULAR_DEPTH = getattr(kernel_constants, "MAX_SPECULAR_DEPTH", 8)
 
 FAST_VARIANT, SLOW_VARIANT = "llvm_ad_rgb", "scalar_rgb"
 LLVM_LIBRARIES = ("libLLVM.so.19.1", "libLLVM-19.so", "libLLVM-18.so", "libLLVM-17.so",
@@ -104,26 +137,121 @@ def choose_variant() -> tuple[str, str]:
 # --------------------------------------------------------------------------- conversion
 
 def material_groups(scene: Scene) -> list[np.ndarray]:
-    """Triangle indices of each distinct (albedo, emission) pair, in order of first use."""
+    """Triangle indices of each distinct (albedo, emission) pair, in order of first use; for a
+    scene with a surface, of each distinct (albedo, emission, texture, kind, tint, ior, smooth)
+    (texture only for diffuse triangles; smooth: whether it has shading normals)."""
     keys = np.concatenate([scene.albedo, scene.emission], axis=1)
+    if scene.surface is not None:
+        keys = np.concatenate([keys.astype(np.float64), _surface_keys(scene.surface)], axis=1)
     _, first, inverse, counts = np.unique(keys, axis=0, return_index=True, return_inverse=True,
                                           return_counts=True)
     groups = np.split(np.argsort(inverse.ravel(), kind="stable"), np.cumsum(counts)[:-1])
     return [groups[g] for g in np.argsort(first)]
 
 
+def _surface_keys(surface) -> np.ndarray:
+    """(n, 7) float64: per triangle (texture, kind, tint (3), ior, smooth)."""
+    texture = np.where(surface.kind == DIFFUSE, surface.texture, -1)
+    smooth = surface.normals.any(axis=(1, 2))
+    return np.column_stack([texture, surface.kind, surface.tint, surface.ior,
+                            smooth]).astype(np.float64)
+
+
+def write_ply(path: Path, vertices: np.ndarray, normals: np.ndarray | None = None,
+              uv: np.ndarray | None = None) -> None:
+    """A binary PLY of len(vertices) / 3 separate triangles (corners 3i, 3i + 1, 3i + 2):
+    float32 positions x y z, and where given normals nx ny nz and texture coordinates u v
+    per corner ((m, 3) and (m, 2))."""
+    columns = [("x", vertices[:, 0]), ("y", vertices[:, 1]), ("z", vertices[:, 2])]
+    if normals is not None:
+        columns += [("nx", normals[:, 0]), ("ny", normals[:, 1]), ("nz", normals[:, 2])]
+    if uv is not None:
+        columns += [("u", uv[:, 0]), ("v", uv[:, 1])]
+    table = np.empty(len(vertices), dtype=[(name, "<f4") for name, _ in columns])
+    for name, values in columns:
+        table[name] = values
+    faces = np.empty(len(vertices) // 3, dtype=[("count", "u1"), ("corners", "<i4", (3,))])
+    faces["count"] = 3
+    faces["corners"] = np.arange(len(vertices)).reshape(-1, 3)
+    header = ("ply\nformat binary_little_endian 1.0\n"
+              f"element vertex {len(vertices)}\n"
+              + "".join(f"property float {name}\n" for name, _ in columns)
+              + f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+              "end_header\n")
+    Path(path).write_bytes(header.encode("ascii") + table.tobytes() + faces.tobytes())
+
+
+def facing_normals(triangles: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(k, 3, 3) float32: each triangle's corner normals, negated where their sum (the shading
+    normal at the centroid) points away from the winding normal (our kernels turn the
+    interpolated normal to the winding side; Mitsuba emits and enters glass on its side)."""
+    t = triangles.astype(np.float64)
+    winding = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    away = np.einsum("ij,ij->i", normals.sum(axis=1).astype(np.float64), winding) < 0
+    return np.where(away[:, None, None], -normals, normals).astype(np.float32)
+
+
+def has_specular(scene: Scene) -> bool:
+    """Whether any triangle of scene is a mirror or glass."""
+    return scene.surface is not None and bool((scene.surface.kind != DIFFUSE).any())
+
+
+def max_depth(scene: Scene, max_bounces: int) -> int:
+    """Mitsuba's path max_depth for max_bounces diffuse bounces: B + 2, plus
+    MAX_SPECULAR_DEPTH where the scene has mirrors or glass (see the module's docstring)."""
+    return max_bounces + 2 + (MAX_SPECULAR_DEPTH if has_specular(scene) else 0)
+
+
+def _surface_shape(scene: Scene, g: int, tris: np.ndarray, folder: Path) -> dict:
+    """The Mitsuba shape of material group g (triangles tris) of a scene with a surface."""
+    from .image import write_image
+
+    surface = scene.surface
+    t0 = tris[0]
+    kind, texture = int(surface.kind[t0]), int(surface.texture[t0])
+    smooth = bool(surface.normals[t0].any())
+    textured = kind == DIFFUSE and texture >= 0
+    vertices = scene.triangles[tris].reshape(-1, 3)
+    normals = (facing_normals(scene.triangles[tris], surface.normals[tris]).reshape(-1, 3)
+               if smooth else None)
+    uv = surface.uv[tris].reshape(-1, 2) if textured else None
+    path = folder / f"material_{g}.ply"
+    write_ply(path, vertices, normals, uv)
+    albedo, tint = scene.albedo[t0], surface.tint[t0]
+    if kind == MIRROR:
+        bsdf = {"type": "twosided",
+                "bsdf": {"type": "conductor", "material": "none",
+                         "specular_reflectance": {"type": "rgb", "value": tint.tolist()}}}
+    elif kind == GLASS:
+        bsdf = {"type": "dielectric", "int_ior": float(surface.ior[t0]), "ext_ior": 1.0,
+                "specular_transmittance": {"type": "rgb", "value": tint.tolist()}}
+    else:
+        reflectance = {"type": "rgb", "value": albedo.tolist()}
+        if textured:
+            tex = surface.textures[texture]
+            image_path = folder / f"material_{g}_texture.exr"
+            # upside down: Mitsuba's v = 0 is row 0 (the top), ours the bottom row
+            write_image(image_path, tex.linear_rgb()[::-1] * albedo)
+            reflectance = {"type": "bitmap", "filename": str(image_path), "raw": True,
+                           "filter_type": "bilinear",
+                           "wrap_mode": "clamp" if tex.wrap == WRAP_CLAMP else "repeat"}
+        bsdf = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
+    return {"type": "ply", "filename": str(path), "face_normals": not smooth, "bsdf": bsdf}
+
+
 def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, int],
                        folder: Path) -> dict:
-    """The scene as a dict for mitsuba.load_dict; its meshes are written as PLY files into
+    """The scene as a dict for mitsuba.load_dict; its meshes (and textures) are written into
     folder (which must outlive the load). Call after mitsuba.set_variant."""
     import mitsuba as mi
     import trimesh
 
     width, height = resolution
     cam = scene.camera
+    depth = max_depth(scene, max_bounces)
     d = {"type": "scene",
-         "integrator": {"type": "path", "max_depth": max_bounces + 2,
-                        "rr_depth": max_bounces + 3, "hide_emitters": False},
+         "integrator": {"type": "path", "max_depth": depth,
+                        "rr_depth": depth + 1, "hide_emitters": False},
          "sensor": {"type": "perspective", "fov_axis": "y", "fov": float(cam.fov),
                     "near_clip": 1e-6 * scene.diagonal, "far_clip": 1e3 * scene.diagonal,
                     "to_world": mi.ScalarTransform4f().look_at(
@@ -132,15 +260,19 @@ def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, in
                     "film": {"type": "hdrfilm", "width": width, "height": height,
                              "pixel_format": "rgb", "rfilter": {"type": "box"}}}}
     for g, tris in enumerate(material_groups(scene)):
-        vertices = scene.triangles[tris].reshape(-1, 3).astype(np.float64)
-        faces = np.arange(len(vertices)).reshape(-1, 3)
-        path = folder / f"material_{g}.ply"
-        trimesh.Trimesh(vertices, faces, process=False).export(path)
-        albedo, emission = scene.albedo[tris[0]], scene.emission[tris[0]]
-        shape = {"type": "ply", "filename": str(path), "face_normals": True,
-                 "bsdf": {"type": "twosided",
-                          "bsdf": {"type": "diffuse",
-                                   "reflectance": {"type": "rgb", "value": albedo.tolist()}}}}
+        emission = scene.emission[tris[0]]
+        if scene.surface is None:
+            vertices = scene.triangles[tris].reshape(-1, 3).astype(np.float64)
+            faces = np.arange(len(vertices)).reshape(-1, 3)
+            path = folder / f"material_{g}.ply"
+            trimesh.Trimesh(vertices, faces, process=False).export(path)
+            albedo = scene.albedo[tris[0]]
+            shape = {"type": "ply", "filename": str(path), "face_normals": True,
+                     "bsdf": {"type": "twosided",
+                              "bsdf": {"type": "diffuse",
+                                       "reflectance": {"type": "rgb", "value": albedo.tolist()}}}}
+        else:
+            shape = _surface_shape(scene, g, tris, folder)
         if (emission > 0).any():
             shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": emission.tolist()}}
         d[f"material_{g}"] = shape
@@ -199,13 +331,21 @@ class Truth:
 
 def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, variant: str,
               pixel_filter: str = "centre") -> str:
-    """The cache key of a truth: the scene's arrays and camera, the settings, the variant,
-    Mitsuba's version and this module's source (a changed conversion makes entries stale).
+    """The cache key of a truth: the scene's arrays (and its surface's, where it has one) and
+    camera, the settings, the variant, Mitsuba's version and this module's source (a changed
+    conversion makes entries stale).
     The pixel filter enters only when it is not "centre" (so centre keys hash what they did)."""
     import mitsuba as mi
     h = hashlib.sha256()
     for a in (scene.triangles, scene.albedo, scene.emission):
         h.update(np.ascontiguousarray(a).tobytes())
+    if scene.surface is not None:
+        sf = scene.surface
+        for a in (sf.normals, sf.uv, sf.texture, sf.kind, sf.tint, sf.ior):
+            h.update(np.ascontiguousarray(a).tobytes())
+        for t in sf.textures:
+            h.update(repr((t.texels.shape, t.wrap)).encode())
+            h.update(np.ascontiguousarray(t.texels).tobytes())
     settings = (scene.camera, tuple(resolution), spp, max_bounces, seed, variant, mi.__version__)
     if pixel_filter != "centre":
         settings += (pixel_filter,)

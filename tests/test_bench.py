@@ -23,7 +23,7 @@ from wspd_cl.image import read_image
 from wspd_cl.methods import METHOD_NAMES
 from wspd_cl.vpl import generate_vpls
 
-BUNDLED = ("cornell_box", "sphere_hall", "lamp_city")
+BUNDLED = ("cornell_box", "sphere_hall", "lamp_city", "gallery")
 
 
 def _rows(path):

@@ -12,7 +12,8 @@ from .options import (bench_plan, check_bench_options, device_plan, results_page
                       samples_plan, truth_plan)
 from .shared import bundled_scenes
 
-BUNDLED_SCENES = ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml")
+BUNDLED_SCENES = ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml",
+                  "gallery.toml")
 
 
 def say(msg: str) -> None:

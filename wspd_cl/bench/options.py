@@ -68,7 +68,7 @@ def add_bench_parser(sub) -> None:
                        "minutes without cached references (the table over the seeds: 120 "
                        "renders at 100k VPLs); --devices: about 5 minutes.")
     p.add_argument("scenes", nargs="*", metavar="SCENE", help="scenes (default: the bundled "
-                   "cornell_box, sphere_hall and lamp_city)")
+                   "cornell_box, sphere_hall, lamp_city and gallery)")
     p.add_argument("--stress", action="store_true", help="the stability table instead: every "
                    "method at its default on each stress case (default: scenes/stress/*.toml, "
                    "each with its own VPLs and resolution) against brute force; writes the "

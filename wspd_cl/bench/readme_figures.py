@@ -20,7 +20,8 @@ from .report import with_block, markdown_table, number
 FIGURES_START = ("<!-- figures: written by wspd-cl bench from docs/results/runs.json "
                  "(python -m wspd_cl.bench.readme_figures); do not edit by hand -->")
 FIGURES_END = "<!-- /figures -->"
-SCENE_LABELS = {"cornell_box": "Cornell box", "sphere_hall": "sphere hall", "lamp_city": "lamp city"}
+SCENE_LABELS = {"cornell_box": "Cornell box", "sphere_hall": "sphere hall", "lamp_city": "lamp city",
+                "gallery": "gallery"}
 # (baseline, method, what the line says, the speed-up it is held to or None): the founding
 # claim, the default and the peer; the other pairs (wspd-lit, the octree-cut ablation) are
 # answered in docs/results.md

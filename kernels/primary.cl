@@ -12,9 +12,10 @@
  * The ray follows mirrors and glass (surface.h: specular_bounce, the glass's Fresnel choice drawn
  * from (seed, RNG_STREAM_SPECULAR, gather point id, depth, 0)) to the first diffuse surface, at
  * most MAX_SPECULAR_DEPTH bounces (beyond: black, as a miss); eps offsets the bounces' origins.
- * Outputs (float4 per gather point), of that diffuse hit: position (w = 1 on a hit), shading
- * normal facing the ray, albedo times the specular path's throughput, emitted radiance towards
- * the camera times that throughput (emitters are one-sided). */
+ * Outputs (float4 per gather point), of that diffuse hit: position (w = 1 on a hit; on a smooth
+ * surface moved by surface.h's geometric_lift), shading normal facing the ray, albedo times the
+ * specular path's throughput, emitted radiance towards the camera times that throughput
+ * (emitters are one-sided). */
 __kernel void primary_rays(int width, int height, uint seed, int jittered, float eps,
                            float4 origin, float4 forward, float4 right, float4 up,
                            __global const float4 *nodes, __global const float4 *tris,
@@ -46,8 +47,10 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
         SurfaceHit h = surface_at(&sd, tri, p, tris, albedo);
         if (h.kind == SURFACE_DIFFUSE) {
             float facing = dot(h.ng, d) < 0.0f ? 1.0f : 0.0f;   /* front side of the winding */
-            g_pos[i] = (float4)(p, 1.0f);
-            g_normal[i] = (float4)(facing > 0.0f ? h.ns : -h.ns, 0.0f);
+            float3 ns = facing > 0.0f ? h.ns : -h.ns;
+            g_pos[i] = (float4)(geometric_lift(&h, p, ns, facing > 0.0f ? 1.0f : -1.0f, eps),
+                                1.0f);
+            g_normal[i] = (float4)(ns, 0.0f);
             g_albedo[i] = (float4)(throughput * h.albedo, 0.0f);
             g_emission[i] = facing * (float4)(throughput * emission[tri].xyz, 0.0f);
             return;

@@ -120,6 +120,18 @@ inline SurfaceHit surface_at(const SurfaceData *sd, int tri, float3 x,
     return h;
 }
 
+/* The point that a shading kernel's shadow ray, leaving p + eps n along the shading normal n
+ * (shading.h: visible), leaves from the geometric surface instead: p + eps (side ng - n), with
+ * side ng the geometric normal on n's side (side: +1 or -1). Rays offset along the shading
+ * normal start below the geometric surface where the two differ much (the shadow terminator:
+ * Chiang et al. 2019, Hanika 2021); the point moves by at most 2 eps. On a flat surface (n =
+ * side ng) p itself, unchanged. */
+inline float3 geometric_lift(const SurfaceHit *h, float3 p, float3 n, float side, float eps)
+{
+    float3 g = side * h->ng;
+    return all(g == n) ? p : p + eps * (g - n);
+}
+
 /* Fresnel reflectance of a smooth dielectric for unpolarised light: cos_i > 0 the cosine on the
  * incident side, eta = n_incident / n_transmitted; 1 at total internal reflection (*cos_t
  * unset), else *cos_t the transmitted cosine. */

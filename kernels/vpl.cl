@@ -20,7 +20,8 @@ inline int sample_cdf(__global const float *cdf, int n, float u)
  *   direct VPL   : I = Le * P / lum(Le), P = sum over emitters of lum(Le) * area (so pi * I is
  *                  the flux the path carries)
  *   indirect VPL : flux *= albedo at the hit, I = flux / pi (a diffuse reflector of that flux),
- *                  its normal the shading normal there, facing the path.
+ *                  its normal the shading normal there, facing the path (its position moved
+ *                  by surface.h's geometric_lift on a smooth surface).
  * Mirrors and glass leave no VPL: the path goes on (surface.h: specular_bounce, the glass's
  * Fresnel choice drawn from (seed, RNG_STREAM_SPECULAR, path, k, 1) at its k-th specular bounce),
  * flux times the bounce's weight, at most MAX_SPECULAR_DEPTH specular bounces per path, which
@@ -88,7 +89,8 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
         flux *= h.albedo;                        /* flux leaving the bounce */
         if (luminance(flux) <= 0.0f)
             break;                               /* black surface: no VPL, path ends */
-        vpl_pos[slot + written] = (float4)(x, (float)bounce);
+        vpl_pos[slot + written] = (float4)(geometric_lift(&h, x, n, back ? -1.0f : 1.0f, eps),
+                                           (float)bounce);
         vpl_normal[slot + written] = (float4)(n, 0.0f);
         vpl_intensity[slot + written] = (float4)(flux * INV_PI, 0.0f);
         ++written;

@@ -50,6 +50,85 @@ inline float4 intersect_packet(const ShearedRay *r, __global const float4 *p, fl
     return select((float4)(INFINITY), t, hit);
 }
 
+/* Alpha cut-outs (wspd_cl/surface.py, alpha_cutoff), only in kernels built with
+ * -DWSPD_CL_CUTOUTS (wspd_cl/device.py: Device.for_scene), whose nodes buffer starts with a
+ * header row (as int bits: the first row of the cut-out records, the first row of the masks)
+ * before the BVH (wspd_cl/device_scene.py: cutout_rows). Records: 2 rows per triangle in BVH
+ * order, (u0, v0, u1, v1), (u2, v2, mask as int bits, cutoff; cutoff 0: opaque). Masks: a row
+ * each (first row of its alpha bytes, width, height, wrap: int bits), the bytes 16 to a row,
+ * row-major from the image's top. A hit where the alpha, bilinear between texel centres with
+ * repeat (wrap 0) or clamp, is below the cutoff is no hit, for every ray. */
+#ifdef WSPD_CL_CUTOUTS
+#define BVH_ROOT 1
+
+inline float cutout_byte(__global const float4 *nodes, int4 mask, int x, int y)
+{
+    if (mask.w == 0) {
+        x %= mask.y; x += x < 0 ? mask.y : 0;
+        y %= mask.z; y += y < 0 ? mask.z : 0;
+    } else {
+        x = clamp(x, 0, mask.y - 1);
+        y = clamp(y, 0, mask.z - 1);
+    }
+    int k = y * mask.y + x;
+    uchar b[16];
+    vstore16(as_uchar16(nodes[mask.x + k / 16]), 0, b);
+    return b[k % 16] * (1.0f / 255.0f);
+}
+
+/* The hit distances t of a packet's lanes (intersect_packet) with the lanes whose hit point on
+ * o + t d falls in a hole set to INFINITY. */
+inline float4 solid_hits(__global const float4 *nodes, __global const float4 *p, float3 o, float3 d,
+                         float4 t4)
+{
+    float t[4];
+    vstore4(t4, 0, t);
+    int ids[4];
+    vstore4(as_int4(p[9]), 0, ids);
+    int4 header = as_int4(nodes[0]);
+    for (int l = 0; l < 4; ++l) {
+        if (t[l] == INFINITY || ids[l] < 0)
+            continue;
+        __global const float4 *rec = nodes + header.x + 2 * ids[l];
+        float4 r1 = rec[1];
+        if (!(r1.w > 0.0f))
+            continue;
+        float c[9];
+        for (int k = 0; k < 9; ++k) {
+            float row[4];
+            vstore4(p[k], 0, row);
+            c[k] = row[l];
+        }
+        float3 v0 = (float3)(c[0], c[1], c[2]);
+        float3 e1 = (float3)(c[3], c[4], c[5]) - v0, e2 = (float3)(c[6], c[7], c[8]) - v0;
+        float3 w = o + t[l] * d - v0;
+        float d11 = dot(e1, e1), d12 = dot(e1, e2), d22 = dot(e2, e2);
+        float w1 = dot(w, e1), w2 = dot(w, e2);
+        float inv = 1.0f / (d11 * d22 - d12 * d12);
+        float b1 = (d22 * w1 - d12 * w2) * inv, b2 = (d11 * w2 - d12 * w1) * inv;
+        float4 r0 = rec[0];
+        float2 uv = (1.0f - b1 - b2) * r0.xy + b1 * r0.zw + b2 * r1.xy;
+        int4 mask = as_int4(nodes[header.y + as_int(r1.z)]);
+        float x = uv.x * mask.y - 0.5f, y = (1.0f - uv.y) * mask.z - 0.5f;
+        float fx0 = floor(x), fy0 = floor(y);
+        float fx = x - fx0, fy = y - fy0;
+        int x0 = (int)clamp(fx0, -1.0e9f, 1.0e9f), y0 = (int)clamp(fy0, -1.0e9f, 1.0e9f);
+        float alpha = (1.0f - fy) * ((1.0f - fx) * cutout_byte(nodes, mask, x0, y0)
+                                     + fx * cutout_byte(nodes, mask, x0 + 1, y0))
+                    + fy * ((1.0f - fx) * cutout_byte(nodes, mask, x0, y0 + 1)
+                            + fx * cutout_byte(nodes, mask, x0 + 1, y0 + 1));
+        if (alpha < r1.w)
+            t[l] = INFINITY;
+    }
+    return vload4(0, t);
+}
+#define PACKET_HITS(sr, q, o, d, tmin, tmax) \
+    solid_hits(nodes, nodes + (q), o, d, intersect_packet(sr, nodes + (q), tmin, tmax))
+#else
+#define BVH_ROOT 0
+#define PACKET_HITS(sr, q, o, d, tmin, tmax) intersect_packet(sr, nodes + (q), tmin, tmax)
+#endif
+
 /* Slab test; returns the entry distance or INFINITY when the box is missed in [tmin, tmax]. */
 inline float intersect_box(float3 o, float3 inv_d, float3 lo, float3 hi, float tmin, float tmax)
 {
@@ -116,7 +195,7 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
     float stack_t[BVH_STACK_SIZE];
     int top = 0, hit = -1;
     float best = tmax;
-    stack[top] = 0; stack_t[top++] = tmin;
+    stack[top] = BVH_ROOT; stack_t[top++] = tmin;
     while (top > 0) {
         --top;
         if (stack_t[top] > best)
@@ -131,7 +210,7 @@ inline int closest_hit(float3 o, float3 d, float tmin, float tmax,
                 continue;
             if (n[c] > 0) {
                 for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10) {
-                    float4 th = intersect_packet(&sr, nodes + q, tmin, best);
+                    float4 th = PACKET_HITS(&sr, q, o, d, tmin, best);
                     float m = fmin(fmin(th.s0, th.s1), fmin(th.s2, th.s3));
                     int4 pick = select((int4)(-1), as_int4(nodes[q + 9]), th == m);
                     int h = max(max(pick.s0, pick.s1), max(pick.s2, pick.s3));
@@ -159,12 +238,12 @@ inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const fl
     float3 inv_d = 1.0f / d;
     ShearedRay sr = sheared_ray(o, d);
     int3 near = near_planes(inv_d);
-    if (*occluder >= 0 && any(intersect_packet(&sr, nodes + *occluder, tmin, tmax) != INFINITY))
+    if (*occluder >= 0 && any(PACKET_HITS(&sr, *occluder, o, d, tmin, tmax) != INFINITY))
         return 1;
     int stack[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     int top = 0;
-    stack[top] = 0; stack_t[top++] = tmin;
+    stack[top] = BVH_ROOT; stack_t[top++] = tmin;
     while (top > 0) {
         int4 ref, count;
         float4 t4 = entry_boxes(nodes, stack[--top], o, inv_d, near, tmin, tmax, &ref, &count);
@@ -176,7 +255,7 @@ inline int any_hit(float3 o, float3 d, float tmin, float tmax, __global const fl
                 continue;
             if (n[c] > 0) {
                 for (int q = r[c], end = r[c] + (n[c] + 3) / 4 * 10; q < end; q += 10)
-                    if (any(intersect_packet(&sr, nodes + q, tmin, tmax) != INFINITY)) {
+                    if (any(PACKET_HITS(&sr, q, o, d, tmin, tmax) != INFINITY)) {
                         *occluder = q;
                         return 1;
                     }

@@ -539,6 +539,53 @@ def test_srgb_decoding_per_texel():
     assert lin[0, 0] == 0 and lin[255, 0] == pytest.approx(1.0)
 
 
+# --------------------------------------------------------------------------- cut-outs
+
+def test_map_d_cuts_holes_with_its_alpha_or_first_channel(tmp_path):
+    """map_d's alpha channel (or its grey) becomes the texture's alpha, cutoff 0.5; without
+    map_Kd a white texture carries it (times Kd)."""
+    grey = np.array([[[0], [200], [90]], [[255], [10], [128]]], np.uint8)
+    write_image(tmp_path / "tex.png", IMAGE)
+    write_image(tmp_path / "a.png", grey)
+    path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd tex.png\nmap_d a.png\n")
+    scene, said = caught(lambda: load_scene(path))
+    assert said == []
+    s = scene.surface
+    floor = s.texture >= 0
+    assert floor.sum() == 2 and np.allclose(s.alpha_cutoff[floor], 0.5)
+    assert np.array_equal(s.textures[0].texels[..., :3], IMAGE)
+    assert np.array_equal(s.textures[0].texels[..., 3], grey[..., 0])
+    path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_d a.png\n", name="w")
+    s = load_scene(path).surface
+    assert np.array_equal(s.textures[0].texels[..., :3], np.full((2, 3, 3), 255))
+    assert np.array_equal(s.textures[0].texels[..., 3], grey[..., 0])
+
+
+def test_map_d_of_another_size_is_said_and_opaque(tmp_path):
+    write_image(tmp_path / "tex.png", IMAGE)
+    write_image(tmp_path / "a.png", np.zeros((4, 4, 1), np.uint8))
+    path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd tex.png\nmap_d a.png\n")
+    scene, said = caught(lambda: load_scene(path))
+    assert len(said) == 1 and "map_d" in said[0] and "'tex'" in said[0]
+    assert not scene.surface.alpha_cutoff.any()
+
+
+def test_gltf_alpha_mask_cutoff_over_the_factor_alpha(tmp_path):
+    """glTF: alpha = texel alpha x baseColorFactor's alpha, a hole below alphaCutoff: our
+    cutoff on the texel alpha is alphaCutoff / factor alpha."""
+    path = _glb(tmp_path, baseColorFactor=[1.0, 1.0, 1.0, 0.5], alphaMode="MASK", alphaCutoff=0.3)
+    (part,) = load_mesh_file(path)
+    assert np.allclose(part.surface.alpha_cutoff, 0.3 / (128 / 255), rtol=1e-6)
+
+
+def test_cli_renders_a_cutout(tmp_path):
+    write_image(tmp_path / "a.png", np.array([[[0], [255]], [[255], [0]]], np.uint8))
+    path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_d a.png\n")
+    out = tmp_path / "o.exr"
+    r = _cli("render", str(path), "-o", str(out), "--resolution", "16x16", "--vpls", "32", "-q")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
 # --------------------------------------------------------------------------- CLI
 
 FLOOR = """v -2 0 -2

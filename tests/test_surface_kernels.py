@@ -222,3 +222,69 @@ def test_vpls_lie_only_on_diffuse_surfaces_and_follow_the_mirror(dev):
     direct = vpls.intensity[bounce == 0, 0].mean()
     np.testing.assert_allclose(vpls.intensity[first & on_ceiling, 0], direct * 0.5 * 0.5,
                                rtol=1e-4)
+
+
+def _cutout_scene(dev, wrap=WRAP_REPEAT):
+    """The textured wall at z = 0 (_textured_wall, uv scale 1.6) made a cut-out by a checker
+    alpha (cutoff 0.5), before a grey back wall at z = -1; and its device (the cut-out
+    build)."""
+    scene, texture = _textured_wall(wrap, 1.6, seed=5)
+    texels = texture.texels.copy()
+    y, x = np.mgrid[0:texels.shape[0], 0:texels.shape[1]]
+    texels[..., 3] = np.where((x + y) % 2, 255, 0)            # a checker of holes
+    scene.surface.textures[0] = Texture(texels, "cut", wrap)
+    scene.surface.alpha_cutoff[:2] = 0.5
+    back = quad([0, 0, -1], [4, 0, 0], [0, 4, 0])
+    scene.triangles = np.concatenate([scene.triangles, back.astype(np.float32)])
+    scene.albedo = np.concatenate([scene.albedo, np.full((2, 3), 0.25, np.float32)])
+    scene.emission = np.concatenate([scene.emission, np.zeros((2, 3), np.float32)])
+    plain = Surface.plain(2)
+    scene.surface = Surface.concatenate([scene.surface, plain])
+    return scene, scene.surface.textures[0], dev.for_scene(scene)
+
+
+def _cut_alpha(texture, points):
+    return texture.lookup((points[:, :2] + 2) / 4 * 1.6)[:, 3]
+
+
+@pytest.mark.parametrize("wrap", [WRAP_REPEAT, WRAP_CLAMP])
+def test_cutout_holes_let_camera_rays_through(dev, wrap):
+    scene, texture, cdev = _cutout_scene(dev, wrap)
+    assert cdev is not dev and cdev.for_scene(scene) is cdev
+    g = _gbuffer(cdev, scene)
+    hits, _ = _plane_hits(scene, [0, 0, 0], np.array([0, 0, 1.0]))
+    on = (np.abs(hits[:, :2]) < 1.95).all(axis=1)
+    alpha = _cut_alpha(texture, hits)
+    clear = np.abs(alpha - 0.5) > 1e-3
+    solid, hole = on & clear & (alpha >= 0.5), on & clear & (alpha < 0.5)
+    assert solid.sum() > 100 and hole.sum() > 100
+    np.testing.assert_allclose(g.pos[solid, 2], 0, atol=1e-5)
+    back, _ = _plane_hits(scene, [0, 0, -1], np.array([0, 0, 1.0]))
+    np.testing.assert_allclose(g.pos[hole, :3], back[hole], atol=1e-4)
+    np.testing.assert_allclose(g.albedo[hole, :3], 0.25, rtol=1e-6)
+
+
+def test_cutout_holes_let_shadow_rays_through(dev):
+    """Segments from behind the back wall's front to random points in front of the cut-out
+    wall: occluded exactly where they cross the wall at an alpha at or above the cutoff."""
+    from wspd_cl.rays import RayQueries
+    scene, texture, cdev = _cutout_scene(dev)
+    bvh = build_bvh(scene.triangles)
+    rays = RayQueries(cdev, DeviceScene.upload(cdev, scene, bvh), bvh)
+    rng = np.random.default_rng(2)
+    n = 4000
+    a = np.c_[rng.uniform(-1.8, 1.8, (n, 2)), np.full(n, -0.5)]
+    b = np.c_[rng.uniform(-1.8, 1.8, (n, 2)), np.full(n, 0.5)]
+    cross = (a + b) / 2                                   # where each crosses z = 0
+    alpha = _cut_alpha(texture, cross)
+    clear = np.abs(alpha - 0.5) > 1e-3
+    occluded = rays.occluded(a, b, 1e-4)
+    assert np.array_equal(occluded[clear].astype(bool), alpha[clear] >= 0.5)
+    assert 0.2 < occluded[clear].mean() < 0.8
+
+
+def test_plain_scene_refuses_the_cutout_device(dev):
+    scene, _, cdev = _cutout_scene(dev)
+    scene.surface.alpha_cutoff[:] = 0
+    with pytest.raises(ValueError, match="cut-outs"):
+        DeviceScene.upload(cdev, scene, build_bvh(scene.triangles))

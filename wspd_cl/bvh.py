@@ -183,9 +183,10 @@ def device_triangles(triangles: np.ndarray, bvh: BVH) -> np.ndarray:
 ENTRY_ROWS, PACKET_ROWS = 8, 10     # float4 rows of an entry and of a leaf packet
 
 
-def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
+def device_nodes(bvh: BVH, triangles: np.ndarray, header_rows: int = 0) -> np.ndarray:
     """(r, 4) float32, the traversal layout kernels/bvh.h reads: entries of 8 rows, then leaf
-    packets of 10 rows.
+    packets of 10 rows (after header_rows zero rows, which every row reference counts in: the
+    cut-out build's header, kernels/bvh.h).
 
     Entries are collapsed from the binary BVH: the root's entry starts from its two children and
     twice replaces the inner one of largest box area by its own two children; every inner node
@@ -235,8 +236,8 @@ def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
     n_packets = -(-count // BVH_WIDTH)
     packet_start = np.concatenate([[0], np.cumsum(n_packets)[:-1]])
     k = len(lane)
-    ref = np.where(valid, ENTRY_ROWS * entry_of[node], 0)
-    ref[leaf] = ENTRY_ROWS * k + PACKET_ROWS * packet_start
+    ref = np.where(valid, ENTRY_ROWS * entry_of[node] + header_rows, 0)
+    ref[leaf] = ENTRY_ROWS * k + PACKET_ROWS * packet_start + header_rows
     entries_out = np.zeros((k, ENTRY_ROWS, 4), np.float32)
     entries_out[:, 0:3, :] = np.where(valid[:, None, :], lo[node].transpose(0, 2, 1), 0)
     entries_out[:, 3:6, :] = np.where(valid[:, None, :], hi[node].transpose(0, 2, 1), 0)
@@ -255,4 +256,5 @@ def device_nodes(bvh: BVH, triangles: np.ndarray) -> np.ndarray:
     packets[p, 0:9, lane_of] = tri.reshape(len(tri), 9)
     index[p, lane_of] = tri_index
     packets[:, 9, :] = index.view(np.float32)
-    return np.concatenate([entries_out.reshape(-1, 4), packets.reshape(-1, 4)])
+    return np.concatenate([np.zeros((header_rows, 4), np.float32), entries_out.reshape(-1, 4),
+                           packets.reshape(-1, 4)])

@@ -270,6 +270,7 @@ class Programs:
 
     def __init__(self, context: cl.Context, options: tuple[str, ...] = ()):
         self.context = context
+        self.extra_options = tuple(options)
         self.options = ([f"-I{d}" for d in _include_dirs()] + ["-cl-kernel-arg-info"]
                         + build_defines() + platform_build_options(context.devices[0])
                         + list(options))
@@ -323,6 +324,23 @@ class Device:
     @classmethod
     def open(cls, info: DeviceInfo) -> "Device":
         return cls(cl.Context([info.device]))
+
+    CUTOUTS = "-DWSPD_CL_CUTOUTS"
+
+    def for_scene(self, scene) -> "Device":
+        """The device whose kernels a scene needs: this one, or, for a scene with alpha
+        cut-outs (Scene.surface.has_cutouts), one on the same context and queue whose programs
+        are built with CUTOUTS (kernels/bvh.h), made once and kept."""
+        if scene.surface is None or not scene.surface.has_cutouts \
+                or self.CUTOUTS in self.programs.options:
+            return self
+        if getattr(self, "_cutouts", None) is None:
+            twin = object.__new__(Device)
+            twin.context, twin.queue = self.context, self.queue
+            twin.programs = Programs(self.context, tuple(self.programs.extra_options)
+                                     + (self.CUTOUTS,))
+            self._cutouts = twin
+        return self._cutouts
 
     @property
     def name(self) -> str:

@@ -63,8 +63,15 @@ class DeviceScene:
                    "texels": device.upload(texels), "srgb": device.upload(SRGB_TABLE)}
         device.queue.finish()
         upload_seconds = time.perf_counter() - t0
+        cutouts = scene.surface is not None and scene.surface.has_cutouts
+        if cutouts != (device.CUTOUTS in device.programs.options):
+            raise ValueError("a scene with alpha cut-outs needs the device of "
+                             "Device.for_scene(scene), and one without them a device without")
+        nodes = device_nodes(bvh, scene.triangles, header_rows=int(cutouts))
+        if cutouts:
+            nodes = cutout_rows(nodes, scene.surface.take(bvh.order))
         return cls(
-            nodes=device.upload(device_nodes(bvh, scene.triangles)),
+            nodes=device.upload(nodes),
             tris=device.upload(device_triangles(scene.triangles, bvh)),
             albedo=device.upload(padded4(scene.albedo[bvh.order])),
             emission=device.upload(padded4(emission)),
@@ -75,6 +82,37 @@ class DeviceScene:
             texel_bytes=texels.nbytes if scene.surface is not None else 0,
             surface_bytes=rows.nbytes if scene.surface is not None else 0,
             upload_seconds=upload_seconds)
+
+
+def cutout_rows(nodes: np.ndarray, surface: Surface) -> np.ndarray:
+    """The nodes of a device_nodes(..., header_rows=1) layout with kernels/bvh.h's cut-out
+    header, records and masks: surface in BVH order; each texture of a cut-out triangle becomes
+    a mask of its alpha bytes."""
+    n = len(surface)
+    used = sorted(set(surface.texture[surface.alpha_cutoff > 0].tolist()))
+    mask_of = {t: k for k, t in enumerate(used)}
+    records = np.zeros((n, 2, 4), np.float32)
+    records[:, 0] = surface.uv[:, :2].reshape(n, 4)
+    records[:, 1, :2] = surface.uv[:, 2]
+    cut = (surface.alpha_cutoff > 0) & (surface.texture >= 0)
+    records[:, 1, 2] = int_bits(np.array([mask_of.get(t, 0) for t in surface.texture]))
+    records[:, 1, 3] = np.where(cut, surface.alpha_cutoff, 0)
+    first_record = len(nodes)
+    first_mask = first_record + 2 * n
+    first_bytes = first_mask + len(used)
+    table, chunks, row = [], [], first_bytes
+    for t in used:
+        tex = surface.textures[t]
+        alpha = tex.texels[..., 3].ravel()
+        alpha = np.concatenate([alpha, np.zeros(-len(alpha) % 16, np.uint8)])
+        table.append([row, tex.width, tex.height, tex.wrap])
+        chunks.append(alpha.view(np.float32).reshape(-1, 4))
+        row += len(chunks[-1])
+    out = np.concatenate([nodes, records.reshape(-1, 4),
+                          np.asarray(table, np.int32).reshape(-1, 4).view(np.float32),
+                          *chunks])
+    out[0, :2] = int_bits(np.array([first_record, first_mask]))
+    return out
 
 
 def surface_records(surface: Surface | None, order: np.ndarray

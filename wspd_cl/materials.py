@@ -22,6 +22,7 @@ from .surface import (DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, 
                       check_texture_size, read_texture, rgba8)
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)   # of a material without Kd (wspd_cl/scene.py's default)
+MTL_ALPHA_CUTOFF = 0.5       # an MTL map_d's texels below this are holes
 MIRROR_MIN_KS = 0.5          # MTL illum 3/5: a mirror when max(Ks) >= this and max(Kd) <= ...
 MIRROR_MAX_KD = 0.05
 SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= this
@@ -117,6 +118,30 @@ def _mtl_texture(args, mtl, material, what, dropped) -> Texture | None:
     return read_texture(path, material, wrap)
 
 
+def _with_map_d(texture: Texture | None, props, mtl: Path, name: str, surface: Surface,
+                dropped: Dropped) -> Texture | None:
+    """The diffuse texture with map_d's cut-out in its alpha (a white one when there is no
+    map_Kd), and surface.alpha_cutoff set: map_d's alpha channel where it has one, else its
+    first; texels below MTL_ALPHA_CUTOFF are holes."""
+    mask = _mtl_texture(props["map_d"], mtl, name, "map_d", dropped)
+    if mask is None:
+        return texture
+    alpha = mask.texels[..., 3] if (mask.texels[..., 3] < 255).any() else mask.texels[..., 0]
+    if texture is None:
+        rgb = np.full(mask.texels.shape[:2] + (3,), 255, np.uint8)
+        texture = Texture(np.ascontiguousarray(np.concatenate([rgb, alpha[..., None]], axis=2)),
+                          mask.source, mask.wrap)
+    elif texture.texels.shape[:2] == alpha.shape:
+        texture = Texture(np.ascontiguousarray(np.concatenate(
+            [texture.texels[..., :3], alpha[..., None]], axis=2)), texture.source, texture.wrap)
+    else:
+        dropped.add(name, f"map_d of {alpha.shape[1]}x{alpha.shape[0]} texels over a map_Kd of "
+                          f"{texture.width}x{texture.height} (rendered opaque)")
+        return texture
+    surface.alpha_cutoff[:] = MTL_ALPHA_CUTOFF
+    return texture
+
+
 def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: np.ndarray,
                 dropped: Dropped) -> tuple[Surface, np.ndarray | None]:
     """The surface of n triangles of MTL material `name` (props from parse_mtl) and the albedo
@@ -163,7 +188,7 @@ def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: n
     texture = _mtl_texture(props["map_kd"], mtl, name, "map_Kd", dropped) \
         if "map_kd" in props else None
     if "map_d" in props:
-        dropped.add(name, "alpha cut-out map_d (rendered opaque)")
+        texture = _with_map_d(texture, props, mtl, name, surface, dropped)
     if texture is not None:
         surface.textures.append(texture)
         surface.texture[:] = 0
@@ -263,10 +288,17 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         surface.textures.append(_pil_texture(image, f"{source}: baseColorTexture", name, wrap))
         surface.texture[:] = 0
         surface.uv[:] = uv
+        if material.alphaMode == "MASK":      # alpha = texel alpha x factor alpha >= cutoff
+            alpha = (material.baseColorFactor[3] / 255.0
+                     if material.baseColorFactor is not None else 1.0)
+            cutoff = 0.5 if material.alphaCutoff is None else float(material.alphaCutoff)
+            surface.alpha_cutoff[:] = min(cutoff / max(alpha, 1e-6), 2.0)
     elif image is not None:
         dropped.add(name, "baseColorTexture without texture coordinates")
-    if material.alphaMode in ("MASK", "BLEND"):
-        dropped.add(name, f"alpha mode {material.alphaMode} (rendered opaque)")
+    if material.alphaMode == "BLEND":
+        dropped.add(name, "alpha blending (rendered opaque)")
+    if material.alphaMode == "MASK" and surface.texture[0] < 0:
+        dropped.add(name, "alpha mask without a base colour texture (rendered opaque)")
     return surface, None
 
 

@@ -1,5 +1,5 @@
-"""What a surface is beyond its Lambertian albedo, per triangle: shading normals, a diffuse texture,
-or a perfect specular kind (mirror, smooth glass).
+"""What a surface is beyond its Lambertian albedo, per triangle: shading normals, a diffuse texture
+(whose alpha may cut holes), or a perfect specular kind (mirror, smooth glass).
 
 A scene whose files describe none of these carries no `Surface` (Scene.surface is None) and the
 kernels never look one up, so such a scene renders as it did before these existed, bit for bit.
@@ -140,6 +140,8 @@ class Surface:
     uv:       (n, 3, 2) float32 texture coordinates at each corner (v = 0: image bottom)
     texture:  (n,) int32 index into textures of the diffuse texture (its rgb times the albedo),
               -1 for none
+    alpha_cutoff: (n,) float32: where the texture's alpha (bilinear) is below it, the surface
+              is a hole for every ray; 0: opaque
     kind:     (n,) int32 DIFFUSE, MIRROR or GLASS
     tint:     (n, 3) float32 a mirror's reflectance, or glass's transmittance (1 for clear)
     ior:      (n,) float32 glass's index of refraction (outside: 1)
@@ -148,6 +150,7 @@ class Surface:
     normals: np.ndarray
     uv: np.ndarray
     texture: np.ndarray
+    alpha_cutoff: np.ndarray
     kind: np.ndarray
     tint: np.ndarray
     ior: np.ndarray
@@ -157,7 +160,7 @@ class Surface:
     def plain(cls, n: int) -> "Surface":
         """n flat, untextured diffuse triangles."""
         return cls(np.zeros((n, 3, 3), np.float32), np.zeros((n, 3, 2), np.float32),
-                   np.full(n, -1, np.int32), np.zeros(n, np.int32),
+                   np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.int32),
                    np.ones((n, 3), np.float32), np.ones(n, np.float32))
 
     def __len__(self) -> int:
@@ -165,14 +168,21 @@ class Surface:
 
     def take(self, index) -> "Surface":
         """The triangles at index, the textures kept."""
-        return Surface(self.normals[index], self.uv[index], self.texture[index], self.kind[index], self.tint[index],
+        return Surface(self.normals[index], self.uv[index], self.texture[index],
+                       self.alpha_cutoff[index], self.kind[index], self.tint[index],
                        self.ior[index], self.textures)
 
     @property
     def is_plain(self) -> bool:
-        """True when every triangle is flat, untextured and diffuse."""
+        """True when every triangle is flat, untextured, opaque and diffuse."""
         return (not self.normals.any() and (self.texture < 0).all()
-                and (self.kind == DIFFUSE).all())
+                and not self.alpha_cutoff.any() and (self.kind == DIFFUSE).all())
+
+    @property
+    def has_cutouts(self) -> bool:
+        """True when some triangle's texture alpha cuts holes (kernels built with
+        -DWSPD_CL_CUTOUTS: kernels/bvh.h)."""
+        return bool(self.alpha_cutoff.any())
 
     @property
     def texel_bytes(self) -> int:
@@ -188,7 +198,7 @@ class Surface:
             textures.extend(p.textures)
         cat = lambda name: np.concatenate([getattr(p, name) for p, _ in pieces])  # noqa: E731
         return Surface(cat("normals"), cat("uv"), np.concatenate([t for _, t in pieces]),
-                       cat("kind"), cat("tint"), cat("ior"), textures)
+                       cat("alpha_cutoff"), cat("kind"), cat("tint"), cat("ior"), textures)
 
     def check_texels(self, where: str) -> None:
         """A UserError naming where when the textures hold more than MAX_TEXTURE_TEXELS."""
@@ -226,5 +236,5 @@ class Surface:
             warnings.warn(f"{where}: {int(bad.sum())} triangle(s) with zero-length or NaN vertex "
                           f"normals shade flat", stacklevel=4)
         return Surface(normals.astype(np.float32), np.nan_to_num(self.uv).astype(np.float32),
-                       self.texture, self.kind, self.tint, self.ior,
+                       self.texture, self.alpha_cutoff, self.kind, self.tint, self.ior,
                        self.textures)

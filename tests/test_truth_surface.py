@@ -401,3 +401,40 @@ def test_mirror_shows_a_lit_diffuse_wall():
     expected = tint * albedo / np.pi * irradiance
     np.testing.assert_allclose(image, expected, rtol=0.02)
     assert (image[:, 0] > 3 * image[:, 1]).all()
+
+
+def test_cutout_becomes_a_mask_with_our_threshold(tmp_path):
+    """A cut-out's Mitsuba shape is a `mask` whose opacity image is 1 exactly where our
+    bilinear alpha reaches the cutoff (at the opacity texels' centres)."""
+    from wspd_cl.image import read_image
+    from wspd_cl.surface import Surface, Texture
+    from wspd_cl.truth import CUTOUT_SUPERSAMPLING, mitsuba_scene_dict
+    from scenes_util import make_scene, quad
+    from wspd_cl.scene import Camera
+    mi = pytest.importorskip("mitsuba")
+    mi.set_variant("scalar_rgb")
+    wall = quad([0, 0, 0], [1, 0, 0], [0, 1, 0])
+    light = quad([0, 2, 0], [0.2, 0, 0], [0, 0, 0.2])
+    scene = make_scene([(wall, (0.5, 0.5, 0.5), (0, 0, 0)), (light, (0.5, 0.5, 0.5), (5, 5, 5))],
+                       Camera((0, 0, 3.0), (0, 0, 0.0)))
+    s = Surface.plain(4)
+    texels = np.zeros((2, 3, 4), np.uint8)
+    texels[..., 3] = [[0, 255, 90], [200, 30, 255]]
+    s.textures.append(Texture(texels, "cut"))
+    s.texture[:2] = 0
+    s.alpha_cutoff[:2] = 0.4
+    s.uv[:2] = (scene.triangles[:2, :, :2] + 1) / 2
+    scene.surface = s
+    d = mitsuba_scene_dict(scene, 2, (8, 8), tmp_path)
+    masks = [v["bsdf"] for v in d.values() if isinstance(v, dict) and
+             v.get("bsdf", {}).get("type") == "mask"]
+    assert len(masks) == 1
+    opacity = read_image(masks[0]["opacity"]["filename"])[..., 0]
+    k = CUTOUT_SUPERSAMPLING
+    assert opacity.shape == (2 * k, 3 * k)
+    y, x = np.mgrid[0:2 * k, 0:3 * k]
+    uv = np.column_stack([(x.ravel() + 0.5) / (3 * k), (y.ravel() + 0.5) / (2 * k)])  # row 0: v 0
+    ours = s.textures[0].lookup(uv)[:, 3] >= 0.4
+    assert np.array_equal(opacity.ravel() > 0.5, ours)
+    assert 0 < ours.mean() < 1
+    mi.load_dict(d)                                  # Mitsuba accepts it

@@ -12,7 +12,7 @@ for B diffuse bounces and no Russian roulette. Mitsuba is an optional extra
 (`pip install 'wspd-cl[truth]'`).
 
 A scene with a `Surface` (wspd_cl/surface.py) is converted with it; a scene without one is
-converted exactly as above. One mesh per (albedo, emission, texture, kind, tint, ior) and
+converted exactly as above. One mesh per (albedo, emission, texture, kind, tint, ior, cutoff) and
 per flat / smooth (a PLY written here: positions; per-corner shading normals with face_normals
 false for smooth triangles, each triangle's normals turned to its winding side as our kernels
 turn them, since Mitsuba emits, and enters glass, on the shading normal's side; texture
@@ -28,7 +28,9 @@ sided: it has an inside) with int_ior = ior, ext_ior = 1, specular_transmittance
 scales radiance by (eta_i / eta_t)^2 on each refraction (the solid angle's compression) and our
 kernels do not; the factors cancel along a path that enters and leaves glass (a closed glass
 object seen and lit from outside) but not where a path ends behind one interface only (a
-diffuse surface inside glass, a lone glass sheet's one side).
+diffuse surface inside glass, a lone glass sheet's one side). Alpha cut-outs: a `mask` around
+the diffuse BSDF whose opacity is 1 where our bilinear alpha reaches the cutoff, 0 elsewhere,
+sampled 4 x 4 per texel and looked up nearest.
 
 Path depth with mirrors or glass: our camera rays follow up to MAX_SPECULAR_DEPTH = 8 specular
 bounces before their first diffuse hit, and light paths up to 8 in all, none counted as a
@@ -150,11 +152,12 @@ def material_groups(scene: Scene) -> list[np.ndarray]:
 
 
 def _surface_keys(surface) -> np.ndarray:
-    """(n, 7) float64: per triangle (texture, kind, tint (3), ior, smooth)."""
+    """(n, 8) float64: per triangle (texture, kind, tint (3), ior, smooth, alpha cutoff)."""
     texture = np.where(surface.kind == DIFFUSE, surface.texture, -1)
     smooth = surface.normals.any(axis=(1, 2))
+    cutoff = np.where(texture >= 0, surface.alpha_cutoff, 0)
     return np.column_stack([texture, surface.kind, surface.tint, surface.ior,
-                            smooth]).astype(np.float64)
+                            smooth, cutoff]).astype(np.float64)
 
 
 def write_ply(path: Path, vertices: np.ndarray, normals: np.ndarray | None = None,
@@ -236,7 +239,31 @@ def _surface_shape(scene: Scene, g: int, tris: np.ndarray, folder: Path) -> dict
                            "filter_type": "bilinear",
                            "wrap_mode": "clamp" if tex.wrap == WRAP_CLAMP else "repeat"}
         bsdf = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
+        if textured and surface.alpha_cutoff[t0] > 0:
+            bsdf = {"type": "mask", "bsdf": bsdf,
+                    "opacity": _cutout_opacity(surface.textures[texture],
+                                               float(surface.alpha_cutoff[t0]),
+                                               folder / f"material_{g}_opacity.exr")}
     return {"type": "ply", "filename": str(path), "face_normals": not smooth, "bsdf": bsdf}
+
+
+CUTOUT_SUPERSAMPLING = 4      # opacity texels per texture texel, each way
+
+
+def _cutout_opacity(tex, cutoff: float, path: Path) -> dict:
+    """A `mask`'s opacity for a cut-out: 1 where our bilinear alpha (Texture.lookup) is at or
+    above cutoff, else 0, sampled at CUTOUT_SUPERSAMPLING^2 points per texel and looked up
+    nearest (Mitsuba's mask would otherwise blend a fractional opacity)."""
+    from .image import write_image
+
+    k = CUTOUT_SUPERSAMPLING
+    w, h = tex.width * k, tex.height * k
+    y, x = np.mgrid[0:h, 0:w]
+    uv = np.column_stack([(x.ravel() + 0.5) / w, (y.ravel() + 0.5) / h])   # row 0: v = 0,
+    solid = (tex.lookup(uv)[:, 3] >= cutoff).astype(np.float32).reshape(h, w)  # as Mitsuba's
+    write_image(path, np.repeat(solid[..., None], 3, axis=2))
+    return {"type": "bitmap", "filename": str(path), "raw": True, "filter_type": "nearest",
+            "wrap_mode": "clamp" if tex.wrap == WRAP_CLAMP else "repeat"}
 
 
 def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, int],
@@ -341,7 +368,7 @@ def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, v
         h.update(np.ascontiguousarray(a).tobytes())
     if scene.surface is not None:
         sf = scene.surface
-        for a in (sf.normals, sf.uv, sf.texture, sf.kind, sf.tint, sf.ior):
+        for a in (sf.normals, sf.uv, sf.texture, sf.alpha_cutoff, sf.kind, sf.tint, sf.ior):
             h.update(np.ascontiguousarray(a).tobytes())
         for t in sf.textures:
             h.update(repr((t.texels.shape, t.wrap)).encode())

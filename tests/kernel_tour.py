@@ -31,28 +31,37 @@ from wspd_cl.vpl import generate_vpls  # noqa: E402
 from wspd_cl.wspd import wspd_pairs  # noqa: E402
 
 # (scene file, VPLs, resolution): the Cornell box in two pixel batches (256, the smallest batch,
-# and a partial one of 24: the batch offsets are exercised) and zero-area / needle triangles
+# and a partial one of 24: the batch offsets are exercised), zero-area / needle triangles, and
+# mirrors, glass and a cut-out (kernels/surface.h; the -DWSPD_CL_CUTOUTS build)
 CASES = {"cornell": ("scenes/cornell_box.toml", 48, (20, 14)),
-         "degenerate": ("scenes/stress/degenerate_triangles.toml", 24, (8, 8))}
+         "degenerate": ("scenes/stress/degenerate_triangles.toml", 24, (8, 8)),
+         "specular": ("scenes/stress/specular_cutout.toml", 24, (8, 8))}
 QUERIES = 24
 
 
-def tour(device: Device) -> dict[str, np.ndarray]:
+def tour(base: Device) -> dict[str, np.ndarray]:
     """Run every kernel; returns its outputs by name (images (h, w, 3) float32, counts, ...) and,
     under "kernels", the names of the kernels it fetched from device.programs."""
     out: dict[str, np.ndarray] = {}
     used: set[str] = set()
-    fetch = device.programs.kernel
+    tracked = set()
 
-    def kernel(filename, name):
-        used.add(name)
-        return fetch(filename, name)
-    device.programs.kernel = kernel
+    def track(dev: Device) -> Device:       # the kernels fetched from dev.programs, by name
+        if id(dev.programs) not in tracked:
+            tracked.add(id(dev.programs))
+            fetch = dev.programs.kernel
+
+            def kernel(filename, name):
+                used.add(name)
+                return fetch(filename, name)
+            dev.programs.kernel = kernel
+        return dev
     rng = np.random.default_rng(0)
     for case, (path, n_vpls, res) in CASES.items():
         with warnings.catch_warnings():   # the degenerate case's zero-area triangles are dropped
             warnings.simplefilter("ignore", UserWarning)
             scene = load_scene(ROOT / path)
+        device = track(base.for_scene(scene))      # the cut-out case: its own kernel builds
         bvh = build_bvh(scene.triangles)
         dscene = DeviceScene.upload(device, scene, bvh)
         vpls, _ = generate_vpls(device, dscene, n_vpls, 2, 0)                      # vpl.cl

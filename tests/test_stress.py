@@ -38,7 +38,7 @@ def cases():
 
 def test_the_stress_scenes_are_generated_and_complete():
     """The 16 cases of make_stress.py are committed; the zero-area triangles are dropped."""
-    assert len(SMALL) == 14 and {"million_triangles", "million_vpls"} <= {p.stem for p in STRESS.glob("*.toml")}
+    assert len(SMALL) == 15 and {"million_triangles", "million_vpls"} <= {p.stem for p in STRESS.glob("*.toml")}
     with pytest.warns(UserWarning, match="dropped 200 zero-area"):
         load_scene(STRESS / "degenerate_triangles.toml")
 

@@ -28,12 +28,14 @@ tiny_scale, huge_scale the Cornell box scaled to a diagonal of ~1e-3 and ~1e4 un
                        all (the clamp and ray offsets are relative, so the image must not change)
 million_triangles      eight copies of the sphere hall side by side: 1,026,496 triangles
 million_vpls           the Cornell box with 1,000,000 VPLs (must fit, or be refused up front)
+specular_cutout        mirrors on two facing walls (the specular depth limit), a closed glass box
+                       and a checker cut-out screen (map_d, a PGM in meshes/) under the light
 
 Regenerate
 ----------
     python scenes/stress/make_stress.py
 
-Uses only numpy; deterministic, so rerunning it reproduces the committed files.
+Uses only numpy (the cut-out's mask is a PGM written by hand); deterministic, so rerunning it reproduces the committed files.
 """
 from __future__ import annotations
 
@@ -81,16 +83,24 @@ def room(*parts):
 
 
 def write_obj(name: str, parts) -> str:
-    """parts: (triangles (k, 3, 3), albedo, emission) -> meshes/NAME.obj + .mtl; returns the path
-    relative to this folder."""
+    """parts: (triangles (k, 3, 3), albedo, emission[, extra]) -> meshes/NAME.obj + .mtl; extra:
+    {"mtl": more MTL lines, "uv": (k, 3, 2) texture coordinates}; returns the path relative to
+    this folder."""
     MESHES.mkdir(exist_ok=True)
     obj, mtl, base = [f"mtllib {name}.mtl"], [], 1
-    for k, (tris, albedo, emission) in enumerate(parts):
+    for k, (tris, albedo, emission, *extra) in enumerate(parts):
+        extra = extra[0] if extra else {}
         mtl += [f"newmtl m{k}", "Kd " + " ".join(f"{a:g}" for a in albedo),
-                "Ke " + " ".join(f"{e:g}" for e in emission), ""]
+                "Ke " + " ".join(f"{e:g}" for e in emission), *extra.get("mtl", ()), ""]
         obj += [f"o part{k}", f"usemtl m{k}"]
         obj += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in tris.reshape(-1, 3)]
-        obj += [f"f {base + 3 * i} {base + 3 * i + 1} {base + 3 * i + 2}" for i in range(len(tris))]
+        if "uv" in extra:
+            obj += [f"vt {u:.9g} {v:.9g}" for u, v in np.asarray(extra["uv"]).reshape(-1, 2)]
+        corner = "{0}/{0}" if "uv" in extra else "{0}"      # one vt per vertex, same numbers
+        if "uv" in extra and base != 1:
+            raise ValueError("a part with texture coordinates must come first (its vt numbers)")
+        obj += ["f " + " ".join(corner.format(base + 3 * i + j) for j in range(3))
+                for i in range(len(tris))]
         base += 3 * len(tris)
     (MESHES / f"{name}.obj").write_text("\n".join(obj) + "\n")
     (MESHES / f"{name}.mtl").write_text("\n".join(mtl))
@@ -118,6 +128,36 @@ def toml(name: str, what: str, meshes: list[dict], camera, vpls=2000, max_bounce
 
 def scale(s: float, t=(0.0, 0.0, 0.0)) -> list:
     return [[s, 0, 0, t[0]], [0, s, 0, t[1]], [0, 0, s, t[2]], [0, 0, 0, 1]]
+
+
+def write_pgm(path: Path, grey: np.ndarray) -> None:
+    """An 8-bit binary PGM (OpenImageIO reads it), row 0 at the top."""
+    h, w = grey.shape
+    path.write_bytes(f"P5\n{w} {h}\n255\n".encode() + np.asarray(grey, np.uint8).tobytes())
+
+
+def specular_cutout():
+    """The room with mirrors on two facing walls (camera rays and light paths reach the
+    specular depth limit between them), a closed glass box on the floor (refraction and total
+    internal reflection), and a screen cut out in an 8 x 8 checker (MTL map_d) between the
+    ceiling light and the floor: a shadow of 32 holes whose visibility changes inside every
+    cluster."""
+    MESHES.mkdir(exist_ok=True)
+    y, x = np.mgrid[0:8, 0:8]
+    write_pgm(MESHES / "checker_mask.pgm", np.where((x + y) % 2, 255, 0))
+    screen = quad([0, 1.4, 0], [0.6, 0, 0], [0, 0, 0.6])
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+    uv = (corners[[[0, 1, 2], [0, 2, 3]]] + 1) / 2
+    mirror = ["Ks 0.9 0.9 0.9", "illum 5"]
+    return ("mirrors facing, a glass box and a checker cut-out screen under the light", [
+        (screen, (0.5,) * 3, (0, 0, 0), {"mtl": ["map_d checker_mask.pgm"], "uv": uv}),
+        *room(down_light([0, 1.9, 0], (0.25, 0.25))),
+        (quad([-1 + 1e-3, 1.0, 0.2], [0, 0.6, 0], [0, 0, 0.6]), (0, 0, 0), (0, 0, 0),
+         {"mtl": mirror}),
+        (quad([1 - 1e-3, 1.0, 0.2], [0, 0.6, 0], [0, 0, 0.6], flip=True), (0, 0, 0), (0, 0, 0),
+         {"mtl": mirror}),
+        (box([-0.45, 0.0, 0.1], [-0.05, 0.4, 0.5]), (0, 0, 0), (0, 0, 0),
+         {"mtl": ["Ni 1.5", "illum 7"]})], ((0, 0.8, -0.95), (0, 0.9, 0.5)))
 
 
 def main() -> None:
@@ -161,6 +201,7 @@ def main() -> None:
     own["degenerate_triangles"] = ("200 zero-area triangles and 200 needles 1e-6 wide", room(
         down_light([0, 1.9, 0], (0.2, 0.2)), (zero, (0.5,) * 3, (0, 0, 0)),
         (needles, (0.5,) * 3, (0, 0, 0))), ROOM_CAMERA)
+    own["specular_cutout"] = specular_cutout()
     for name, (what, parts, camera) in own.items():
         bounces = 0 if name.endswith(("coincident_vpls", "coplanar_vpls", "colinear_vpls")) else 2
         toml(name, what, [{"file": write_obj(name, parts)}], camera, max_bounces=bounces)

@@ -63,14 +63,7 @@ inline float4 intersect_packet(const ShearedRay *r, __global const float4 *p, fl
 
 inline float cutout_byte(__global const float4 *nodes, int4 mask, int x, int y)
 {
-    if (mask.w == 0) {
-        x %= mask.y; x += x < 0 ? mask.y : 0;
-        y %= mask.z; y += y < 0 ? mask.z : 0;
-    } else {
-        x = clamp(x, 0, mask.y - 1);
-        y = clamp(y, 0, mask.z - 1);
-    }
-    int k = y * mask.y + x;
+    int k = texel_offset(mask, x, y);
     uchar b[16];
     vstore16(as_uchar16(nodes[mask.x + k / 16]), 0, b);
     return b[k % 16] * (1.0f / 255.0f);

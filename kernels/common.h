@@ -53,6 +53,21 @@ inline float3 cosine_direction(float3 n, float u1, float u2)
     return normalize(r * cos(phi) * t + r * sin(phi) * b + z * n);
 }
 
+/* The texel (x, y) of a texture of info.y x info.z texels (info.w: 0 repeat, 1 clamp to the
+ * edge), as y * width + x after wrapping: the textures' lookup (surface.h) and the cut-outs'
+ * (bvh.h) share it. */
+inline int texel_offset(int4 info, int x, int y)
+{
+    if (info.w == 0) {
+        x %= info.y; x += x < 0 ? info.y : 0;
+        y %= info.z; y += y < 0 ? info.z : 0;
+    } else {
+        x = clamp(x, 0, info.y - 1);
+        y = clamp(y, 0, info.z - 1);
+    }
+    return y * info.y + x;
+}
+
 /* Unnormalised geometric normal of triangle i (right-hand rule over v0, v1, v2). */
 inline float3 triangle_normal(__global const float4 *tris, int i)
 {

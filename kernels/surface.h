@@ -54,14 +54,7 @@ inline float2 barycentrics(__global const float4 *tris, int tri, float3 x)
 
 inline float3 texel_linear(const SurfaceData *sd, int4 info, int x, int y)
 {
-    if (info.w == 0) {
-        x %= info.y; x += x < 0 ? info.y : 0;
-        y %= info.z; y += y < 0 ? info.z : 0;
-    } else {
-        x = clamp(x, 0, info.y - 1);
-        y = clamp(y, 0, info.z - 1);
-    }
-    uchar4 c = sd->texels[info.x + y * info.y + x];
+    uchar4 c = sd->texels[info.x + texel_offset(info, x, y)];
     return (float3)(sd->srgb[c.x], sd->srgb[c.y], sd->srgb[c.z]);
 }
 

@@ -644,3 +644,59 @@ def test_cli_refuses_an_unreadable_texture_in_one_line(tmp_path, case):
     assert re.match(r"wspd-cl( render)?: error: ", lines[0]) and "bad.png" in lines[0] \
         and "'tex'" in lines[0], r.stderr
     assert not out.exists()
+
+
+def test_cli_renders_a_textured_glb_as_its_texture(tmp_path):
+    """A GLB of a quad textured left red, right green, lit by an emissive quad: the rendered
+    image is red on the left and green on the right."""
+    import PIL.Image
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+    from wspd_cl.image import read_image
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    quad = trimesh.Trimesh(v, f, process=False)
+    image = np.zeros((1, 2, 3), np.uint8)
+    image[0, 0], image[0, 1] = (230, 20, 20), (20, 230, 20)
+    quad.visual = trimesh.visual.TextureVisuals(
+        uv=[[0, 0], [1, 0], [1, 1], [0, 1]],
+        material=PBRMaterial(baseColorTexture=PIL.Image.fromarray(image), metallicFactor=0.0,
+                             roughnessFactor=1.0))
+    lv = np.array([[-0.3, 0.3, 1.5], [0.3, 0.3, 1.5], [0.3, -0.3, 1.5], [-0.3, -0.3, 1.5]])
+    lamp = trimesh.Trimesh(lv, [[0, 1, 2], [0, 2, 3]], process=False)   # faces -z, the quad
+    lamp.visual = trimesh.visual.TextureVisuals(material=PBRMaterial(
+        baseColorFactor=[0, 0, 0, 255], emissiveFactor=[4.0, 4.0, 4.0], metallicFactor=0.0))
+    path = tmp_path / "t.glb"
+    trimesh.Scene([quad, lamp]).export(path)
+    toml = tmp_path / "t.toml"
+    toml.write_text('[camera]\nposition = [0.0, 0.0, 4.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 30.0\n'
+                    '[[mesh]]\nfile = "t.glb"\n')
+    out = tmp_path / "o.exr"
+    r = _cli("render", str(toml), "-o", str(out), "--resolution", "24x24", "--vpls", "500", "-q")
+    assert r.returncode == 0, r.stderr
+    img = read_image(out)[8:16]                       # the rows through the middle
+    left, right = img[:, 4:10].mean(axis=(0, 1)), img[:, 14:20].mean(axis=(0, 1))
+    assert left[0] > 5 * left[1] and right[1] > 5 * right[0], (left, right)
+
+
+def test_cli_renders_what_the_mirror_reflects(tmp_path):
+    """A mirror (illum 5) in x = 0 seen obliquely reflects a red wall the camera cannot see
+    directly: the mirror's pixels are red."""
+    from wspd_cl.image import read_image
+    obj = ("v 0 -1 -2\nv 0 -1 2\nv 0 3 2\nv 0 3 -2\n"          # the mirror, in x = 0
+           "v -1 -3 -3\nv 7 -3 -3\nv 7 5 -3\nv -1 5 -3\n"      # the red wall, in z = -3
+           "v 2 4 -1\nv 2.6 4 -1\nv 2.6 4 -0.4\n"              # a small light, facing down
+           "usemtl mirror\nf 1 2 3\nf 1 3 4\nusemtl red\nf 5 6 7\nf 5 7 8\nusemtl light\nf 9 10 11\n")
+    (tmp_path / "m.mtl").write_text("newmtl mirror\nKd 0 0 0\nKs 0.9 0.9 0.9\nillum 5\n"
+                                    "newmtl red\nKd 0.8 0.1 0.1\n"
+                                    "newmtl light\nKd 0 0 0\nKe 60 60 60\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\n" + obj)
+    (tmp_path / "m.toml").write_text('[camera]\nposition = [3.0, 1.2, 3.0]\n'
+                                     'look_at = [0.0, 1.0, 0.0]\nfov = 20.0\n'
+                                     '[[mesh]]\nfile = "m.obj"\n')
+    out = tmp_path / "o.exr"
+    r = _cli("render", str(tmp_path / "m.toml"), "-o", str(out), "--resolution", "16x16",
+             "--vpls", "2000", "-q")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    centre = read_image(out)[6:10, 6:10].mean(axis=(0, 1))
+    assert centre[0] > 0 and centre[0] > 4 * centre[1], centre

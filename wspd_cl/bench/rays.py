@@ -185,6 +185,7 @@ def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
         bvh = build_bvh(scene.triangles)
     bvh_s = time.perf_counter() - t0
     say = progress or (lambda _msg: None)
+    devices = [d.for_scene(scene) for d in devices]
     dscenes = [DeviceScene.upload(d, scene, bvh) for d in devices]
     chosen = ray_sets(scene, devices[0], dscenes[0], n_rays, vpl_count, seed, sets)
     eps = dscenes[0].eps

@@ -145,13 +145,14 @@ class TruthBench(Timed):
         (brute force's records: sweep "vpls", the others' "method"); at clamp_vpls, brute force
         at each clamp (sweep "clamp"). images gets brute force's at clamp_vpls (the picture's)."""
         plan, s = self.plan, scene.settings
-        dscene = DeviceScene.upload(self.device, scene, bvh)
+        device = self.device.for_scene(scene)          # a scene with cut-outs: their builds
+        dscene = DeviceScene.upload(device, scene, bvh)
         methods = ("brute",) + tuple(m for m in plan.methods if m != "brute")
-        self.device.programs.program("vpl.cl")         # built before the VPL generation is timed
+        device.programs.program("vpl.cl")              # built before the VPL generation is timed
         out = []
         for n in sorted(set(plan.vpls) | {plan.clamp_vpls}):
             t0 = time.perf_counter()
-            vpls, _ = generate_vpls(self.device, dscene, n, s.max_bounces, s.seed)
+            vpls, _ = generate_vpls(device, dscene, n, s.max_bounces, s.seed)
             vpl_s = time.perf_counter() - t0
             runs = ([(m, s.clamp, "vpls" if m == "brute" else "method") for m in methods]
                     if n in plan.vpls else [])

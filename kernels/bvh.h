@@ -94,13 +94,9 @@ inline float4 solid_hits(__global const float4 *nodes, __global const float4 *p,
         }
         float3 v0 = (float3)(c[0], c[1], c[2]);
         float3 e1 = (float3)(c[3], c[4], c[5]) - v0, e2 = (float3)(c[6], c[7], c[8]) - v0;
-        float3 w = o + t[l] * d - v0;
-        float d11 = dot(e1, e1), d12 = dot(e1, e2), d22 = dot(e2, e2);
-        float w1 = dot(w, e1), w2 = dot(w, e2);
-        float inv = 1.0f / (d11 * d22 - d12 * d12);
-        float b1 = (d22 * w1 - d12 * w2) * inv, b2 = (d11 * w2 - d12 * w1) * inv;
+        float2 b = barycentrics_of(e1, e2, o + t[l] * d - v0);
         float4 r0 = rec[0];
-        float2 uv = (1.0f - b1 - b2) * r0.xy + b1 * r0.zw + b2 * r1.xy;
+        float2 uv = (1.0f - b.x - b.y) * r0.xy + b.x * r0.zw + b.y * r1.xy;
         int4 mask = as_int4(nodes[header.y + as_int(r1.z)]);
         float x = uv.x * mask.y - 0.5f, y = (1.0f - uv.y) * mask.z - 0.5f;
         float fx0 = floor(x), fy0 = floor(y);

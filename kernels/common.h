@@ -68,6 +68,16 @@ inline int texel_offset(int4 info, int x, int y)
     return y * info.y + x;
 }
 
+/* Barycentric coordinates (b1, b2) of the point v0 + w on the triangle of edges e1, e2 from
+ * v0, from the areas of the sub-triangles (stable on thin triangles, unlike the normal
+ * equations of the edges' dot products). */
+inline float2 barycentrics_of(float3 e1, float3 e2, float3 w)
+{
+    float3 n = cross(e1, e2);
+    float inv = 1.0f / dot(n, n);
+    return (float2)(dot(cross(w, e2), n) * inv, dot(cross(e1, w), n) * inv);
+}
+
 /* Unnormalised geometric normal of triangle i (right-hand rule over v0, v1, v2). */
 inline float3 triangle_normal(__global const float4 *tris, int i)
 {

@@ -14,8 +14,8 @@
  * most MAX_SPECULAR_DEPTH bounces (beyond: black, as a miss); eps offsets the bounces' origins.
  * Outputs (float4 per gather point), of that diffuse hit: position (w = 1 on a hit; on a smooth
  * surface moved by surface.h's geometric_lift), shading normal facing the ray, albedo times the
- * specular path's throughput, emitted radiance towards the camera times that throughput
- * (emitters are one-sided). */
+ * specular path's throughput, emitted radiance towards the camera times that throughput, plus
+ * that of the emitting mirrors or glass on the way (emitters are one-sided). */
 __kernel void primary_rays(int width, int height, uint seed, int jittered, float eps,
                            float4 origin, float4 forward, float4 right, float4 up,
                            __global const float4 *nodes, __global const float4 *tris,
@@ -36,7 +36,7 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
     float sx = (2.0f * (x + j.x) / width) - 1.0f;
     float sy = 1.0f - (2.0f * (y + j.y) / height);
     float3 d = normalize(forward.xyz + sx * right.xyz + sy * up.xyz);
-    float3 o = origin.xyz, throughput = (float3)(1.0f);
+    float3 o = origin.xyz, throughput = (float3)(1.0f), emitted = (float3)(0.0f);
     SurfaceData sd = {has_surface, surface, tex_info, texels, srgb};
     for (int depth = 0; depth <= MAX_SPECULAR_DEPTH; ++depth) {
         float t;
@@ -52,9 +52,12 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
                                 1.0f);
             g_normal[i] = (float4)(ns, 0.0f);
             g_albedo[i] = (float4)(throughput * h.albedo, 0.0f);
-            g_emission[i] = facing * (float4)(throughput * emission[tri].xyz, 0.0f);
+            g_emission[i] = (float4)(emitted, 0.0f)
+                            + facing * (float4)(throughput * emission[tri].xyz, 0.0f);
             return;
         }
+        if (dot(h.ng, d) < 0.0f)                        /* an emitting mirror or glass */
+            emitted += throughput * emission[tri].xyz;
         float3 weight;
         float side;
         float u = uniform4(seed, RNG_STREAM_SPECULAR, (uint)i, (uint)depth, 0u).x;
@@ -65,5 +68,5 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
     g_pos[i] = (float4)(0.0f);
     g_normal[i] = (float4)(0.0f);
     g_albedo[i] = (float4)(0.0f);
-    g_emission[i] = (float4)(0.0f);
+    g_emission[i] = (float4)(emitted, 0.0f);
 }

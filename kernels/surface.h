@@ -45,11 +45,8 @@ typedef struct {
 /* Barycentric coordinates (b1, b2) of x on triangle tri (v0, e1, e2 rows of tris). */
 inline float2 barycentrics(__global const float4 *tris, int tri, float3 x)
 {
-    float3 e1 = tris[3 * tri + 1].xyz, e2 = tris[3 * tri + 2].xyz, w = x - tris[3 * tri].xyz;
-    float d11 = dot(e1, e1), d12 = dot(e1, e2), d22 = dot(e2, e2);
-    float w1 = dot(w, e1), w2 = dot(w, e2);
-    float inv = 1.0f / (d11 * d22 - d12 * d12);
-    return (float2)((d22 * w1 - d12 * w2) * inv, (d11 * w2 - d12 * w1) * inv);
+    float3 e1 = tris[3 * tri + 1].xyz, e2 = tris[3 * tri + 2].xyz;
+    return barycentrics_of(e1, e2, x - tris[3 * tri].xyz);
 }
 
 inline float3 texel_linear(const SurfaceData *sd, int4 info, int x, int y)
@@ -150,23 +147,32 @@ inline float3 specular_bounce(const SurfaceHit *h, float3 d, float u, float3 *we
     float cos_i = -dot(d, n);
     float3 reflected = d + 2.0f * cos_i * n;
     float out = dot(d, h->ng) < 0.0f ? 1.0f : -1.0f;        /* ng's side the ray comes from */
+    float3 next;
     if (h->kind == SURFACE_MIRROR) {
         *weight = h->tint;
         *side = out;
-        return normalize(reflected);
+        next = reflected;
+    } else {
+        float entering = dot(d, h->ns) < 0.0f ? 1.0f : 0.0f;    /* from outside (the ns side) */
+        float eta = entering > 0.0f ? 1.0f / h->ior : h->ior;
+        float cos_t = 0.0f;
+        float f = fresnel_dielectric(cos_i, eta, &cos_t);
+        if (u < f) {
+            *weight = (float3)(1.0f);
+            *side = out;
+            next = reflected;
+        } else {
+            *weight = h->tint;
+            *side = -out;
+            next = eta * d + (eta * cos_i - cos_t) * n;
+        }
     }
-    float entering = dot(d, h->ns) < 0.0f ? 1.0f : 0.0f;    /* from outside (the ns side) */
-    float eta = entering > 0.0f ? 1.0f / h->ior : h->ior;
-    float cos_t = 0.0f;
-    float f = fresnel_dielectric(cos_i, eta, &cos_t);
-    if (u < f) {
-        *weight = (float3)(1.0f);
-        *side = out;
-        return normalize(reflected);
-    }
-    *weight = h->tint;
-    *side = -out;
-    return normalize(eta * d + (eta * cos_i - cos_t) * n);
+    /* near a silhouette a shading normal can send the ray to the other side of the geometric
+     * surface than the one it is meant for: mirrored back across the geometric plane */
+    float across = dot(next, h->ng) * *side;
+    if (across < 0.0f)
+        next -= (2.0f * across * *side) * h->ng;
+    return normalize(next);
 }
 
 #endif

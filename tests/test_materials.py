@@ -700,3 +700,52 @@ def test_cli_renders_what_the_mirror_reflects(tmp_path):
     assert r.returncode == 0 and r.stderr == "", r.stderr
     centre = read_image(out)[6:10, 6:10].mean(axis=(0, 1))
     assert centre[0] > 0 and centre[0] > 4 * centre[1], centre
+
+
+# --------------------------------------------------------------------------- review cases
+
+def test_obj_vertex_colours_are_kept(tmp_path):
+    path = tmp_path / "c.obj"
+    path.write_text("v 0 0 0 1 0 0\nv 1 0 0 1 0 0\nv 0 1 0 1 0 0\nf 1 2 3\n"
+                    "v 0 0 1 0 1 0\nv 1 0 1 0 1 0\nv 0 1 1 0 1 0\nf 4 5 6\n")
+    parts = load_mesh_file(path)
+    albedo = np.concatenate([p.albedo for p in parts])
+    assert np.allclose(sorted(map(tuple, albedo)), [(0, 1, 0), (1, 0, 0)]), albedo
+
+
+@pytest.mark.parametrize("mtl", ["newmtl Mat #1\nKd 0.1 0.2 0.3\n", "NEWMTL Mat #1\nKd 0.1 0.2 0.3\n"])
+def test_material_names_with_hash_and_uppercase_keywords(tmp_path, mtl):
+    path = write_obj(tmp_path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl Mat #1\nf 1 2 3\n", mtl)
+    scene = load_scene(path)
+    assert any(np.allclose(a, [0.1, 0.2, 0.3]) for a in scene.albedo), scene.albedo
+
+
+def test_map_kd_scale_with_one_number_still_names_the_file(tmp_path):
+    write_image(tmp_path / "tex.png", IMAGE)
+    path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd -s 2 2 tex.png\n")
+    scene, said = caught(lambda: load_scene(path))
+    assert (scene.surface.texture >= 0).sum() == 2
+    assert len(said) == 1 and "-s" in said[0]
+
+
+def test_bad_illum_is_a_user_error(tmp_path):
+    path = write_obj(tmp_path, ONE, "newmtl m\nillum 2x\n")
+    with pytest.raises(UserError, match="illum"):
+        load_scene(path)
+
+
+def test_instances_share_one_texture(tmp_path):
+    """A TOML mesh's geometries and a file's instances that use one image upload it once."""
+    write_image(tmp_path / "tex.png", IMAGE)
+    body = FLOOR + "v -2 1 -2\nv 2 1 -2\nv 2 1 2\nv -2 1 2\nusemtl tex\nf 5/1 8/4 7/3 6/2\n"
+    path = write_obj(tmp_path, "g a\n" + body.replace("v -2 1 -2", "g b\nv -2 1 -2"),
+                     "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd tex.png\n")
+    s = load_scene(path).surface
+    assert (s.texture >= 0).sum() == 4 and len(s.textures) == 1
+
+
+def test_texture_without_coordinates_is_dropped_entirely(tmp_path):
+    write_image(tmp_path / "tex.png", np.concatenate([IMAGE, np.zeros((2, 3, 1), np.uint8)], 2))
+    path = write_obj(tmp_path, ONE, "newmtl m\nmap_Kd tex.png\nmap_d tex.png\n")
+    scene, said = caught(lambda: load_scene(path))
+    assert scene.surface is None and any("texture coordinates" in s for s in said)

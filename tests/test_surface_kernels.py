@@ -106,7 +106,7 @@ def test_shading_normal_is_the_interpolated_vertex_normal(dev):
 def _mirror_scene(tint=(0.9, 0.8, 0.7)):
     """A mirror in the plane x = 0 (facing +x) seen obliquely; its reflection of the camera's
     rays meets a red wall at z = -3."""
-    mirror = quad([0, 1, 0], [0, 0, 2], [0, 2, 0])          # normal +x
+    mirror = quad([0, 1, 0], [0, 0, 2], [0, 2, 0])          # winding normal -x
     wall = quad([3, 1, -3], [4, 0, 0], [0, 4, 0])           # normal +z
     scene = make_scene([(mirror, (0, 0, 0), (0, 0, 0)), (wall, (0.8, 0.1, 0.1), (0, 0, 0)),
                         LIGHT], Camera((3.0, 1.2, 3.0), (0.0, 1.0, 0.0), fov=20.0),
@@ -288,3 +288,18 @@ def test_plain_scene_refuses_the_cutout_device(dev):
     scene.surface.alpha_cutoff[:] = 0
     with pytest.raises(ValueError, match="cut-outs"):
         DeviceScene.upload(cdev, scene, build_bvh(scene.triangles))
+
+
+def test_an_emitting_mirror_shows_its_emission_and_its_reflection(dev):
+    scene = _mirror_scene(tint=(0.5, 0.5, 0.5))
+    scene.triangles[:2] = scene.triangles[:2, ::-1].copy()  # wound to face +x, the camera
+    scene.emission[:2] = (0.25, 0.5, 1.0)                 # the mirror glows towards it
+    scene.emission[2:4] = (2.0, 0.0, 0.0)                 # and the wall it reflects, to +z
+    g = _gbuffer(dev, scene)
+    o, d = camera_rays(scene, *RES)
+    p = o + (-o[:, 0] / d[:, 0])[:, None] * d
+    on_mirror = (np.abs(p[:, 2]) < 1.9) & (np.abs(p[:, 1] - 1) < 1.9)
+    seen = on_mirror & g.hit
+    assert seen.sum() > 200
+    np.testing.assert_allclose(g.emission[seen, :3],
+                               np.tile([0.25 + 1.0, 0.5, 1.0], (seen.sum(), 1)), rtol=1e-6)

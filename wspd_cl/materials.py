@@ -34,9 +34,17 @@ KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior"}
 @dataclass
 class Dropped:
     """What one file asks for and the renderer leaves out, as (material, what) pairs; `say`
-    warns once, naming the file."""
+    warns once, naming the file. textures: the textures made for the file, by what they are
+    made of, so that its geometries and instances share them (one upload each)."""
     source: str
     items: list[tuple[str, str]] = field(default_factory=list)
+    textures: dict = field(default_factory=dict)
+
+    def texture(self, key, make) -> Texture:
+        """The texture of key, made by make() the first time."""
+        if key not in self.textures:
+            self.textures[key] = make()
+        return self.textures[key]
 
     def add(self, material: str, what: str) -> None:
         if (material, what) not in self.items:
@@ -60,12 +68,12 @@ def parse_mtl(path: Path) -> dict[str, dict[str, list[str]]]:
         return {}
     materials, current = {}, None
     for line in text.replace("\r", "\n").split("\n"):
-        words = line.split("#", 1)[0].split()
-        if not words:
-            continue
-        if words[0] == "newmtl":
+        words = line.split()
+        if words and words[0].lower() == "newmtl":      # a name may hold '#'
             current = materials.setdefault(" ".join(words[1:]), {})
-        elif current is not None:
+            continue
+        words = line.split("#", 1)[0].split()
+        if words and current is not None:
             current[words[0].lower()] = words[1:]
     return materials
 
@@ -75,7 +83,11 @@ def mtl_files(obj_text: bytes, obj_path: Path) -> list[Path]:
     out = []
     for line in obj_text.decode("utf-8", "replace").split("\n"):
         if line.startswith("mtllib "):
-            out.extend(obj_path.parent / name for name in shlex.split(line[7:], posix=False))
+            try:
+                names = shlex.split(line[7:], posix=False)
+            except ValueError:                          # an unbalanced quote
+                names = line[7:].split()
+            out.extend(obj_path.parent / name.replace("\\", "/") for name in names)
     return out
 
 
@@ -102,10 +114,24 @@ def _map_file(args: list[str], mtl: Path, material: str, what: str,
             wrap = WRAP_CLAMP if args[i + 1:i + 2] == ["on"] else WRAP_REPEAT
         else:
             dropped.add(material, f"{what} option {opt}")
-        i += 1 + n
+        i += 1
+        if opt in ("-o", "-s", "-t"):       # u [v [w]]: up to 3 numbers
+            taken = 0
+            while taken < n and i < len(args) - 1 and _is_number(args[i]):
+                i, taken = i + 1, taken + 1
+        else:
+            i += n
     if i >= len(args):
         raise UserError(f"{mtl} (material '{material}'): {what} names no file")
-    return mtl.parent / " ".join(args[i:]), wrap
+    return mtl.parent / " ".join(args[i:]).replace("\\", "/"), wrap
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
 
 
 def _mtl_texture(args, mtl, material, what, dropped) -> Texture | None:
@@ -115,7 +141,8 @@ def _mtl_texture(args, mtl, material, what, dropped) -> Texture | None:
     if not path.is_file():
         dropped.add(material, f"{what} {path.name} not found (its factor colour used)")
         return None
-    return read_texture(path, material, wrap)
+    return dropped.texture(("file", str(path.resolve()), wrap),
+                           lambda: read_texture(path, material, wrap))
 
 
 def _with_map_d(texture: Texture | None, props, mtl: Path, name: str, surface: Surface,
@@ -129,11 +156,14 @@ def _with_map_d(texture: Texture | None, props, mtl: Path, name: str, surface: S
     alpha = mask.texels[..., 3] if (mask.texels[..., 3] < 255).any() else mask.texels[..., 0]
     if texture is None:
         rgb = np.full(mask.texels.shape[:2] + (3,), 255, np.uint8)
-        texture = Texture(np.ascontiguousarray(np.concatenate([rgb, alpha[..., None]], axis=2)),
-                          mask.source, mask.wrap)
+        texture = dropped.texture(("map_d", id(mask)), lambda: Texture(
+            np.ascontiguousarray(np.concatenate([rgb, alpha[..., None]], axis=2)), mask.source,
+            mask.wrap))
     elif texture.texels.shape[:2] == alpha.shape:
-        texture = Texture(np.ascontiguousarray(np.concatenate(
-            [texture.texels[..., :3], alpha[..., None]], axis=2)), texture.source, texture.wrap)
+        base = texture
+        texture = dropped.texture(("map_d", id(mask), id(base)), lambda: Texture(
+            np.ascontiguousarray(np.concatenate([base.texels[..., :3], alpha[..., None]], axis=2)),
+            base.source, base.wrap))
     else:
         dropped.add(name, f"map_d of {alpha.shape[1]}x{alpha.shape[0]} texels over a map_Kd of "
                           f"{texture.width}x{texture.height} (rendered opaque)")
@@ -151,7 +181,7 @@ def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: n
     surface = Surface.plain(n)
     kd = _numbers(props["kd"], 3, "Kd", where) if "kd" in props else None
     ks = _numbers(props["ks"], 3, "Ks", where) if "ks" in props else np.zeros(3)
-    illum = int(float(props["illum"][0])) if props.get("illum") else 2
+    illum = int(_numbers(props["illum"], 1, "illum", where)[0]) if props.get("illum") else 2
     albedo = None
     if illum in (4, 6, 7):
         surface.kind[:] = GLASS
@@ -174,7 +204,7 @@ def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: n
         if key in props:
             dropped.add(name, what)
     if "d" in props and surface.kind[0] == DIFFUSE:
-        d = float(_numbers(props["d"], 1, "d", where)[0])
+        d = float(_numbers([a for a in props["d"] if a != "-halo"], 1, "d", where)[0])
         if d < 1:
             dropped.add(name, f"transparency (d {d:g})")
     if "tr" in props and surface.kind[0] == DIFFUSE:
@@ -285,7 +315,9 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
             wrap = WRAP_CLAMP
         elif modes != {GLTF_REPEAT}:
             dropped.add(name, "mirrored or mixed texture wrap modes (repeat used)")
-        surface.textures.append(_pil_texture(image, f"{source}: baseColorTexture", name, wrap))
+        surface.textures.append(dropped.texture(
+            ("gltf", id(image), wrap),
+            lambda: _pil_texture(image, f"{source}: baseColorTexture", name, wrap)))
         surface.texture[:] = 0
         surface.uv[:] = uv
         if material.alphaMode == "MASK":      # alpha = texel alpha x factor alpha >= cutoff

@@ -245,9 +245,11 @@ def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str,
                                       np.zeros((n, 3, 2)) if uv is None else uv, dropped)
         if uv is None and (surface.texture >= 0).any():
             dropped.add(material.name, "map_Kd on faces without texture coordinates")
-            surface = Surface.plain(n) if factor is None else surface
-    elif fmt == "obj":         # no material, or one no MTL file defines (trimesh: its 0.4 grey)
-        factor = np.asarray(DEFAULT_ALBEDO)
+            surface = replace(surface, texture=np.full(n, -1, np.int32),
+                              alpha_cutoff=np.zeros(n, np.float32), textures=[])
+    elif fmt == "obj" and getattr(visual, "kind", None) != "vertex" and \
+            "kd" not in {k.lower() for k in (getattr(material, "kwargs", None) or {})}:
+        factor = np.asarray(DEFAULT_ALBEDO)   # no MTL material: trimesh's default is 0.4 grey
     elif fmt in ("glb", "gltf") and material is not None and hasattr(material, "baseColorTexture"):
         surface, factor = gltf_surface(material, doc, source, n, uv, dropped)
     normals = file_normals(geom)

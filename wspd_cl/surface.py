@@ -190,12 +190,16 @@ class Surface:
 
     @staticmethod
     def concatenate(parts: list["Surface"]) -> "Surface":
-        """One surface of the parts' triangles in order, their textures renumbered."""
-        textures, pieces = [], []
+        """One surface of the parts' triangles in order, their textures renumbered (a texture
+        that several parts hold, the same object, kept once)."""
+        textures, index, pieces = [], {}, []
         for p in parts:
-            texture = np.where(p.texture >= 0, p.texture + len(textures), -1).astype(np.int32)
-            pieces.append((p, texture))
-            textures.extend(p.textures)
+            for t in p.textures:
+                if id(t) not in index:
+                    index[id(t)] = len(textures)
+                    textures.append(t)
+            renumber = np.array([index[id(t)] for t in p.textures] + [-1], np.int32)
+            pieces.append((p, renumber[p.texture]))       # -1 picks the last entry: -1
         cat = lambda name: np.concatenate([getattr(p, name) for p, _ in pieces])  # noqa: E731
         return Surface(cat("normals"), cat("uv"), np.concatenate([t for _, t in pieces]),
                        cat("alpha_cutoff"), cat("kind"), cat("tint"), cat("ior"), textures)

@@ -32,10 +32,10 @@ diffuse surface inside glass, a lone glass sheet's one side). Alpha cut-outs: a 
 the diffuse BSDF whose opacity is 1 where our bilinear alpha reaches the cutoff, 0 elsewhere,
 sampled 4 x 4 per texel and looked up nearest.
 
-Path depth with mirrors or glass: our camera rays follow up to MAX_SPECULAR_DEPTH = 8 specular
-bounces before their first diffuse hit, and light paths up to 8 in all, none counted as a
-bounce; Mitsuba counts every bounce, so such scenes get max_depth = B + 2 + 8 (rr_depth above
-it). Mitsuba then spends depth that specular bounces leave unused on further diffuse bounces,
+Path depth with mirrors, glass or cut-outs: our camera rays follow up to MAX_SPECULAR_DEPTH = 8
+specular bounces before their first diffuse hit, and light paths up to 8 in all, none counted as
+a bounce, and pass through cut-out holes; Mitsuba counts every bounce (a crossing of a mask's
+hole too), so such scenes get max_depth = B + 2 + 8 (rr_depth above it). Mitsuba then spends depth that specular bounces leave unused on further diffuse bounces,
 so its truth carries slightly more indirect light than ours; and caustics (light reaching a
 diffuse surface through glass or off a mirror, seen from there directly) are in Mitsuba's
 truth but not in a VPL renderer's direct light.
@@ -64,9 +64,8 @@ from .errors import UserError
 from .scene import Scene
 from .surface import DIFFUSE, GLASS, MIRROR, WRAP_CLAMP
 
-# the specular bounces our kernels follow at most (kernels/surface.h; 8 where this checkout's
-# kernel_constants predates them)
-MAX_SPECULAR_DEPTH = getattr(kernel_constants, "MAX_SPECULAR_DEPTH", 8)
+# the specular bounces our kernels follow at most (kernels/surface.h)
+MAX_SPECULAR_DEPTH = kernel_constants.MAX_SPECULAR_DEPTH
 
 FAST_VARIANT, SLOW_VARIANT = "llvm_ad_rgb", "scalar_rgb"
 LLVM_LIBRARIES = ("libLLVM.so.19.1", "libLLVM-19.so", "libLLVM-18.so", "libLLVM-17.so",
@@ -195,13 +194,16 @@ def facing_normals(triangles: np.ndarray, normals: np.ndarray) -> np.ndarray:
 
 
 def has_specular(scene: Scene) -> bool:
-    """Whether any triangle of scene is a mirror or glass."""
-    return scene.surface is not None and bool((scene.surface.kind != DIFFUSE).any())
+    """Whether any triangle of scene is a mirror or glass, or has a cut-out (Mitsuba counts a
+    ray's crossing of a `mask`'s hole as a bounce; ours pass through holes without one)."""
+    return scene.surface is not None and bool((scene.surface.kind != DIFFUSE).any()
+                                              or scene.surface.has_cutouts)
 
 
 def max_depth(scene: Scene, max_bounces: int) -> int:
     """Mitsuba's path max_depth for max_bounces diffuse bounces: B + 2, plus
-    MAX_SPECULAR_DEPTH where the scene has mirrors or glass (see the module's docstring)."""
+    MAX_SPECULAR_DEPTH where the scene has mirrors, glass or cut-outs (see the module's
+    docstring)."""
     return max_bounces + 2 + (MAX_SPECULAR_DEPTH if has_specular(scene) else 0)
 
 

@@ -199,12 +199,12 @@ def test_mirror_glass_and_texture_bsdfs(tmp_path):
     """The dict of a scene with a surface: plain diffuse a twosided diffuse of rgb albedo,
     textured diffuse a twosided diffuse of a bilinear raw bitmap in the texture's wrap mode,
     mirrors a twosided `none` conductor of their tint (each tint its own mesh), glass a bare
-    dielectric of its ior against 1 and its tint; max_depth B + 2 + MAX_SPECULAR_DEPTH with
-    rr_depth above it."""
+    dielectric of its ior against 1 and its tint; the diffuse-depth integrator with B + 1
+    diffuse vertices and MAX_SPECULAR_DEPTH delta bounces."""
     scene = _specular_scene()
     d = mitsuba_scene_dict(scene, 2, (8, 8), tmp_path)
-    assert d["integrator"]["max_depth"] == 2 + 2 + MAX_SPECULAR_DEPTH == 12
-    assert d["integrator"]["rr_depth"] > d["integrator"]["max_depth"]
+    assert d["integrator"] == {"type": "wspd_diffuse_path", "max_diffuse": 3,
+                               "max_specular": MAX_SPECULAR_DEPTH}
     assert [list(g) for g in material_groups(scene)] == [[0, 1], [2, 3], [4, 5], [6, 7], [8, 9],
                                                           [10, 11]]
     bsdf = {g: d[f"material_{g}"]["bsdf"] for g in range(6)}
@@ -438,3 +438,43 @@ def test_cutout_becomes_a_mask_with_our_threshold(tmp_path):
     assert np.array_equal(opacity.ravel() > 0.5, ours)
     assert 0 < ours.mean() < 1
     mi.load_dict(d)                                  # Mitsuba accepts it
+
+
+def test_diffuse_depth_integrator_is_path_without_delta_surfaces(tmp_path):
+    """On a scene without mirrors or glass (the Cornell box, 8x8), the diffuse-depth
+    integrator with B + 1 diffuse vertices estimates what `path` with max_depth B + 2 does:
+    each pixel's r + g + b within 4.5 standard errors of the difference, and the image's total
+    within 3."""
+    mi = pytest.importorskip("mitsuba")
+    from wspd_cl.truth import choose_variant, mitsuba_scene_dict, sample_positions
+    from wspd_cl.truth_integrator import register
+    from wspd_cl.scene import load_scene
+    from conftest import SCENES
+    variant, _ = choose_variant()
+    if variant == "scalar_rgb":
+        pytest.skip("needs the vectorised variant (llvm_ad_rgb) to render in seconds")
+    mi.set_variant(variant)
+    scene = load_scene(SCENES / "cornell_box.toml")
+    res, spp = (8, 8), 2048
+    pix = np.repeat(np.arange(64), spp)
+    u, v = sample_positions(pix, *res, "centre")
+
+    def render(d, seed):
+        s = mi.load_dict(d)
+        ray, _ = s.sensors()[0].sample_ray(0.0, 0.5, mi.Point2f(mi.Float(u), mi.Float(v)),
+                                           mi.Point2f(0.5, 0.5))
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(seed, len(pix))
+        spec, _, _ = s.integrator().sample(s, sampler, ray)
+        rgb = np.stack([np.asarray(c, np.float64) for c in spec], axis=1).reshape(64, spp, 3)
+        total = rgb.sum(axis=2)                  # the channels of one sample are correlated
+        return total.mean(axis=1), total.var(axis=1) / spp
+
+    for bounces in (0, 2):
+        d = mitsuba_scene_dict(scene, bounces, res, tmp_path)
+        a, va = render(d, 1)
+        d["integrator"] = {"type": register(), "max_diffuse": bounces + 1, "max_specular": 8}
+        b, vb = render(d, 2)
+        z = (a - b) / np.sqrt(va + vb + 1e-20)
+        assert np.abs(z).max() < 4.5, (bounces, np.abs(z).max())
+        assert abs(a.sum() - b.sum()) < 3 * np.sqrt((va + vb).sum()), bounces

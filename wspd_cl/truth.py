@@ -33,12 +33,13 @@ the diffuse BSDF whose opacity is 1 where our bilinear alpha reaches the cutoff,
 sampled 4 x 4 per texel and looked up nearest.
 
 Path depth with mirrors, glass or cut-outs: our camera rays follow up to MAX_SPECULAR_DEPTH = 8
-specular bounces before their first diffuse hit, and light paths up to 8 in all, none counted as
-a bounce, and pass through cut-out holes; Mitsuba counts every bounce (a crossing of a mask's
-hole too), so such scenes get max_depth = B + 2 + 8 (rr_depth above it). Mitsuba then spends depth that specular bounces leave unused on further diffuse bounces,
-so its truth carries slightly more indirect light than ours; and caustics (light reaching a
-diffuse surface through glass or off a mirror, seen from there directly) are in Mitsuba's
-truth but not in a VPL renderer's direct light.
+specular bounces before their first diffuse hit, light paths pass mirrors, glass and cut-out holes
+without counting them as bounces, and B bounces are B diffuse ones; `path`'s one max_depth cannot
+count the two kinds apart, so such scenes are rendered with the diffuse-depth path tracer of
+wspd_cl/truth_integrator.py instead (at most B + 1 diffuse vertices, next-event estimation at
+each, emitters seen through delta bounces). Caustics (light reaching a diffuse surface through
+glass or off a mirror, seen from there directly) are in that truth but not in a VPL renderer's
+direct light.
 
 The fastest variant available is used: `llvm_ad_rgb` (vectorised, every core) needs the
 system's LLVM (Debian's libllvm19); it is probed once per process in a subprocess, because an
@@ -200,11 +201,17 @@ def has_specular(scene: Scene) -> bool:
                                               or scene.surface.has_cutouts)
 
 
-def max_depth(scene: Scene, max_bounces: int) -> int:
-    """Mitsuba's path max_depth for max_bounces diffuse bounces: B + 2, plus
-    MAX_SPECULAR_DEPTH where the scene has mirrors, glass or cut-outs (see the module's
-    docstring)."""
-    return max_bounces + 2 + (MAX_SPECULAR_DEPTH if has_specular(scene) else 0)
+def integrator_dict(scene: Scene, max_bounces: int) -> dict:
+    """Mitsuba's integrator for max_bounces diffuse bounces: `path` with max_depth = B + 2 and
+    no Russian roulette; for a scene with mirrors, glass or cut-outs, the diffuse-depth path
+    tracer of wspd_cl/truth_integrator.py (B + 1 diffuse vertices, MAX_SPECULAR_DEPTH delta
+    bounces in a row), since `path`'s one depth cannot count the two apart."""
+    if has_specular(scene):
+        from .truth_integrator import register
+        return {"type": register(), "max_diffuse": max_bounces + 1,
+                "max_specular": MAX_SPECULAR_DEPTH}
+    depth = max_bounces + 2
+    return {"type": "path", "max_depth": depth, "rr_depth": depth + 1, "hide_emitters": False}
 
 
 def _surface_shape(scene: Scene, g: int, tris: np.ndarray, folder: Path) -> dict:
@@ -277,10 +284,8 @@ def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, in
 
     width, height = resolution
     cam = scene.camera
-    depth = max_depth(scene, max_bounces)
     d = {"type": "scene",
-         "integrator": {"type": "path", "max_depth": depth,
-                        "rr_depth": depth + 1, "hide_emitters": False},
+         "integrator": integrator_dict(scene, max_bounces),
          "sensor": {"type": "perspective", "fov_axis": "y", "fov": float(cam.fov),
                     "near_clip": 1e-6 * scene.diagonal, "far_clip": 1e3 * scene.diagonal,
                     "to_world": mi.ScalarTransform4f().look_at(

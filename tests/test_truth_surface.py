@@ -224,6 +224,10 @@ def test_mirror_glass_and_texture_bsdfs(tmp_path):
     assert "emitter" in d["material_4"] and all("emitter" not in d[f"material_{g}"]
                                                  for g in (0, 1, 2, 3, 5))
     assert all(d[f"material_{g}"]["face_normals"] for g in range(6))
+    from wspd_cl.truth import choose_variant
+    from wspd_cl.truth_integrator import register
+    mi.set_variant(choose_variant()[0])
+    register()                                       # the integrator, in this variant
     loaded = mi.load_dict(d)
     assert sum(s.face_count() for s in loaded.shapes()) == len(scene.triangles)
 
@@ -437,6 +441,8 @@ def test_cutout_becomes_a_mask_with_our_threshold(tmp_path):
     ours = s.textures[0].lookup(uv)[:, 3] >= 0.4
     assert np.array_equal(opacity.ravel() > 0.5, ours)
     assert 0 < ours.mean() < 1
+    from wspd_cl.truth_integrator import register
+    register()
     mi.load_dict(d)                                  # Mitsuba accepts it
 
 

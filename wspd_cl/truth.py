@@ -207,8 +207,8 @@ def integrator_dict(scene: Scene, max_bounces: int) -> dict:
     tracer of wspd_cl/truth_integrator.py (B + 1 diffuse vertices, MAX_SPECULAR_DEPTH delta
     bounces in a row), since `path`'s one depth cannot count the two apart."""
     if has_specular(scene):
-        from .truth_integrator import register
-        return {"type": register(), "max_diffuse": max_bounces + 1,
+        from .truth_integrator import NAME        # registered by MitsubaTruth (register())
+        return {"type": NAME, "max_diffuse": max_bounces + 1,
                 "max_specular": MAX_SPECULAR_DEPTH}
     depth = max_bounces + 2
     return {"type": "path", "max_depth": depth, "rr_depth": depth + 1, "hide_emitters": False}
@@ -400,6 +400,8 @@ class MitsubaTruth:
         mi = require_mitsuba()
         self.variant, _ = choose_variant()
         mi.set_variant(self.variant)
+        from .truth_integrator import register
+        register()
         self.resolution, self.max_bounces = tuple(resolution), max_bounces
         self.pixel_filter = pixel_filter
         self.groups = material_groups(scene)

@@ -19,7 +19,10 @@ counts apart:
   spent, or when its throughput is zero. No Russian roulette.
 
 Without delta surfaces it estimates what `path` with max_depth = max_diffuse + 1 estimates (and
-the test checks that).
+the test checks that). With vpl_paths it leaves out the paths a VPL renderer cannot represent,
+those whose gather point (the first diffuse vertex) receives its light through a delta bounce
+(a caustic on the gather point; the room seen lit in a mirror from the floor before it): the
+difference between the two truths is the light such a renderer misses by construction.
 """
 from __future__ import annotations
 
@@ -34,13 +37,16 @@ def _integrator_class():
     variant, once one is set)."""
 
     class DiffuseDepthPath(mi.SamplingIntegrator):
-        """Properties: max_diffuse (diffuse vertices of a path, B + 1), max_specular (delta bounces
-        in a row between two diffuse vertices)."""
+        """Properties: max_diffuse (diffuse vertices of a path, B + 1), max_specular (delta
+        bounces in a row between two diffuse vertices), vpl_paths (only the paths a VPL renderer
+        can represent: none whose first diffuse vertex, the gather point, receives its light
+        through a delta bounce; default false)."""
 
         def __init__(self, props):
             super().__init__(props)
             self.max_diffuse = int(props.get("max_diffuse", 3))
             self.max_specular = int(props.get("max_specular", 8))
+            self.vpl_paths = bool(props.get("vpl_paths", False))
 
         @dr.syntax
         def sample(self, scene, sampler, ray, medium=None, active=True):
@@ -51,6 +57,7 @@ def _integrator_class():
             diffuse = mi.UInt32(0)
             specular = mi.UInt32(0)
             after_delta = mi.Bool(True)           # the camera counts as a delta vertex
+            after_first = mi.Bool(False)          # the vertex after the first diffuse one
             active = mi.Bool(active)
             while active:
                 si = scene.ray_intersect(ray, active)
@@ -59,6 +66,8 @@ def _integrator_class():
                     radiance += beta * emitter.eval(si, active & after_delta)
                 active &= si.is_valid()
                 bsdf = si.bsdf(ray)
+                if self.vpl_paths:    # a VPL reaches the gather point by a segment, not a mirror
+                    active &= ~(after_first & ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth))
                 nee = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth) \
                     & (diffuse < self.max_diffuse)
                 ds, weight = scene.sample_emitter_direction(si, sampler.next_2d(nee), True, nee)
@@ -67,6 +76,7 @@ def _integrator_class():
                 bs, w = bsdf.sample(ctx, si, sampler.next_1d(active), sampler.next_2d(active), active)
                 delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta) \
                     | mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
+                after_first = active & ~delta & (diffuse == 0)
                 diffuse = dr.select(active & ~delta, diffuse + 1, diffuse)
                 specular = dr.select(active & delta, specular + 1, 0)
                 active &= dr.select(delta, specular <= self.max_specular, diffuse < self.max_diffuse)

@@ -201,6 +201,8 @@ def test_mirror_glass_and_texture_bsdfs(tmp_path):
     mirrors a twosided `none` conductor of their tint (each tint its own mesh), glass a bare
     dielectric of its ior against 1 and its tint; the diffuse-depth integrator with B + 1
     diffuse vertices and MAX_SPECULAR_DEPTH delta bounces."""
+    from wspd_cl.truth import choose_variant
+    mi.set_variant(choose_variant()[0])
     scene = _specular_scene()
     d = mitsuba_scene_dict(scene, 2, (8, 8), tmp_path)
     assert d["integrator"] == {"type": "wspd_diffuse_path", "max_diffuse": 3,
@@ -224,9 +226,7 @@ def test_mirror_glass_and_texture_bsdfs(tmp_path):
     assert "emitter" in d["material_4"] and all("emitter" not in d[f"material_{g}"]
                                                  for g in (0, 1, 2, 3, 5))
     assert all(d[f"material_{g}"]["face_normals"] for g in range(6))
-    from wspd_cl.truth import choose_variant
     from wspd_cl.truth_integrator import register
-    mi.set_variant(choose_variant()[0])
     register()                                       # the integrator, in this variant
     loaded = mi.load_dict(d)
     assert sum(s.face_count() for s in loaded.shapes()) == len(scene.triangles)

@@ -236,6 +236,8 @@ def test_surfaceless_conversion_is_the_plain_one(tmp_path):
     """A scene without a surface: one mesh per (albedo, emission), each a twosided diffuse of
     rgb albedo with face normals, max_depth B + 2 and rr_depth B + 3, no texture written. A
     plain surface (flat, untextured, diffuse) groups and converts the same way."""
+    from wspd_cl.truth import choose_variant
+    mi.set_variant(choose_variant()[0])
     scene = load_scene(SCENES / "cornell_box.toml")
     assert scene.surface is None
     d = mitsuba_scene_dict(scene, 3, (8, 8), tmp_path)

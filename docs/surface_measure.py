@@ -3,6 +3,7 @@ scenes that have none: the bundled scenes rendered by this checkout and by a bas
 before them, interleaved, on the same device, in one run.
 
     python docs/surface_measure.py [--base REV] [--repeat K] [--vpls N] [--resolution WxH]
+    python docs/surface_measure.py --truth [--spp N] [--vpls N] [--resolution WxH]
 
 For each scene and both checkouts: `wspd-cl render` (the default method at its defaults, the
 scene's seed) K times in alternation, each a process of its own, its --stats read back. Prints
@@ -11,6 +12,13 @@ are cached by the OpenCL runtime after the first run) and of the shading (render
 ratio (this checkout over the base), and whether the two images are the same bit for bit.
 The base checkout is a `git worktree` in a temporary folder, removed at the end. About 10
 minutes with the defaults on 2 cores.
+
+--truth: the gallery (mirror, glass) against two Mitsuba truths of the same bounces, the full
+one (wspd_cl/truth_integrator.py, as `wspd-cl truth` renders it) and the one of the paths a VPL
+renderer can represent (vpl_paths: none whose gather point gets its light through a delta
+bounce), at 32x32 and --spp samples per pixel: brute force and the default method over --vpls
+VPLs, FLIP and relative RMSE against each, and the share of the truth's energy that a VPL
+renderer misses by construction. About 10 minutes.
 """
 from __future__ import annotations
 
@@ -39,13 +47,62 @@ def render(checkout: Path, scene: str, out: Path, vpls: int, resolution: str) ->
     return json.loads(stats.read_text())
 
 
+def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int]) -> None:
+    """The --truth part (see the module's docstring)."""
+    sys.path.insert(0, str(ROOT))
+    import mitsuba as mi
+
+    from wspd_cl.device import Device, select_device
+    from wspd_cl.methods import DEFAULT_METHOD, make_method
+    from wspd_cl.metrics import compare_images
+    from wspd_cl.render import render
+    from wspd_cl.scene import load_scene
+    from wspd_cl.truth import MitsubaTruth
+
+    scene = load_scene(ROOT / "scenes" / "gallery.toml")
+    s = scene.settings
+    device = Device.open(select_device(None))
+    print(f"gallery, {resolution[0]}x{resolution[1]}, {s.max_bounces} bounces, truths of {spp} spp, "
+          f"{vpls} VPLs")
+    for bounces in (0, s.max_bounces):
+        truth = MitsubaTruth(scene, resolution, bounces)
+        full = truth(spp, seed=1)
+        truth.integrator = _vpl_paths_integrator(mi, bounces)
+        vpl_truth = truth(spp, seed=2)
+        missing = 1 - float(vpl_truth.image.sum() / full.image.sum())
+        print(f"bounces {bounces}: truth noise {full.noise:.4f} / {vpl_truth.noise:.4f} (full / "
+              f"VPL paths); energy a VPL renderer cannot represent: {100 * missing:.1f} %")
+        for method in ("brute", DEFAULT_METHOD):
+            r = render(scene, device, make_method(method, seed=s.seed), resolution=resolution,
+                       vpl_count=vpls, max_bounces=bounces, seed=s.seed,
+                       clamp=s.clamp if bounces else 1e-4)
+            a, b = compare_images(full.image, r.image), compare_images(vpl_truth.image, r.image)
+            print(f"  {method}: FLIP {a['flip']:.4f} / {b['flip']:.4f}, rel. RMSE "
+                  f"{a['relative_rmse']:.4f} / {b['relative_rmse']:.4f} (full / VPL paths)")
+
+
+def _vpl_paths_integrator(mi, bounces: int):
+    from wspd_cl.kernel_constants import MAX_SPECULAR_DEPTH
+    from wspd_cl.truth_integrator import register
+    return mi.load_dict({"type": register(), "max_diffuse": bounces + 1,
+                         "max_specular": MAX_SPECULAR_DEPTH, "vpl_paths": True})
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--base", default="8435b31", help="the commit before surfaces (default 8435b31)")
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--vpls", type=int, default=100000)
-    p.add_argument("--resolution", default="128x128")
+    p.add_argument("--resolution", default=None, help="default 128x128, with --truth 32x32")
+    p.add_argument("--truth", action="store_true", help="the gallery against the two truths")
+    p.add_argument("--spp", type=int, default=8192, help="--truth: the truths' samples per pixel")
     args = p.parse_args()
+    resolution = args.resolution or ("32x32" if args.truth else "128x128")
+    if args.truth:
+        w, h = (int(x) for x in resolution.lower().split("x"))
+        truth_comparison(args.spp, args.vpls, (w, h))
+        return
+    args.resolution = resolution
     sys.path.insert(0, str(ROOT))
     from wspd_cl.image import read_image
 

@@ -117,6 +117,7 @@ def main() -> None:
             print("| scene | time to image, base (s) | this (s) | ratio | shading, base (s) | "
                   "this (s) | ratio | same image |")
             print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+            parts = []
             for scene in SCENES:
                 runs = {"base": [], "this": []}
                 for k in range(args.repeat + 1):           # the first of each: a warm-up
@@ -133,6 +134,14 @@ def main() -> None:
                       f"{total['this'] / total['base']:.3f} | {shade['base']:.3f} | "
                       f"{shade['this']:.3f} | {shade['this'] / shade['base']:.3f} | "
                       f"{'yes' if same else 'no'} |", flush=True)
+                parts.append((scene, {n: {t: statistics.median(s[t] for s in r) for t in TIMES}
+                                      for n, r in runs.items()}))
+            print("\nthe parts of the time to image, medians (base / this, s):")
+            print("| scene | " + " | ".join(TIMES) + " |")
+            print("| --- |" + " ---: |" * len(TIMES))
+            for scene, med in parts:
+                print(f"| {scene} | " + " | ".join(f"{med['base'][t]:.3f} / {med['this'][t]:.3f}"
+                                                   for t in TIMES) + " |")
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
                            check=False)

@@ -131,6 +131,14 @@ def _face_corners(corners: list[str], counts: list[int], highest: list[int],
     highest (checked against the file's totals at its end). where names the line in messages."""
     out = []
     for corner in corners:
+        if corner.isascii() and corner.isdigit():     # the common `v`, absolute: one check
+            index = int(corner)
+            if index == 0:
+                raise UserError(f"{where}: vertex index 0 in {corner!r} (OBJ indices start at 1)")
+            if index > highest[0]:
+                highest[0] = index
+            out.append((index, 0, 0))
+            continue
         parts = corner.split("/")
         if len(parts) > 3 or not parts[0]:
             raise UserError(f"{where}: malformed face corner {corner!r} (expected v, v/vt, "
@@ -169,9 +177,9 @@ def canonical_obj(data: bytes, source: str) -> bytes:
       declared before the face (each list counted on its own). Every index is checked: 0, a
       relative index before the first element and an index past the file's last element are
       errors naming the line; so is a face of fewer than 3 corners.
-    - Faces are written as triangles (a polygon as a fan from its first corner, as trimesh
-      splits one without texture coordinates; with them it splits otherwise), in one corner
-      form throughout the file, which spares trimesh's parser
+    - Faces with texture coordinates or normals are written as triangles (a polygon as a fan
+      from its first corner, as trimesh splits one without them; with them it splits
+      otherwise), in one corner form throughout the file, which spares trimesh's parser
       its confusion of different forms with equal numbers of fields: `v` when no face gives
       texture coordinates or normals, else `v/vt`, `v//vn` or `v/vt/vn` as the file uses them,
       a corner without one referring to a placeholder appended at the end (`vt 0 0`, or the
@@ -204,10 +212,14 @@ def canonical_obj(data: bytes, source: str) -> bytes:
         if top > count:
             raise UserError(f"{source}: a face refers to {one} {top}, but the file declares "
                             f"{count} {many}")
-    used = [any(c[k] for i in faces for c in out[i]) for k in (1, 2)]
+    used = [highest[1] > 0, highest[2] > 0]          # some face gives a vt, a vn
+    if not any(used):                             # vertex indices only: trimesh fans polygons
+        for i in faces:
+            out[i] = "f " + " ".join(str(v) for v, _, _ in out[i])
+        return ("\n".join(out) + "\n").encode("utf-8", "surrogateescape")
     missing = [any(not c[k] for i in faces for c in out[i]) for k in (1, 2)]
     placeholder = [counts[1] + 1, counts[2] + 1]
-    form = {(False, False): "{0}", (True, False): "{0}/{1}", (False, True): "{0}//{2}",
+    form = {(True, False): "{0}/{1}", (False, True): "{0}//{2}",
             (True, True): "{0}/{1}/{2}"}[tuple(used)]
     for i in faces:                               # polygons as fans from their first corner
         c = [form.format(v, t or placeholder[0], n or placeholder[1]) for v, t, n in out[i]]

@@ -17,7 +17,8 @@ minutes with the defaults on 2 cores.
 one (wspd_cl/truth_integrator.py, as `wspd-cl truth` renders it) and the one of the paths a VPL
 renderer can represent (vpl_paths: none whose gather point gets its light through a delta
 bounce), at 32x32 and --spp samples per pixel: brute force and the default method over --vpls
-VPLs, FLIP and relative RMSE against each, and the share of the truth's energy that a VPL
+VPLs at --gather gather points per pixel (against the box-filtered truths), FLIP and relative
+RMSE against each, and the share of the truth's energy that a VPL
 renderer misses by construction. About 10 minutes.
 """
 from __future__ import annotations
@@ -47,7 +48,7 @@ def render(checkout: Path, scene: str, out: Path, vpls: int, resolution: str) ->
     return json.loads(stats.read_text())
 
 
-def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int]) -> None:
+def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int], gather: int) -> None:
     """The --truth part (see the module's docstring)."""
     sys.path.insert(0, str(ROOT))
     import mitsuba as mi
@@ -62,10 +63,11 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int]) -> None:
     scene = load_scene(ROOT / "scenes" / "gallery.toml")
     s = scene.settings
     device = Device.open(select_device(None))
-    print(f"gallery, {resolution[0]}x{resolution[1]}, {s.max_bounces} bounces, truths of {spp} spp, "
-          f"{vpls} VPLs")
+    pixel_filter = "box" if gather > 1 else "centre"
+    print(f"gallery, {resolution[0]}x{resolution[1]}, {s.max_bounces} bounces, truths of {spp} spp "
+          f"({pixel_filter} filter), {vpls} VPLs, {gather} gather points per pixel")
     for bounces in (0, s.max_bounces):
-        truth = MitsubaTruth(scene, resolution, bounces)
+        truth = MitsubaTruth(scene, resolution, bounces, pixel_filter)
         full = truth(spp, seed=1)
         truth.integrator = _vpl_paths_integrator(mi, bounces)
         vpl_truth = truth(spp, seed=2)
@@ -75,7 +77,7 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int]) -> None:
         for method in ("brute", DEFAULT_METHOD):
             r = render(scene, device, make_method(method, seed=s.seed), resolution=resolution,
                        vpl_count=vpls, max_bounces=bounces, seed=s.seed,
-                       clamp=s.clamp if bounces else 1e-4)
+                       clamp=s.clamp if bounces else 1e-4, spp=gather)
             a, b = compare_images(full.image, r.image), compare_images(vpl_truth.image, r.image)
             print(f"  {method}: FLIP {a['flip']:.4f} / {b['flip']:.4f}, rel. RMSE "
                   f"{a['relative_rmse']:.4f} / {b['relative_rmse']:.4f} (full / VPL paths)")
@@ -96,11 +98,13 @@ def main() -> None:
     p.add_argument("--resolution", default=None, help="default 128x128, with --truth 32x32")
     p.add_argument("--truth", action="store_true", help="the gallery against the two truths")
     p.add_argument("--spp", type=int, default=8192, help="--truth: the truths' samples per pixel")
+    p.add_argument("--gather", type=int, default=16, help="--truth: our gather points per pixel "
+                   "(glass's Fresnel choice is one per gather point: at 1 the glass is noise)")
     args = p.parse_args()
     resolution = args.resolution or ("32x32" if args.truth else "128x128")
     if args.truth:
         w, h = (int(x) for x in resolution.lower().split("x"))
-        truth_comparison(args.spp, args.vpls, (w, h))
+        truth_comparison(args.spp, args.vpls, (w, h), args.gather)
         return
     args.resolution = resolution
     sys.path.insert(0, str(ROOT))

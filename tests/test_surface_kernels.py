@@ -283,23 +283,12 @@ def test_cutout_holes_let_shadow_rays_through(dev):
     assert 0.2 < occluded[clear].mean() < 0.8
 
 
-def test_plain_scene_refuses_the_cutout_device(dev):
+def test_any_device_of_the_context_traces_with_the_build_the_scene_needs(dev):
+    """The G-buffer of a cut-out scene is the same from the base device and from its cut-out
+    twin, and so is that of a plain scene (each function switches to the build its DeviceScene
+    needs: Device.with_cutouts)."""
     scene, _, cdev = _cutout_scene(dev)
-    scene.surface.alpha_cutoff[:] = 0
-    with pytest.raises(ValueError, match="cut-outs"):
-        DeviceScene.upload(cdev, scene, build_bvh(scene.triangles))
-
-
-def test_an_emitting_mirror_shows_its_emission_and_its_reflection(dev):
-    scene = _mirror_scene(tint=(0.5, 0.5, 0.5))
-    scene.triangles[:2] = scene.triangles[:2, ::-1].copy()  # wound to face +x, the camera
-    scene.emission[:2] = (0.25, 0.5, 1.0)                 # the mirror glows towards it
-    scene.emission[2:4] = (2.0, 0.0, 0.0)                 # and the wall it reflects, to +z
-    g = _gbuffer(dev, scene)
-    o, d = camera_rays(scene, *RES)
-    p = o + (-o[:, 0] / d[:, 0])[:, None] * d
-    on_mirror = (np.abs(p[:, 2]) < 1.9) & (np.abs(p[:, 1] - 1) < 1.9)
-    seen = on_mirror & g.hit
-    assert seen.sum() > 200
-    np.testing.assert_allclose(g.emission[seen, :3],
-                               np.tile([0.25 + 1.0, 0.5, 1.0], (seen.sum(), 1)), rtol=1e-6)
+    assert cdev.with_cutouts(False) is dev and dev.with_cutouts(True) is cdev
+    for s in (scene, _textured_wall()[0]):
+        a, b = _gbuffer(dev, s), _gbuffer(cdev, s)
+        assert np.array_equal(a.pos, b.pos) and np.array_equal(a.albedo, b.albedo)

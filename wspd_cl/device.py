@@ -328,19 +328,25 @@ class Device:
     CUTOUTS = "-DWSPD_CL_CUTOUTS"
 
     def for_scene(self, scene) -> "Device":
-        """The device whose kernels a scene needs: this one, or, for a scene with alpha
-        cut-outs (Scene.surface.has_cutouts), one on the same context and queue whose programs
-        are built with CUTOUTS (kernels/bvh.h), made once and kept."""
-        if scene.surface is None or not scene.surface.has_cutouts \
-                or self.CUTOUTS in self.programs.options:
+        """The device whose kernels a scene needs (with_cutouts of whether it has alpha
+        cut-outs, Scene.surface.has_cutouts)."""
+        return self.with_cutouts(scene.surface is not None and scene.surface.has_cutouts)
+
+    def with_cutouts(self, cutouts: bool) -> "Device":
+        """This device, or its twin on the same context and queue whose programs are built with
+        or without CUTOUTS (kernels/bvh.h: the nodes of a scene with cut-outs), made once and
+        kept; every kernel that traverses a DeviceScene's nodes must come from the device of
+        with_cutouts(dscene.cutouts)."""
+        if cutouts == (self.CUTOUTS in self.programs.options):
             return self
-        if getattr(self, "_cutouts", None) is None:
+        if getattr(self, "_twin", None) is None:
             twin = object.__new__(Device)
             twin.context, twin.queue = self.context, self.queue
-            twin.programs = Programs(self.context, tuple(self.programs.extra_options)
-                                     + (self.CUTOUTS,))
-            self._cutouts = twin
-        return self._cutouts
+            options = tuple(o for o in self.programs.extra_options if o != self.CUTOUTS)
+            twin.programs = Programs(self.context, options + ((self.CUTOUTS,) if cutouts else ()))
+            twin._twin = self
+            self._twin = twin
+        return self._twin
 
     @property
     def name(self) -> str:

@@ -27,7 +27,9 @@ class DeviceScene:
     BVH-order indices, total_power: sum of luminance(Le) * area (scene units^2).
     surface: the kernels' surface arguments (kernels/surface.h: has_surface, surface, tex_info,
     texels, srgb), one-element buffers and has_surface 0 for a scene without Scene.surface;
-    texel_bytes, surface_bytes: their sizes, upload_seconds: the time to pack and upload them."""
+    texel_bytes, surface_bytes: their sizes, upload_seconds: the time to pack and upload them.
+    cutouts: whether nodes holds alpha cut-outs (kernels/bvh.h), so that its kernels come from
+    Device.with_cutouts(True) (every function here that launches one takes care of it)."""
     nodes: DeviceArray
     tris: DeviceArray
     albedo: DeviceArray
@@ -42,6 +44,7 @@ class DeviceScene:
     texel_bytes: int = 0
     surface_bytes: int = 0
     upload_seconds: float = 0.0
+    cutouts: bool = False
 
     @classmethod
     def upload(cls, device: Device, scene: Scene, bvh: BVH) -> "DeviceScene":
@@ -64,9 +67,6 @@ class DeviceScene:
         device.queue.finish()
         upload_seconds = time.perf_counter() - t0
         cutouts = scene.surface is not None and scene.surface.has_cutouts
-        if cutouts != (device.CUTOUTS in device.programs.options):
-            raise ValueError("a scene with alpha cut-outs needs the device of "
-                             "Device.for_scene(scene), and one without them a device without")
         nodes = device_nodes(bvh, scene.triangles, header_rows=int(cutouts))
         if cutouts:
             nodes = cutout_rows(nodes, scene.surface.take(bvh.order))
@@ -81,7 +81,7 @@ class DeviceScene:
             eps=eps, diagonal=diag, surface=surface,
             texel_bytes=texels.nbytes if scene.surface is not None else 0,
             surface_bytes=rows.nbytes if scene.surface is not None else 0,
-            upload_seconds=upload_seconds)
+            upload_seconds=upload_seconds, cutouts=cutouts)
 
 
 def cutout_rows(nodes: np.ndarray, surface: Surface) -> np.ndarray:

@@ -1,12 +1,19 @@
-"""Device-parametrised fixtures in pyopencl's style: `ctx_factory` runs a test once per OpenCL
-device (PYOPENCL_TEST selects devices, e.g. PYOPENCL_TEST=portable)."""
+"""Device-parametrised fixtures in pyopencl's style: `ctx_factory` runs a test once per test
+device: one usable PoCL device (the first, as the default device is chosen) and every usable
+device of the other runtimes (Intel's), never two PoCLs at once. Devices that cannot build or
+run kernels (wspd_cl.probe) are passed over and named in pytest's header, with the reason.
+PYOPENCL_TEST narrows the candidates as in pyopencl (e.g. PYOPENCL_TEST=intel)."""
+import functools
+import gc
+import os
 import sys
 from pathlib import Path
 
 import pytest
 
-from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
-from wspd_cl.device import register_pip_runtimes
+import pyopencl as cl
+from pyopencl.tools import clear_first_arg_caches
+from wspd_cl.device import list_devices, register_pip_runtimes
 
 register_pip_runtimes()     # pip-installed OpenCL runtimes visible before pyopencl lists devices
 
@@ -14,6 +21,64 @@ sys.path.insert(0, str(Path(__file__).parent))   # numpy references beside the t
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
+
+
+@functools.cache
+def device_choice():
+    """(tested, passed over): the DeviceInfos the device-parametrised tests run on, and
+    (DeviceInfo, reason) for every other device."""
+    infos = list_devices()
+    if os.environ.get("PYOPENCL_TEST"):
+        from pyopencl.tools import get_test_platforms_and_devices
+        chosen = {d.int_ptr for _, devices in get_test_platforms_and_devices() for d in devices}
+        skipped = [(i, "not named by PYOPENCL_TEST") for i in infos if i.device.int_ptr not in chosen]
+        infos = [i for i in infos if i.device.int_ptr in chosen]
+    else:
+        skipped = []
+    tested = []
+    for info in infos:
+        pocl = next((t for t in tested if t.is_pocl), None) if info.is_pocl else None
+        if not info.usability.usable:
+            skipped.append((info, info.usability.reason))
+        elif pocl is not None:
+            skipped.append((info, f"another PoCL, {pocl.spec}, is tested"))
+        else:
+            tested.append(info)
+    return tested, skipped
+
+
+def devices_under_test():
+    """The DeviceInfos the device-parametrised tests run on."""
+    return device_choice()[0]
+
+
+class ContextFactory:
+    """ctx_factory's value: a fresh context on one device per call (pyopencl's own, with its
+    caches of earlier contexts cleared first)."""
+
+    def __init__(self, device: cl.Device):
+        self.device = device
+
+    def __call__(self) -> cl.Context:
+        clear_first_arg_caches()
+        gc.collect()
+        return cl.Context([self.device])
+
+    def __str__(self) -> str:      # no address, so that xdist's workers collect the same ids
+        return f"<context factory for {self.device.name.strip()} on {self.device.platform.name.strip()}>"
+
+
+def pytest_generate_tests(metafunc):
+    if "ctx_factory" in metafunc.fixturenames:
+        factories = [ContextFactory(i.device) for i in devices_under_test()]
+        metafunc.parametrize("ctx_factory", factories, ids=[str(f) for f in factories])
+
+
+def pytest_report_header(config):
+    tested, skipped = device_choice()
+    lines = ["wspd-cl test devices: " + (", ".join(i.label for i in tested) or "none")]
+    lines += [f"wspd-cl passed over {i.label}: {why}" for i, why in skipped]
+    return lines
 
 
 def exit_code(args):

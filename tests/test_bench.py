@@ -204,7 +204,7 @@ def test_samples_bench_writes_its_section_and_keeps_the_rest(tmp_path):
 
 def _infos_default_first():
     from wspd_cl.device import default_device, list_devices
-    infos = list_devices()
+    infos = [i for i in list_devices() if i.usability.usable]
     first = default_device(infos)
     return [first] + [i for i in infos if i is not first]
 

@@ -174,7 +174,7 @@ def test_devices_with_a_bad_environment_variable_still_lists(monkeypatch, capsys
 def test_several_devices_by_spec(monkeypatch):
     from wspd_cl.device import list_devices, select_devices
     monkeypatch.delenv("WSPD_CL_DEVICE", raising=False)
-    every = list_devices()
+    every = [d for d in list_devices() if d.usability.usable]
     assert [d.spec for d in select_devices("all")] == [d.spec for d in every]
     assert [d.spec for d in select_devices(every[0].spec)] == [every[0].spec]
     with pytest.raises(UserError, match="named twice"):
@@ -183,7 +183,7 @@ def test_several_devices_by_spec(monkeypatch):
 
 def test_device_selected_by_environment(monkeypatch, tmp_path):
     from wspd_cl.device import list_devices, select_device
-    first = list_devices()[0]
+    first = next(d for d in list_devices() if d.usability.usable)
     monkeypatch.setenv("WSPD_CL_DEVICE", first.spec)
     assert select_device(None).spec == first.spec
     assert select_device(first.spec).spec == first.spec
@@ -198,7 +198,7 @@ def test_bench_rays_reports_every_set_device_and_embree(capsys):
                  "--repeat", "1", "--embree", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     from wspd_cl.device import list_devices
-    assert len(r["rows"]) == 3 * len(list_devices())
+    assert len(r["rows"]) == 3 * sum(d.usability.usable for d in list_devices())
     assert {row["rays"] for row in r["rows"]} == {"renderer", "random", "camera"}
     assert all(row["agreement"] > 0.999 and row["mrays_per_s"] > 0 for row in r["rows"])
     assert r["bvh_sah_cost"] > 1

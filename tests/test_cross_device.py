@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, device_choice, devices_under_test
 from wspd_cl.bvh import build_bvh
-from wspd_cl.device import Device, list_devices
+from wspd_cl.device import Device
 from wspd_cl.device_scene import DeviceScene
 from wspd_cl.methods import METHOD_NAMES, make_method
 from wspd_cl.gbuffer import primary_gbuffer
@@ -12,15 +12,16 @@ from wspd_cl.render import render
 from wspd_cl.scene import load_scene
 from wspd_cl.vpl import generate_vpls
 
-DEVICES = list_devices()
+DEVICES = devices_under_test()
 
 
 @pytest.fixture(scope="module")
 def two_devices():
     if len(DEVICES) < 2:
-        names = ", ".join(d.name for d in DEVICES)
-        pytest.skip(f"needs two OpenCL devices, found only: {names} "
-                    "(pip install '.[intel]' adds Intel's CPU runtime)")
+        names = ", ".join(d.label for d in DEVICES) or "none"
+        passed = "".join(f"; passed over {i.label}: {why}" for i, why in device_choice()[1])
+        pytest.skip(f"needs two usable OpenCL devices of different runtimes, found: {names}"
+                    f"{passed} (Intel's CPU runtime, a dependency on x86-64 Linux, is one)")
     return [Device.open(d) for d in DEVICES[:2]]
 
 

@@ -4,10 +4,11 @@ agglomeration minimises, the representatives' odds, one tree on every device, th
 import numpy as np
 import pytest
 
+from conftest import devices_under_test
 from test_lighttree import check_tree, random_normals
 from test_octree import KINDS, point_set
 from test_wspd_lit import arrays64, check_lit_tree, vpl_set
-from wspd_cl.device import Device, list_devices
+from wspd_cl.device import Device
 from wspd_cl.device_lighttree import (DEVICE_BYTES_PER_VPL, build_light_tree_on_device,
                                       build_lit_tree_on_device)
 from wspd_cl.errors import UserError
@@ -112,9 +113,9 @@ def test_the_same_seed_builds_the_same_tree(dev):
 
 
 def test_every_device_builds_one_tree():
-    """On every OpenCL device found: the same nodes, order and representatives (the draws are
+    """On every test device (conftest: one PoCL, every other usable runtime): the same nodes, order and representatives (the draws are
     keyed by node id), boxes equal, cones equal up to float rounding."""
-    devices = [Device.open(d) for d in list_devices()]
+    devices = [Device.open(d) for d in devices_under_test()]
     _, _, vpls = vpl_set(devices[0], "cornell")
     trees = [build_lit_tree_on_device(d, vpls.position, vpls.intensity, vpls.normal)[0]
              for d in devices]

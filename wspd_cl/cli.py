@@ -173,8 +173,12 @@ def add_truth_parser(sub) -> None:
 
 def add_devices_parser(sub) -> None:
     """`wspd-cl devices`: the OpenCL devices and their specs."""
-    sub.add_parser("devices", help="list OpenCL devices and the --device spec of each",
-                   description="List every OpenCL platform and device with the spec that selects it.")
+    sub.add_parser("devices", help="list OpenCL devices, whether each can run the kernels, and "
+                   "the --device spec of each",
+                   description="List every OpenCL platform and device with the spec that selects "
+                   "it, whether a small kernel builds and runs on it (and the build log's first "
+                   "line when not), and the default: the first usable PoCL CPU device, else the "
+                   "first usable device.")
 
 
 def cmd_render(args) -> int:
@@ -378,22 +382,30 @@ def cmd_truth(args) -> int:
 
 
 def cmd_devices(args) -> int:
-    """`wspd-cl devices`: one line per device, the default marked."""
+    """`wspd-cl devices`: one line per device, whether it can build and run kernels (and why
+    not), the default marked."""
     import os
 
     from .device import default_device, found_devices, select_device
 
     devices = found_devices()
-    default, origin, problem = default_device(devices).spec, "", None
+    chosen, origin, problem = default_device(devices), "", None
     if os.environ.get("WSPD_CL_DEVICE"):
         try:
-            default, origin = select_device(None).spec, ", from WSPD_CL_DEVICE"
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                chosen, origin = select_device(None), ", from WSPD_CL_DEVICE"
         except UserError as exc:
             problem = str(exc)
-    print(f"{'SPEC':6} {'TYPE':5} DEVICE (PLATFORM)")
+    print(f"{'SPEC':6} {'TYPE':5} {'STATE':10} DEVICE (PLATFORM)")
     for d in devices:
-        mark = f"  [default{origin}]" if d.spec == default else ""
-        print(f"{d.spec:6} {d.kind:5} {d.name} ({d.platform}){mark}")
+        mark = f"  [default{origin}]" if chosen is not None and d.spec == chosen.spec else ""
+        state = "usable" if d.usability.usable else "not usable"
+        why = "" if d.usability.usable else f": {d.usability.reason}"
+        print(f"{d.spec:6} {d.kind:5} {state:10} {d.name} ({d.platform}){mark}{why}")
+    if chosen is None and problem is None:
+        problem = ("no device can run wspd-cl's kernels; install Debian's PoCL (apt-get install "
+                   "pocl-opencl-icd) or Intel's CPU runtime (pip install intel-opencl-rt)")
     if problem:
         print(f"wspd-cl: warning: {problem}", file=sys.stderr)
     return 0

@@ -5,10 +5,12 @@ Device specs (``--device`` or the WSPD_CL_DEVICE environment variable):
   ``TEXT``     the first device whose platform name, else device name, contains TEXT
                (case-insensitive), e.g. ``pocl``, ``intel``, ``nvidia``
   ``all``, ``A,B``  several devices (render only): every device, or a comma list of specs
-The default is the first PoCL CPU device, else the first device found.
+The default is the first usable PoCL CPU device, else the first usable device of any
+platform; a device is usable when a small program builds and runs on it (wspd_cl.probe).
 """
 from __future__ import annotations
 
+import functools
 import os
 import re
 import warnings
@@ -21,6 +23,7 @@ import pyopencl as cl
 
 from .errors import UserError
 from .kernel_constants import build_defines
+from .probe import Usability, build_error_line, usability
 
 
 def register_pip_runtimes() -> None:
@@ -65,9 +68,34 @@ class DeviceInfo:
     kind: str
     device: cl.Device
 
+    @property
+    def label(self) -> str:
+        """The device as messages name it: spec, name and platform."""
+        return f"{self.spec} {self.name} ({self.platform})"
+
+    @property
+    def is_pocl(self) -> bool:
+        return POCL_PLATFORM in self.platform.lower()
+
+    @property
+    def usability(self) -> Usability:
+        """Whether kernels build and run here (wspd_cl.probe; once per process)."""
+        return usability(self.device, base_build_options(self.device))
+
+
+POCL_PLATFORM = "portable computing language"
+WAY_OUT = ("name another device (see `wspd-cl devices`), or install a runtime that builds on this "
+           "CPU: Debian's PoCL (apt-get install pocl-opencl-icd) or Intel's CPU runtime "
+           "(pip install intel-opencl-rt)")
+
+
+class DeviceWarning(UserWarning):
+    """A device was passed over because it cannot build or run kernels."""
+
 
 def list_devices() -> list[DeviceInfo]:
-    """Every OpenCL device of every platform, with the ``P:D`` spec that selects it."""
+    """Every OpenCL device of every platform, with the ``P:D`` spec that selects it, usable or
+    not (DeviceInfo.usability says)."""
     register_pip_runtimes()
     try:
         platforms = cl.get_platforms()
@@ -86,12 +114,15 @@ def list_devices() -> list[DeviceInfo]:
     return out
 
 
-def default_device(devices: list[DeviceInfo]) -> DeviceInfo:
-    """The first PoCL CPU device, else the first device."""
-    for info in devices:
-        if "portable computing language" in info.platform.lower() and "CPU" in info.kind:
-            return info
-    return devices[0]
+def preference_order(devices: list[DeviceInfo]) -> list[DeviceInfo]:
+    """The order the default is looked for in: PoCL's CPU devices, then every other device."""
+    first = [i for i in devices if i.is_pocl and "CPU" in i.kind]
+    return first + [i for i in devices if i not in first]
+
+
+def default_device(devices: list[DeviceInfo]) -> DeviceInfo | None:
+    """The first usable PoCL CPU device, else the first usable device; None if none is."""
+    return next((i for i in preference_order(devices) if i.usability.usable), None)
 
 
 def found_devices() -> list[DeviceInfo]:
@@ -102,12 +133,37 @@ def found_devices() -> list[DeviceInfo]:
     return devices
 
 
+def usable_devices(devices: list[DeviceInfo], purpose: str,
+                   allow_none: bool = False) -> list[DeviceInfo]:
+    """The usable devices of devices, in their order, with a DeviceWarning naming the others
+    (for purpose, e.g. "--device all"); a UserError when none is usable, unless allow_none."""
+    usable = [i for i in devices if i.usability.usable]
+    if not usable and devices and not allow_none:
+        raise none_usable(devices)
+    skipped = [i for i in devices if i not in usable]
+    if skipped:
+        warnings.warn(DeviceWarning(f"{purpose}: passed over {passed_over(skipped)}"), stacklevel=2)
+    return usable
+
+
+def passed_over(infos: list[DeviceInfo]) -> str:
+    """Devices that cannot be used, each with its reason, on one line."""
+    return "; ".join(f"{i.label}, which {i.usability.reason}" for i in infos)
+
+
+def none_usable(devices: list[DeviceInfo]) -> UserError:
+    return UserError(f"no OpenCL device can run wspd-cl's kernels: {passed_over(devices)}; "
+                     f"install a runtime that builds on this CPU: Debian's PoCL (apt-get install "
+                     f"pocl-opencl-icd) or Intel's CPU runtime (pip install intel-opencl-rt)")
+
+
 def select_devices(spec: str | None = None) -> list[DeviceInfo]:
-    """Several devices: ``all``, or a comma list of specs; else the one of select_device."""
+    """Several devices: ``all`` (the usable ones, the others named in a DeviceWarning), or a
+    comma list of specs; else the one of select_device."""
     if spec is None and os.environ.get("WSPD_CL_DEVICE"):
         spec = os.environ["WSPD_CL_DEVICE"]
     if spec is not None and spec.strip().lower() == "all":
-        return found_devices()
+        return usable_devices(found_devices(), "--device all")
     if spec is not None and "," in spec:
         chosen = [select_device(part.strip()) for part in spec.split(",")]
         if len({c.spec for c in chosen}) < len(chosen):
@@ -117,36 +173,63 @@ def select_devices(spec: str | None = None) -> list[DeviceInfo]:
 
 
 def select_device(spec: str | None = None) -> DeviceInfo:
-    """The device named by spec (or $WSPD_CL_DEVICE, or the default); UserError if none matches."""
+    """The device named by spec (or $WSPD_CL_DEVICE, or the default), which must be usable: a
+    text spec takes the first usable device it matches. UserError if none matches or the one
+    named cannot build or run kernels; passing over an unusable device for the default is said
+    in a DeviceWarning."""
     source = "--device"
     if spec is None and os.environ.get("WSPD_CL_DEVICE"):
         spec, source = os.environ["WSPD_CL_DEVICE"], "WSPD_CL_DEVICE="
     devices = found_devices()
     if spec is None:
-        return default_device(devices)
+        chosen = default_device(devices)
+        if chosen is None:
+            raise none_usable(devices)
+        order = preference_order(devices)
+        skipped = order[:order.index(chosen)]
+        if skipped:
+            warnings.warn(DeviceWarning(f"passed over {passed_over(skipped)}; using {chosen.label}"),
+                          stacklevel=2)
+        return chosen
+    where = f"WSPD_CL_DEVICE={spec}" if source != "--device" else f"--device {spec}"
     if not spec.strip():
         raise UserError(f"{source}: empty device spec (see `wspd-cl devices`)")
+    matches = matching_devices(spec, devices)
+    if not matches:
+        known = ", ".join(f"{i.spec} ({i.name})" for i in devices)
+        raise UserError(f"{where}: no such OpenCL device (available: {known})")
+    chosen = next((i for i in matches if i.usability.usable), None)
+    if chosen is None:
+        raise UserError(f"{where}: {passed_over(matches[:1])}; {WAY_OUT}")
+    return chosen
+
+
+def matching_devices(spec: str, devices: list[DeviceInfo]) -> list[DeviceInfo]:
+    """The devices a non-empty spec names, best first: ``P:D`` exactly; text in platform names
+    first ("intel" is Intel's runtime, not PoCL's "pthread-Intel(R) ..." CPU), then in device
+    names."""
     if re.fullmatch(r"\d+:\d+", spec):
+        return [i for i in devices if i.spec == spec]
+    text = spec.lower()
+    out = []
+    for field in ("platform", "name"):
         for info in devices:
-            if info.spec == spec:
-                return info
-    else:
-        # platform names first: "intel" is Intel's runtime, not PoCL's "pthread-Intel(R) ..." CPU
-        text = spec.lower()
-        for field in ("platform", "name"):
-            for info in devices:
-                value = getattr(info, field).lower()
-                if text in value or (text == "pocl" and "portable computing language" in value):
-                    return info
-    known = ", ".join(f"{i.spec} ({i.name})" for i in devices)
-    where = f"WSPD_CL_DEVICE={spec}" if source != "--device" else f"--device {spec}"
-    raise UserError(f"{where}: no such OpenCL device (available: {known})")
+            value = getattr(info, field).lower()
+            if info not in out and (text in value or (text == "pocl" and POCL_PLATFORM in value)):
+                out.append(info)
+    return out
 
 
 def _include_dirs() -> list[Path]:
     """The -I folders; some OpenCL compilers cannot take a path with spaces in a build option,
-    so such a folder is reached through a symbolic link in a temporary folder."""
-    dirs = [KERNEL_DIR, PYOPENCL_CL_DIR]
+    so such a folder is reached through a symbolic link in a temporary folder (one per set of
+    folders and process)."""
+    return list(_reachable_dirs((KERNEL_DIR, PYOPENCL_CL_DIR)))
+
+
+@functools.cache
+def _reachable_dirs(dirs: tuple[Path, ...]) -> tuple[Path, ...]:
+    """dirs, or links to them in a temporary folder when one's path has a space."""
     if not any(" " in str(d) for d in dirs):
         return dirs
     import atexit
@@ -156,7 +239,7 @@ def _include_dirs() -> list[Path]:
     atexit.register(shutil.rmtree, links, ignore_errors=True)
     for i, d in enumerate(dirs):
         (links / str(i)).symlink_to(d, target_is_directory=True)
-    return [links / str(i) for i in range(len(dirs))]
+    return tuple(links / str(i) for i in range(len(dirs)))
 
 
 def platform_build_options(device: cl.Device) -> list[str]:
@@ -167,6 +250,13 @@ def platform_build_options(device: cl.Device) -> list[str]:
     if "oclgrind" in device.platform.name.lower():
         return ["-cl-opt-disable", "-DR123_FORCE_INLINE(decl)=decl"]
     return []
+
+
+def base_build_options(device: cl.Device) -> tuple[str, ...]:
+    """The options of every wspd-cl build on device (the probe's too): include folders, kernel
+    argument names, the shared constants, the platform's own."""
+    return tuple([f"-I{d}" for d in _include_dirs()] + ["-cl-kernel-arg-info"] + build_defines()
+                 + platform_build_options(device))
 
 
 KERNEL_SCALARS = {"int": np.int32, "uint": np.uint32, "float": np.float32}
@@ -271,9 +361,7 @@ class Programs:
     def __init__(self, context: cl.Context, options: tuple[str, ...] = ()):
         self.context = context
         self.extra_options = tuple(options)
-        self.options = ([f"-I{d}" for d in _include_dirs()] + ["-cl-kernel-arg-info"]
-                        + build_defines() + platform_build_options(context.devices[0])
-                        + list(options))
+        self.options = list(base_build_options(context.devices[0])) + list(options)
         self._programs: dict[str, cl.Program] = {}
         self._kernels: dict[tuple, NamedKernel] = {}
         self._made: dict[str, object] = {}
@@ -286,12 +374,12 @@ class Programs:
                 with warnings.catch_warnings():     # warnings in a build log are not errors
                     warnings.simplefilter("ignore", cl.CompilerWarning)
                     program = cl.Program(self.context, source).build(options=self.options)
-            except cl.RuntimeError as exc:
+            except cl.Error as exc:
                 lines = [" ".join(ln.split()) for ln in str(exc).splitlines()
                          if "error" in ln.lower()][:3]
                 dev = self.context.devices[0].name.strip()
                 raise UserError(f"kernel build of {filename} failed on {dev}: "
-                                + " | ".join(lines or [" ".join(str(exc).split())[:300]])) from None
+                                + " | ".join(lines or [build_error_line(exc)])) from None
             for name, args in kernel_signatures(source).items():   # each checked at build time
                 self._kernels[filename, name] = NamedKernel(getattr(program, name), filename, args)
             self._programs[filename] = program

@@ -147,16 +147,19 @@ class Bench(Timed):
         return records
 
     def _peer(self, scene: Scene, bvh) -> dict:
-        """Our ray kernels on every device found (the bench's own and the others), and Embree
-        when embreex is installed, on the scene's ray sets (bench/rays.py)."""
+        """Our ray kernels on every usable device (the bench's own and the others, the unusable
+        ones named in a warning), and Embree when embreex is installed, on the scene's ray sets
+        (bench/rays.py)."""
         import importlib.util
 
-        from ..device import found_devices
+        from ..device import found_devices, usable_devices
         from .rays import bvh_quality, ray_throughput
         embree = importlib.util.find_spec("embreex") is not None
         if self.peer_devices is None:         # opened (and their kernels built) once per run
-            self.peer_devices = [self.device] + [Device.open(i) for i in found_devices()
-                                                 if i.device != self.device.context.devices[0]]
+            others = [i for i in found_devices() if i.device != self.device.context.devices[0]]
+            self.peer_devices = [self.device] + [
+                Device.open(i) for i in usable_devices(others, "the bench's ray section",
+                                                       allow_none=True)]
         result = ray_throughput(scene, self.peer_devices, self.plan.peer_rays,
                                 repeats=max(5, self.plan.repeat), embree=embree, bvh=bvh,
                                 progress=self._log)

@@ -1,7 +1,8 @@
 """Device-parametrised fixtures in pyopencl's style: `ctx_factory` runs a test once per test
-device: one usable PoCL device (the first, as the default device is chosen) and every usable
-device of the other runtimes (Intel's), never two PoCLs at once. Devices that cannot build or
-run kernels (wspd_cl.probe) are passed over and named in pytest's header, with the reason.
+device: one usable PoCL device (PyPI's where it can build, as the default is chosen) and every
+usable device of the other runtimes (Intel's), never two PoCLs at once. Devices that cannot
+build or run kernels (wspd_cl.probe) are passed over and named, with the reason, in pytest's
+header and in its summary (which -q keeps).
 PYOPENCL_TEST narrows the candidates as in pyopencl (e.g. PYOPENCL_TEST=intel)."""
 import functools
 import gc
@@ -13,7 +14,7 @@ import pytest
 
 import pyopencl as cl
 from pyopencl.tools import clear_first_arg_caches
-from wspd_cl.device import list_devices, register_pip_runtimes
+from wspd_cl.device import list_devices, preference_order, register_pip_runtimes
 
 register_pip_runtimes()     # pip-installed OpenCL runtimes visible before pyopencl lists devices
 
@@ -35,12 +36,12 @@ def device_choice():
         infos = [i for i in infos if i.device.int_ptr in chosen]
     else:
         skipped = []
+    pocl = next((i for i in preference_order(infos) if i.is_pocl and i.usability.usable), None)
     tested = []
     for info in infos:
-        pocl = next((t for t in tested if t.is_pocl), None) if info.is_pocl else None
         if not info.usability.usable:
             skipped.append((info, info.usability.reason))
-        elif pocl is not None:
+        elif info.is_pocl and info is not pocl:
             skipped.append((info, f"another PoCL, {pocl.spec}, is tested"))
         else:
             tested.append(info)
@@ -74,11 +75,21 @@ def pytest_generate_tests(metafunc):
         metafunc.parametrize("ctx_factory", factories, ids=[str(f) for f in factories])
 
 
-def pytest_report_header(config):
+def device_report() -> list[str]:
+    """The devices tested and those passed over, with the reasons: one line each."""
     tested, skipped = device_choice()
     lines = ["wspd-cl test devices: " + (", ".join(i.label for i in tested) or "none")]
-    lines += [f"wspd-cl passed over {i.label}: {why}" for i, why in skipped]
-    return lines
+    return lines + [f"wspd-cl passed over {i.label}: {why}" for i, why in skipped]
+
+
+def pytest_report_header(config):
+    return device_report()
+
+
+def pytest_terminal_summary(terminalreporter):
+    terminalreporter.section("wspd-cl devices")
+    for line in device_report():
+        terminalreporter.write_line(line)
 
 
 def exit_code(args):

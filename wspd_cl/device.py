@@ -28,7 +28,7 @@ from .probe import Usability, build_error_line, usability
 
 def register_pip_runtimes() -> None:
     """Make OpenCL runtimes installed by pip visible to pyopencl's ICD loader (which finds PoCL
-    beside itself): Intel's CPU runtime (`pip install 'wspd-cl[intel]'`) ships an .icd naming a
+    beside itself): Intel's CPU runtime (a dependency on x86-64 Linux) ships an .icd naming a
     path that does not exist, so a vendors folder naming the installed libintelocl.so is written
     and OCL_ICD_VENDORS set to it, with the system's own .icd files kept. Must run before the
     loader's first query (importing pyopencl makes none: list_devices calls this first); a
@@ -115,9 +115,29 @@ def list_devices() -> list[DeviceInfo]:
 
 
 def preference_order(devices: list[DeviceInfo]) -> list[DeviceInfo]:
-    """The order the default is looked for in: PoCL's CPU devices, then every other device."""
-    first = [i for i in devices if i.is_pocl and "CPU" in i.kind]
-    return first + [i for i in devices if i not in first]
+    """The order the default is looked for in: PoCL's CPU devices (PyPI's, bundled with
+    pyopencl, before others such as Debian's), then every other device."""
+    pocl = [i for i in devices if i.is_pocl and "CPU" in i.kind]
+    if len(pocl) > 1 and (bundled := bundled_pocl_version()):
+        pocl.sort(key=lambda i: pocl_version(i.device.platform.version) != bundled)
+    return pocl + [i for i in devices if i not in pocl]
+
+
+def pocl_version(platform_version: str) -> str | None:
+    """The PoCL release in a platform version ("OpenCL 3.0 PoCL 3.0-rc2  Linux, ..." -> "3.0-rc2")."""
+    m = re.search(r"PoCL (\S+)", platform_version)
+    return m.group(1) if m else None
+
+
+@functools.cache
+def bundled_pocl_version() -> str | None:
+    """The release of the PoCL library bundled with pyopencl's wheels (pyopencl/.libs), read from
+    the version string it reports; None without one."""
+    for lib in sorted((Path(cl.__file__).resolve().parent / ".libs").glob("libpocl*.so*")):
+        m = re.search(rb"OpenCL \d+\.\d+ PoCL (\S+)", lib.read_bytes())
+        if m:
+            return m.group(1).decode("ascii", "replace")
+    return None
 
 
 def default_device(devices: list[DeviceInfo]) -> DeviceInfo | None:
@@ -207,13 +227,13 @@ def select_device(spec: str | None = None) -> DeviceInfo:
 def matching_devices(spec: str, devices: list[DeviceInfo]) -> list[DeviceInfo]:
     """The devices a non-empty spec names, best first: ``P:D`` exactly; text in platform names
     first ("intel" is Intel's runtime, not PoCL's "pthread-Intel(R) ..." CPU), then in device
-    names."""
+    names, each in preference_order."""
     if re.fullmatch(r"\d+:\d+", spec):
         return [i for i in devices if i.spec == spec]
     text = spec.lower()
     out = []
     for field in ("platform", "name"):
-        for info in devices:
+        for info in preference_order(devices):
             value = getattr(info, field).lower()
             if info not in out and (text in value or (text == "pocl" and POCL_PLATFORM in value)):
                 out.append(info)

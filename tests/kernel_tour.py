@@ -32,7 +32,12 @@ from wspd_cl.wspd import wspd_pairs  # noqa: E402
 
 # (scene file, VPLs, resolution): the Cornell box in two pixel batches (256, the smallest batch,
 # and a partial one of 24: the batch offsets are exercised), zero-area / needle triangles, and
-# mirrors, glass and a cut-out (kernels/surface.h; the -DWSPD_CL_CUTOUTS build)
+# mirrors, glass and a cut-out (kernels/surface.h; the -DWSPD_CL_CUTOUTS build). The trees that
+# kernels build (light tree, lit tree, pixel trees: ploc.cl, lit_build.cl, pixel_tree.cl and
+# pyopencl's scans and sorts) are built on the device in the first case only and by the numpy
+# builders in the others: under oclgrind they took half the tour's three minutes, and the other
+# cases are there for the BVH and surface paths
+DEVICE_TREE_CASE = "cornell"
 CASES = {"cornell": ("scenes/cornell_box.toml", 48, (20, 14)),
          "degenerate": ("scenes/stress/degenerate_triangles.toml", 24, (8, 8)),
          "specular": ("scenes/stress/specular_cutout.toml", 24, (8, 8))}
@@ -66,9 +71,14 @@ def tour(base: Device) -> dict[str, np.ndarray]:
         dscene = DeviceScene.upload(device, scene, bvh)
         vpls, _ = generate_vpls(device, dscene, n_vpls, 2, 0)                      # vpl.cl
         out[f"{case}/vpl_position"] = vpls.position
+        trees = {} if case == DEVICE_TREE_CASE else {"tree_build": "numpy"}
+
+        def method_of(name, **params):
+            return make_method(name, **params, **{k: v for k, v in trees.items()
+                                                  if k in METHODS[name].params})
         for name in METHOD_NAMES:                                        # primary.cl, shading
-            method = make_method(name, **({"max_cut": 16} if "max_cut" in METHODS[name].params
-                                          else {}))
+            method = method_of(name, **({"max_cut": 16} if "max_cut" in METHODS[name].params
+                                        else {}))
             r = render(scene, device, method, resolution=res, vpl_count=n_vpls, max_bounces=2,
                        seed=0, clamp=0.01, vpls=vpls, bvh=bvh,
                        ray_budget=1)                       # the smallest batches
@@ -88,7 +98,7 @@ def tour(base: Device) -> dict[str, np.ndarray]:
                 table[i, :len(c)] = np.sort(c)
             out[f"{case}/clusters_cut{int(cut)}"] = table
 
-        lt = make_method("lightcuts").build(vpls, device)                           # node_bounds
+        lt = method_of("lightcuts").build(vpls, device)                             # node_bounds
         arrays = lt.arrays
         normals = rng.normal(size=(QUERIES, 3))
         nodes = rng.integers(0, len(lt.tree), QUERIES).astype(np.int32)
@@ -102,7 +112,7 @@ def tour(base: Device) -> dict[str, np.ndarray]:
             dmin2=1e-4 * scene.diagonal ** 2, out=bound)
         out[f"{case}/node_bounds"] = device.read(bound)
 
-        lit = make_method("wspd-tiles").build(vpls, device)                        # tile_pair_bounds
+        lit = method_of("wspd-tiles").build(vpls, device)                          # tile_pair_bounds
         g = primary_gbuffer(device, dscene, scene, *res)
         pixel_tree = build_pixel_tree(g.pos, g.normal, g.albedo, *res)
         roots = pixel_tree.tile_root              # whole tiles: the same pixels on any device

@@ -141,7 +141,8 @@ def test_quick_bench_writes_page_charts_csv_json(tmp_path):
         assert float(r["rel_rmse_vs_first_device"]) <= 1e-3        # the same image everywhere
         assert int(r["pixels_differing"]) * 100 <= 16 * 12
         shares = [float(x.rsplit("=", 1)[1]) for x in r["pixel_share"].split("; ")]
-        assert len(shares) == int(r["n_devices"]) and abs(sum(shares) - 1) < 1e-9
+        # (each share is written with 3 decimals)
+        assert len(shares) == int(r["n_devices"]) and abs(sum(shares) - 1) <= 5e-4 * len(shares)
     assert [b["device"] for b in data["builds"]] == devices
     kernel_files = len(list((ROOT / "kernels").glob("*.cl")))
     assert all(b["files"] == kernel_files and b["cold_build_s"] > 0 for b in data["builds"])

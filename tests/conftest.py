@@ -5,7 +5,6 @@ build or run kernels (wspd_cl.probe) are passed over and named, with the reason,
 header and in its summary (which -q keeps).
 PYOPENCL_TEST narrows the candidates as in pyopencl (e.g. PYOPENCL_TEST=intel)."""
 import functools
-import gc
 import os
 import sys
 from pathlib import Path
@@ -13,7 +12,6 @@ from pathlib import Path
 import pytest
 
 import pyopencl as cl
-from pyopencl.tools import clear_first_arg_caches
 from wspd_cl.device import list_devices, preference_order, register_pip_runtimes
 
 register_pip_runtimes()     # pip-installed OpenCL runtimes visible before pyopencl lists devices
@@ -54,16 +52,19 @@ def devices_under_test():
 
 
 class ContextFactory:
-    """ctx_factory's value: a fresh context on one device per call (pyopencl's own, with its
-    caches of earlier contexts cleared first)."""
+    """ctx_factory's value: the context of one device, made once per test process and shared by
+    the tests (pyopencl's own makes a context per call after a full garbage collection, about
+    60 ms a test here; one context per device also keeps the runtimes' context count at one)."""
+    _contexts: dict[int, cl.Context] = {}
 
     def __init__(self, device: cl.Device):
         self.device = device
 
     def __call__(self) -> cl.Context:
-        clear_first_arg_caches()
-        gc.collect()
-        return cl.Context([self.device])
+        key = self.device.int_ptr
+        if key not in self._contexts:
+            self._contexts[key] = cl.Context([self.device])
+        return self._contexts[key]
 
     def __str__(self) -> str:      # no address, so that xdist's workers collect the same ids
         return f"<context factory for {self.device.name.strip()} on {self.device.platform.name.strip()}>"
@@ -101,8 +102,16 @@ def exit_code(args):
         return exc.code
 
 
+_DEVICES: dict[int, object] = {}
+
+
 @pytest.fixture
 def dev(ctx_factory):
-    """A wspd_cl Device (profiling queue, kernel cache) on the parametrised OpenCL device."""
+    """A wspd_cl Device (profiling queue, kernel cache) on the parametrised OpenCL device, made
+    once per test process: its programs are built once, not once per test."""
     from wspd_cl.device import Device
-    return Device(ctx_factory())
+    context = ctx_factory()
+    key = context.int_ptr
+    if key not in _DEVICES:
+        _DEVICES[key] = Device(context)
+    return _DEVICES[key]

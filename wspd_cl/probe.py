@@ -27,7 +27,7 @@ __kernel void probe(__global float *out, const uint n)
 }
 """
 PROBE_ITEMS = 64          # work-items the probe runs; out[i] must be 2 i + 1
-PROBE_TIMEOUT_S = 120.0   # a cold PoCL build takes about 1 s on two cores
+PROBE_TIMEOUT_S = 60.0    # a cold PoCL build of it takes about 1 s on two cores
 
 
 @dataclass(frozen=True)

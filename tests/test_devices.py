@@ -75,10 +75,13 @@ def test_a_device_that_computes_wrongly_is_not_usable(monkeypatch):
 def test_the_build_log_first_line_is_the_reason():
     text = ("clBuildProgram failed: BUILD_PROGRAM_FAILURE - clBuildProgram failed: "
             "BUILD_PROGRAM_FAILURE\n\nBuild on <pyopencl.Device 'pthread-AMD EPYC' on 'Portable "
-            "Computing Language' at 0x1>:\n\nerror: unknown target CPU 'generic'\nnote: valid "
+            "Computing Language' at 0x1>:\n\nwarning: ignored\nerror: unknown target CPU "
+            "'generic'\nnote: valid "
             "target CPU values are: ...\n(options: -I /x)")
     assert probe_module.build_error_line(RuntimeError(text)) == "error: unknown target CPU 'generic'"
     assert probe_module.build_error_line(RuntimeError("  no log  \nmore")) == "no log"
+    log = "clBuildProgram failed\nBuild on <device>:\n\nInvalid build option: -x\n(options: -x)"
+    assert probe_module.build_error_line(RuntimeError(log)) == "Invalid build option: -x"
 
 
 def test_a_broken_pocl_is_not_usable_with_the_build_log_as_reason(broken_pocl):
@@ -158,3 +161,21 @@ def test_the_quick_bench_runs_with_a_broken_pocl(broken_pocl, tmp_path, capsys):
     assert "passed over" in err and "target-cpu" in err
     text = page.read_text()
     assert broken_pocl[0].name in text and "Portable Computing Language" not in text
+
+
+def test_with_pypis_pocl_broken_another_pocl_is_the_default(monkeypatch, capsys):
+    """PyPI's PoCL broken and another PoCL (Debian's, which .ci/run installs) usable: the default
+    and `--device pocl` are that PoCL, with one line naming PyPI's as passed over."""
+    monkeypatch.delenv("WSPD_CL_DEVICE", raising=False)
+    bundled = device_module.bundled_pocl_version()
+    pocls = [i for i in list_devices() if i.is_pocl]
+    others = [i for i in pocls if device_module.pocl_version(i.device.platform.version) != bundled]
+    if bundled is None or len(others) == len(pocls) or not others:
+        pytest.skip(f"needs PyPI's PoCL and another PoCL; found {[i.label for i in pocls]}")
+    real = device_module.platform_build_options
+    monkeypatch.setattr(device_module, "platform_build_options", lambda d: real(d) + (
+        REJECTED if device_module.pocl_version(d.platform.version) == bundled else []))
+    with pytest.warns(device_module.DeviceWarning, match="passed over .*target-cpu.*; using") as w:
+        chosen = select_device(None)
+    assert chosen.spec == others[0].spec and len(w) == 1
+    assert select_device("pocl").spec == others[0].spec

@@ -95,14 +95,14 @@ def probe(device: cl.Device, options: tuple[str, ...] = ()) -> Usability:
 
 
 def build_error_line(exc: Exception) -> str:
-    """The first line of a failed build's log (pyopencl puts the log after a 'Build on <device>:'
-    line), else the first line of the error."""
+    """The first error line of a failed build's log (pyopencl puts the log after a 'Build on
+    <device>:' line), else the log's first line, else the first line of the error."""
     lines = [ln.strip() for ln in str(exc).splitlines()]
     for i, line in enumerate(lines):
         if line.startswith("Build on "):
             log = [ln for ln in lines[i + 1:] if ln and not ln.startswith("(options:")]
             if log:
-                return one_line(log[0])
+                return one_line(next((ln for ln in log if "error" in ln.lower()), log[0]))
     return one_line(str(exc)) or type(exc).__name__
 
 

@@ -386,7 +386,7 @@ def cmd_devices(args) -> int:
     not), the default marked."""
     import os
 
-    from .device import default_device, found_devices, select_device
+    from .device import default_device, found_devices, none_usable, select_device
 
     devices = found_devices()
     chosen, origin, problem = default_device(devices), "", None
@@ -404,8 +404,7 @@ def cmd_devices(args) -> int:
         why = "" if d.usability.usable else f": {d.usability.reason}"
         print(f"{d.spec:6} {d.kind:5} {state:10} {d.name} ({d.platform}){mark}{why}")
     if chosen is None and problem is None:
-        problem = ("no device can run wspd-cl's kernels; install Debian's PoCL (apt-get install "
-                   "pocl-opencl-icd) or Intel's CPU runtime (pip install intel-opencl-rt)")
+        problem = str(none_usable(devices))
     if problem:
         print(f"wspd-cl: warning: {problem}", file=sys.stderr)
     return 0

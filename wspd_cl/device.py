@@ -84,9 +84,8 @@ class DeviceInfo:
 
 
 POCL_PLATFORM = "portable computing language"
-WAY_OUT = ("name another device (see `wspd-cl devices`), or install a runtime that builds on this "
-           "CPU: Debian's PoCL (apt-get install pocl-opencl-icd) or Intel's CPU runtime "
-           "(pip install intel-opencl-rt)")
+OTHER_RUNTIMES = ("install a runtime that builds on this CPU: Debian's PoCL (apt-get install "
+                  "pocl-opencl-icd) or Intel's CPU runtime (pip install intel-opencl-rt)")
 
 
 class DeviceWarning(UserWarning):
@@ -172,9 +171,9 @@ def passed_over(infos: list[DeviceInfo]) -> str:
 
 
 def none_usable(devices: list[DeviceInfo]) -> UserError:
+    """The error of a machine none of whose devices can run the kernels."""
     return UserError(f"no OpenCL device can run wspd-cl's kernels: {passed_over(devices)}; "
-                     f"install a runtime that builds on this CPU: Debian's PoCL (apt-get install "
-                     f"pocl-opencl-icd) or Intel's CPU runtime (pip install intel-opencl-rt)")
+                     f"{OTHER_RUNTIMES}")
 
 
 def select_devices(spec: str | None = None) -> list[DeviceInfo]:
@@ -220,7 +219,8 @@ def select_device(spec: str | None = None) -> DeviceInfo:
         raise UserError(f"{where}: no such OpenCL device (available: {known})")
     chosen = next((i for i in matches if i.usability.usable), None)
     if chosen is None:
-        raise UserError(f"{where}: {passed_over(matches[:1])}; {WAY_OUT}")
+        raise UserError(f"{where}: {passed_over(matches[:1])}; name another device (see "
+                        f"`wspd-cl devices`), or {OTHER_RUNTIMES}")
     return chosen
 
 

@@ -6,6 +6,7 @@ header and in its summary (which -q keeps).
 PYOPENCL_TEST narrows the candidates as in pyopencl (e.g. PYOPENCL_TEST=intel)."""
 import functools
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -51,6 +52,16 @@ def devices_under_test():
     return device_choice()[0]
 
 
+def tested_pocl():
+    """The PoCL device the tests run on; a test that names PoCL skips, saying why, without one."""
+    tested, skipped = device_choice()
+    pocl = next((i for i in tested if i.is_pocl), None)
+    if pocl is None:
+        why = "; ".join(f"{i.label}: {r}" for i, r in skipped if i.is_pocl) or "none found"
+        pytest.skip(f"needs a usable PoCL device ({why}); apt-get install pocl-opencl-icd")
+    return pocl
+
+
 class ContextFactory:
     """ctx_factory's value: the context of one device, made once per test process and shared by
     the tests (pyopencl's own makes a context per call after a full garbage collection, about
@@ -91,6 +102,15 @@ def pytest_terminal_summary(terminalreporter):
     terminalreporter.section("wspd-cl devices")
     for line in device_report():
         terminalreporter.write_line(line)
+
+
+DEVICE_NOTE = re.compile(r"wspd-cl: warning: (\S.*: )?passed over ")
+
+
+def messages(err: str) -> list[str]:
+    """The lines of a command's stderr but its notes of devices passed over, which a machine
+    whose PoCL cannot build prints before every command's own output (docs/devices.md)."""
+    return [ln for ln in err.strip().splitlines() if not DEVICE_NOTE.match(ln)]
 
 
 def exit_code(args):

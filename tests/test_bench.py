@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENES, exit_code
+from conftest import ROOT, SCENES, exit_code, messages
 from scenes_util import occluder_scene
 from wspd_cl.bench.analysis import equal_error_ratios, front, growth_exponents, time_at_error
 from wspd_cl.cache import ReferenceCache
@@ -220,7 +220,7 @@ def _infos_default_first():
     (["no_such_scene.toml"], "no_such_scene.toml"),
     (["--devices", "--stress"], "exclude each other"),
     (["--devices", "--vpls", "10", "20"], "one --vpls count"),
-    (["--devices", "--device", "pocl,nosuchdevice"], "no such OpenCL device"),
+    (["--devices", "--device", "nosuchdevice,pocl"], "no such OpenCL device"),
     (["--devices", "--eps", "0.3", "--no-cache"], "--eps, --no-cache do not apply"),
     (["--truth", "--stress"], "--stress and --truth exclude each other"),
     (["--truth-spp", "64"], "--truth-spp applies to --truth and --samples only"),
@@ -234,7 +234,7 @@ def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, me
     monkeypatch.chdir(tmp_path)
     assert exit_code(["bench", "-o", "r.md", *args]) == 2
     err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert message in err and len(messages(err)) == 1 and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
 
 

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import SCENES, exit_code
+from conftest import SCENES, exit_code, messages, tested_pocl
 from wspd_cl.cli import main
 from wspd_cl.errors import UserError
 from wspd_cl.image import read_image
@@ -43,7 +43,7 @@ def test_render_cornell_box_end_to_end(tmp_path):
     # the same VPL set gives the same image; PNG is 8-bit sRGB of the same size
     r = run_cli("render", CORNELL, "-o", str(png), "--resolution", "48x40", "--load-vpls", str(vpls),
                 "--quiet")
-    assert r.returncode == 0 and r.stderr == ""
+    assert r.returncode == 0 and messages(r.stderr) == []
     png_img = read_image(png)
     assert png_img.shape == (40, 48, 3)
     srgb = np.where(np.clip(img, 0, 1) <= 0.0031308, 12.92 * np.clip(img, 0, 1),
@@ -150,7 +150,7 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, case, monke
     err = capsys.readouterr().err
     assert code == 2
     assert expected in err, err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert len(messages(err)) == 1 and "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.npz", "folder.png", "garbage.npz"]
     assert not any(list((tmp_path / d).iterdir()) for d in ("folder.npz", "folder.png"))
 
@@ -160,7 +160,7 @@ def test_bad_device_in_environment(tmp_path):
     env = dict(os.environ, WSPD_CL_DEVICE="no-such-device")
     r = run_cli("render", CORNELL, "-o", str(tmp_path / "x.png"), env=env)
     assert r.returncode == 2 and "no-such-device" in r.stderr and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    assert len(messages(r.stderr)) == 1
     assert not (tmp_path / "x.png").exists()
 
 
@@ -187,8 +187,9 @@ def test_device_selected_by_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("WSPD_CL_DEVICE", first.spec)
     assert select_device(None).spec == first.spec
     assert select_device(first.spec).spec == first.spec
+    pocl = tested_pocl()
     monkeypatch.setenv("WSPD_CL_DEVICE", "pocl")
-    assert "portable computing language" in select_device(None).platform.lower()
+    assert select_device(None).spec == pocl.spec
 
 
 def test_bench_rays_reports_every_set_device_and_embree(capsys):
@@ -202,6 +203,7 @@ def test_bench_rays_reports_every_set_device_and_embree(capsys):
     assert {row["rays"] for row in r["rows"]} == {"renderer", "random", "camera"}
     assert all(row["agreement"] > 0.999 and row["mrays_per_s"] > 0 for row in r["rows"])
     assert r["bvh_sah_cost"] > 1
+    tested_pocl()
     assert main(["bench-rays", str(SCENES / "cornell_box.toml"), "--rays", "3000", "--vpls", "64",
                  "--repeat", "1", "--sets", "camera", "--device", "pocl"]) == 0
     out = capsys.readouterr().out
@@ -252,7 +254,7 @@ def test_a_kernel_that_fails_to_build_is_one_line_naming_file_and_device(tmp_pat
     assert exit_code(["render", CORNELL, "-o", str(tmp_path / "o.png"), "--resolution", "4x4",
                       "--vpls", "4", "--method", "brute", "-q"]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "brute.cl" in err and "Traceback" not in err
+    assert len(messages(err)) == 1 and "brute.cl" in err and "Traceback" not in err
     assert not (tmp_path / "o.png").exists()
 
 
@@ -361,7 +363,7 @@ def test_bad_vpl_arrays_are_refused(tmp_path, capsys, case):
     out = tmp_path / "o.png"
     assert main(["render", CORNELL, "--method", "wspd", "--load-vpls", str(path), "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert str(path) in err and len(err.strip().splitlines()) == 1
+    assert str(path) in err and len(messages(err)) == 1
     expected = {"empty": "no VPL", "negative": "negative", "normal": "unit length"}
     assert expected.get(case, "NaN or infinite") in err
     assert not out.exists()
@@ -378,6 +380,8 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
     import pyopencl as cl
     from wspd_cl.device import list_devices, select_devices
     from wspd_cl.methods.brute import BruteForce
+    if spec == "pocl":
+        tested_pocl()
     failing = select_devices(spec)[-1].device
     real = BruteForce.enqueue
     failed = threading.Event()
@@ -396,7 +400,7 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
     assert exit_code(["render", CORNELL, "-o", str(out), "--resolution", "64x64", "--vpls", "8",
                       "--method", "brute", "--device", spec, "-q"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert len(messages(err)) == 1 and "Traceback" not in err, err
     assert "OUT_OF_RESOURCES" in err and "smaller --resolution" in err and failed.is_set()
     assert f"on {failing.name.strip()} ({failing.platform.name.strip()})" in err
     others = [d for d in list_devices() if d.device != failing]

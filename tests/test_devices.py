@@ -10,7 +10,7 @@ import pytest
 
 import wspd_cl.device as device_module
 import wspd_cl.probe as probe_module
-from conftest import SCENES, device_choice, devices_under_test, exit_code
+from conftest import SCENES, device_choice, devices_under_test, exit_code, messages
 from wspd_cl.device import list_devices, select_device, select_devices
 from wspd_cl.errors import UserError
 from wspd_cl.image import read_image
@@ -113,7 +113,7 @@ def test_the_default_passes_a_broken_pocl_over_and_says_so(broken_pocl, tmp_path
     err = capsys.readouterr().err
     if not broken_pocl:
         assert code == 2 and not out.exists()
-        assert err.count("\n") == 1 and "no OpenCL device can run" in err and "pocl-opencl-icd" in err
+        assert len(messages(err)) == 1 and "no OpenCL device can run" in err and "pocl-opencl-icd" in err
         return
     assert code == 0, err
     notes = [ln for ln in err.splitlines() if "passed over" in ln]
@@ -127,7 +127,7 @@ def test_naming_a_broken_pocl_is_one_line_and_exit_2(broken_pocl, tmp_path, caps
     assert exit_code(["render", CORNELL, "-o", str(out), "--resolution", "16x16", "--vpls", "64",
                       "--device", "pocl"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err
+    assert len(messages(err)) == 1 and "Traceback" not in err
     assert "--device pocl:" in err and "Portable Computing Language" in err
     assert "Invalid build option: -target-cpu" in err
     assert "pocl-opencl-icd" in err and "intel-opencl-rt" in err

@@ -4,7 +4,7 @@ Needs the `dask` extra (CI installs it)."""
 import numpy as np
 import pytest
 
-from conftest import SCENES, exit_code
+from conftest import SCENES, exit_code, messages
 
 distributed = pytest.importorskip("distributed", reason="needs Dask distributed: pip install '.[dask]'")
 
@@ -118,7 +118,7 @@ def _one_line_error(capsys, tmp_path, args):
     code = exit_code(["render", str(SCENES / "cornell_box.toml"), "--vpls", "100",
                       "--resolution", "8x8", "-q", "-o", str(out), *args])
     err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert code == 2 and len(messages(err)) == 1 and "Traceback" not in err, err
     assert not out.exists()
     return err
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, messages
 from wspd_cl.errors import UserError
 from wspd_cl.scene import load_mesh_file, load_scene
 from wspd_cl.surface import DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Texture
@@ -583,7 +583,7 @@ def test_cli_renders_a_cutout(tmp_path):
     path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_d a.png\n")
     out = tmp_path / "o.exr"
     r = _cli("render", str(path), "-o", str(out), "--resolution", "16x16", "--vpls", "32", "-q")
-    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert r.returncode == 0 and messages(r.stderr) == [], r.stderr
 
 
 # --------------------------------------------------------------------------- CLI
@@ -623,7 +623,7 @@ def test_cli_renders_a_textured_scene(tmp_path):
     path = write_obj(tmp_path, FLOOR, "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd tex.png\n")
     out = tmp_path / "o.exr"
     r = _cli("render", str(path), "-o", str(out), "--resolution", "16x16", "--vpls", "32", "-q")
-    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert r.returncode == 0 and messages(r.stderr) == [], r.stderr
     from wspd_cl.image import read_image
     img = read_image(out)
     assert np.isfinite(img).all() and img.max() > 0
@@ -639,7 +639,7 @@ def test_cli_refuses_an_unreadable_texture_in_one_line(tmp_path, case):
     out = tmp_path / "o.png"
     r = _cli("render", str(path), "-o", str(out), "--resolution", "16x16", "--vpls", "32", "-q")
     assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
+    lines = messages(r.stderr)
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert re.match(r"wspd-cl( render)?: error: ", lines[0]) and "bad.png" in lines[0] \
         and "'tex'" in lines[0], r.stderr
@@ -697,7 +697,7 @@ def test_cli_renders_what_the_mirror_reflects(tmp_path):
     out = tmp_path / "o.exr"
     r = _cli("render", str(tmp_path / "m.toml"), "-o", str(out), "--resolution", "16x16",
              "--vpls", "2000", "-q")
-    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert r.returncode == 0 and messages(r.stderr) == [], r.stderr
     centre = read_image(out)[6:10, 6:10].mean(axis=(0, 1))
     assert centre[0] > 0 and centre[0] > 4 * centre[1], centre
 

@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import messages
 from wspd_cl.cli import main
 from wspd_cl.image import read_image, write_image
 from wspd_cl.metrics import compare_images
@@ -55,7 +56,7 @@ def test_compare_refuses_bad_input(tmp_path, capsys):
         paths = [str(tmp_path / a) if a.endswith((".exr", ".jpg")) else a for a in args]
         assert main(["compare", *paths]) == 2
         err = capsys.readouterr().err
-        assert expected in err and len(err.strip().splitlines()) == 1
+        assert expected in err and len(messages(err)) == 1
     assert not (tmp_path / "x.jpg").exists()
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import devices_under_test
 from kernel_tour import tour
 from wspd_cl.device import KERNEL_DIR, Device, select_device
 from wspd_cl.methods import METHOD_NAMES
@@ -86,7 +87,9 @@ def test_every_kernel_is_clean_under_oclgrind(tmp_path):
     assert set(got.pop("kernels")) == every            # the tour ran every kernel there is
 
     assert all(got[f"cornell/{m}/batches"] == 2 for m in METHOD_NAMES)    # offsets exercised
-    ref = tour(Device.open(select_device("pocl")))
+    # the reference: the tests' PoCL, else (no PoCL builds here) the default device
+    ref = tour(Device.open(next((i for i in devices_under_test() if i.is_pocl), None)
+                           or select_device(None)))
     ref.pop("kernels")
     assert got.keys() == ref.keys()
     for key, want in ref.items():

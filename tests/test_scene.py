@@ -4,7 +4,7 @@ import pytest
 import trimesh
 from trimesh.visual.material import PBRMaterial
 
-from conftest import SCENES
+from conftest import SCENES, messages
 from wspd_cl.cli import main
 from wspd_cl.errors import UserError
 from wspd_cl.scene import load_scene, triangle_areas
@@ -149,7 +149,7 @@ def assert_cli_refuses(path, expected, capsys):
     out = path.parent / "out.png"
     assert main(["render", str(path), "-o", str(out), "-q"]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert len(messages(err)) == 1 and "Traceback" not in err, err
     assert expected in err and str(path.parent) in err, err
     assert set(path.parent.iterdir()) == before
 

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import SCENES, exit_code
+from conftest import SCENES, exit_code, messages
 
 mi = pytest.importorskip("mitsuba", reason="the truth tests need Mitsuba 3: pip install '.[truth]'")
 
@@ -255,7 +255,7 @@ def test_truth_bad_options(tmp_path, capsys, args, message):
     out = tmp_path / "t.exr"
     code = exit_code(["truth", str(SCENES / "cornell_box.toml"), "-o", str(out), *args])
     err = capsys.readouterr().err
-    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and message in err and len(messages(err)) == 1
     assert not out.exists()
 
 
@@ -271,5 +271,5 @@ def test_truth_without_mitsuba(tmp_path, capsys, monkeypatch):
     finally:
         truth.choose_variant.cache_clear()
     err = capsys.readouterr().err
-    assert code == 2 and "pip install 'wspd-cl[truth]'" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "pip install 'wspd-cl[truth]'" in err and len(messages(err)) == 1
     assert not list(tmp_path.iterdir())

@@ -94,6 +94,10 @@ def device_report() -> list[str]:
     return lines + [f"wspd-cl passed over {i.label}: {why}" for i, why in skipped]
 
 
+def pytest_configure(config):
+    device_choice()     # probed in every process before any test can monkeypatch the probe
+
+
 def pytest_report_header(config):
     return device_report()
 

@@ -44,7 +44,7 @@ def test_every_tested_device_passes_the_probe():
 
 
 def test_the_probe_is_asked_once_per_device_and_options(monkeypatch):
-    info = devices_under_test()[0]
+    info = devices_under_test()[0]      # (chosen before the probe is counted)
     calls = []
     real = probe_module.probe
     monkeypatch.setattr(probe_module, "_results", {})
@@ -57,18 +57,20 @@ def test_the_probe_is_asked_once_per_device_and_options(monkeypatch):
 
 
 def test_a_probe_that_hangs_is_bounded(monkeypatch):
+    device = devices_under_test()[0].device
     monkeypatch.setattr(probe_module, "_results", {})
     monkeypatch.setattr(probe_module, "probe", lambda d, o: time.sleep(30))
     start = time.perf_counter()
-    result = probe_module.usability(devices_under_test()[0].device, (), timeout_s=0.3)
+    result = probe_module.usability(device, (), timeout_s=0.3)
     assert time.perf_counter() - start < 5
     assert not result.usable and result.reason == "its probe did not finish in 0.3 s"
 
 
 def test_a_device_that_computes_wrongly_is_not_usable(monkeypatch):
+    device = devices_under_test()[0].device
     monkeypatch.setattr(probe_module, "PROBE_SOURCE",
                         probe_module.PROBE_SOURCE.replace("2.0f * (float)i", "3.0f * (float)i"))
-    result = probe_module.probe(devices_under_test()[0].device)
+    result = probe_module.probe(device)
     assert not result.usable and "item 1 wrote 4, not 3" in result.reason, result
 
 
@@ -169,9 +171,11 @@ def test_with_pypis_pocl_broken_another_pocl_is_the_default(monkeypatch, capsys)
     monkeypatch.delenv("WSPD_CL_DEVICE", raising=False)
     bundled = device_module.bundled_pocl_version()
     pocls = [i for i in list_devices() if i.is_pocl]
-    others = [i for i in pocls if device_module.pocl_version(i.device.platform.version) != bundled]
+    others = [i for i in pocls if device_module.pocl_version(i.device.platform.version) != bundled
+              and i.usability.usable]
     if bundled is None or len(others) == len(pocls) or not others:
-        pytest.skip(f"needs PyPI's PoCL and another PoCL; found {[i.label for i in pocls]}")
+        pytest.skip(f"needs PyPI's PoCL and another usable PoCL; found "
+                    f"{[(i.label, i.usability.reason) for i in pocls]}")
     real = device_module.platform_build_options
     monkeypatch.setattr(device_module, "platform_build_options", lambda d: real(d) + (
         REJECTED if device_module.pocl_version(d.platform.version) == bundled else []))

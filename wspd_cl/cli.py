@@ -392,9 +392,7 @@ def cmd_devices(args) -> int:
     chosen, origin, problem = default_device(devices), "", None
     if os.environ.get("WSPD_CL_DEVICE"):
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                chosen, origin = select_device(None), ", from WSPD_CL_DEVICE"
+            chosen, origin = select_device(None), ", from WSPD_CL_DEVICE"
         except UserError as exc:
             problem = str(exc)
     print(f"{'SPEC':6} {'TYPE':5} {'STATE':10} DEVICE (PLATFORM)")

@@ -140,7 +140,8 @@ def bundled_pocl_version() -> str | None:
 
 
 def default_device(devices: list[DeviceInfo]) -> DeviceInfo | None:
-    """The first usable PoCL CPU device, else the first usable device; None if none is."""
+    """The first usable PoCL CPU device, else the first usable device; None if none is (as
+    select_device(None) chooses, without its warning)."""
     return next((i for i in preference_order(devices) if i.usability.usable), None)
 
 
@@ -201,10 +202,10 @@ def select_device(spec: str | None = None) -> DeviceInfo:
         spec, source = os.environ["WSPD_CL_DEVICE"], "WSPD_CL_DEVICE="
     devices = found_devices()
     if spec is None:
-        chosen = default_device(devices)
+        order = preference_order(devices)
+        chosen = next((i for i in order if i.usability.usable), None)
         if chosen is None:
             raise none_usable(devices)
-        order = preference_order(devices)
         skipped = order[:order.index(chosen)]
         if skipped:
             warnings.warn(DeviceWarning(f"passed over {passed_over(skipped)}; using {chosen.label}"),

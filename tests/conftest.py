@@ -52,7 +52,7 @@ def devices_under_test():
     return device_choice()[0]
 
 
-def tested_pocl():
+def pocl_under_test():
     """The PoCL device the tests run on; a test that names PoCL skips, saying why, without one."""
     tested, skipped = device_choice()
     pocl = next((i for i in tested if i.is_pocl), None)

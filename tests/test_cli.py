@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import SCENES, exit_code, messages, tested_pocl
+from conftest import SCENES, exit_code, messages, pocl_under_test
 from wspd_cl.cli import main
 from wspd_cl.errors import UserError
 from wspd_cl.image import read_image
@@ -187,7 +187,7 @@ def test_device_selected_by_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("WSPD_CL_DEVICE", first.spec)
     assert select_device(None).spec == first.spec
     assert select_device(first.spec).spec == first.spec
-    pocl = tested_pocl()
+    pocl = pocl_under_test()
     monkeypatch.setenv("WSPD_CL_DEVICE", "pocl")
     assert select_device(None).spec == pocl.spec
 
@@ -203,7 +203,7 @@ def test_bench_rays_reports_every_set_device_and_embree(capsys):
     assert {row["rays"] for row in r["rows"]} == {"renderer", "random", "camera"}
     assert all(row["agreement"] > 0.999 and row["mrays_per_s"] > 0 for row in r["rows"])
     assert r["bvh_sah_cost"] > 1
-    tested_pocl()
+    pocl_under_test()
     assert main(["bench-rays", str(SCENES / "cornell_box.toml"), "--rays", "3000", "--vpls", "64",
                  "--repeat", "1", "--sets", "camera", "--device", "pocl"]) == 0
     out = capsys.readouterr().out
@@ -381,7 +381,7 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
     from wspd_cl.device import list_devices, select_devices
     from wspd_cl.methods.brute import BruteForce
     if spec == "pocl":
-        tested_pocl()
+        pocl_under_test()
     failing = select_devices(spec)[-1].device
     real = BruteForce.enqueue
     failed = threading.Event()

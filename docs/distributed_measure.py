@@ -14,11 +14,11 @@ import time
 
 import numpy as np
 
-from wspd_cl.device import Device, select_device
-from wspd_cl.distributed import RenderJob, render_distributed, shipped
+from wspd_cl.device.opencl import Device, select_device
+from wspd_cl.shading.distributed import RenderJob, render_distributed, shipped
 from wspd_cl.methods import make_method
-from wspd_cl.render import prepare_render, render
-from wspd_cl.scene import load_scene
+from wspd_cl.shading.render import prepare_render, render
+from wspd_cl.scene.loader import load_scene
 
 METHODS = ("brute", "lightcuts", "wspd", "wspd-lit", "wspd-tiles")
 MIB = 2 ** 20

@@ -28,12 +28,12 @@ import numpy as np
 
 from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
 from wspd_cl.bench.shared import shared_inputs
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device import KERNEL_DIR, Device, select_device
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
 from wspd_cl.methods import make_method
-from wspd_cl.metrics import relative_rmse
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
+from wspd_cl.images.metrics import relative_rmse
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
 from wspd_tiles_measure import reference      # beside this script: the cached reference
 
 RES = int(next((a for a in sys.argv[1:] if a.isdigit()), 128))
@@ -96,7 +96,7 @@ def importances(info):
     import shutil
     import tempfile
 
-    import wspd_cl.device as device_module
+    import wspd_cl.device.opencl as device_module
     source = (KERNEL_DIR / "slc.cl").read_text()
     assert BOUND in source, "kernels/slc.cl changed: update BOUND"
     variant = Path(tempfile.mkdtemp()) / "kernels"
@@ -127,7 +127,7 @@ def importances(info):
 
 def many_samples(info, spp=16, resolution=(32, 32), n=50_000):
     from wspd_cl.bench.analysis import equal_error_ratios
-    from wspd_cl.metrics import relative_error_map
+    from wspd_cl.images.metrics import relative_error_map
     print(f"\nAt {spp} spp ({resolution[0]}x{resolution[1]} pixels, {n} VPLs; render s, median "
           "of 3; rel. RMSE and p99 against brute force at the same spp):\n")
     sweeps = {"slc": ("cut_size", (4, 8, 16, 32, 64, 128, 256)),

@@ -14,7 +14,7 @@ The base checkout is a `git worktree` in a temporary folder, removed at the end.
 minutes with the defaults on 2 cores.
 
 --truth: the gallery (mirror, glass) against two Mitsuba truths of the same bounces, the full
-one (wspd_cl/truth_integrator.py, as `wspd-cl truth` renders it) and the one of the paths a VPL
+one (wspd_cl/truth/integrator.py, as `wspd-cl truth` renders it) and the one of the paths a VPL
 renderer can represent (vpl_paths: none whose gather point gets its light through a delta
 bounce), at 32x32 and --spp samples per pixel: brute force and the default method over --vpls
 VPLs at --gather gather points per pixel (against the box-filtered truths), FLIP and relative
@@ -53,12 +53,12 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int], gather: i
     sys.path.insert(0, str(ROOT))
     import mitsuba as mi
 
-    from wspd_cl.device import Device, select_device
+    from wspd_cl.device.opencl import Device, select_device
     from wspd_cl.methods import DEFAULT_METHOD, make_method
-    from wspd_cl.metrics import compare_images
-    from wspd_cl.render import render
-    from wspd_cl.scene import load_scene
-    from wspd_cl.truth import MitsubaTruth
+    from wspd_cl.images.metrics import compare_images
+    from wspd_cl.shading.render import render
+    from wspd_cl.scene.loader import load_scene
+    from wspd_cl.truth.mitsuba import MitsubaTruth
 
     scene = load_scene(ROOT / "scenes" / "gallery.toml")
     s = scene.settings
@@ -84,8 +84,8 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int], gather: i
 
 
 def _vpl_paths_integrator(mi, bounces: int):
-    from wspd_cl.kernel_constants import MAX_SPECULAR_DEPTH
-    from wspd_cl.truth_integrator import register
+    from wspd_cl.device.kernel_constants import MAX_SPECULAR_DEPTH
+    from wspd_cl.truth.integrator import register
     return mi.load_dict({"type": register(), "max_diffuse": bounces + 1,
                          "max_specular": MAX_SPECULAR_DEPTH, "vpl_paths": True})
 
@@ -108,7 +108,7 @@ def main() -> None:
         return
     args.resolution = resolution
     sys.path.insert(0, str(ROOT))
-    from wspd_cl.image import read_image
+    from wspd_cl.images.files import read_image
 
     with tempfile.TemporaryDirectory(prefix="wspd-cl-surface-") as tmp:
         tmp = Path(tmp)

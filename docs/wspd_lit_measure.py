@@ -13,19 +13,19 @@ import sys
 
 import numpy as np
 
-from wspd_cl.arrays import LUMINANCE
-from wspd_cl.cache import ReferenceCache
+from wspd_cl.base.arrays import LUMINANCE
+from wspd_cl.images.cache import ReferenceCache
 from wspd_cl.bench.shared import shared_inputs
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device import Device, select_device
-from wspd_cl.device_octree import list_clusters
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.opencl import Device, select_device
+from wspd_cl.structures.octree_arrays import list_clusters
 from wspd_cl.methods import make_method
 from wspd_cl.methods.lightcuts import Lightcuts
 from wspd_cl.methods.wspd_lit import WspdLit
-from wspd_cl.metrics import relative_error_map, relative_rmse
-from wspd_cl.render import primary_gbuffer, render
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.scene import load_scene
+from wspd_cl.images.metrics import relative_error_map, relative_rmse
+from wspd_cl.shading.render import primary_gbuffer, render
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.scene.loader import load_scene
 
 RES = int(next((a for a in sys.argv[1:] if a.isdigit()), 128))
 N = 100_000

@@ -2,7 +2,7 @@
 #include "shading.h"
 #include "bounds.h"
 
-/* Light tree buffers (wspd_cl/lighttree.py), float4 per node:
+/* Light tree buffers (wspd_cl/structures/light_tree.py), float4 per node:
  *   lt_lo (box lo, as_float(left)), lt_hi (box hi, as_float(right)), left < 0 for a leaf,
  *   lt_cone (normal cone axis, cosine of the half-angle: 1 only for a cone of one direction, else
  *   widened by a margin; -1: none), lt_power (RGB intensity, as_float(rep)). */
@@ -17,7 +17,7 @@ typedef struct {
     int visible;
 } CutEntry;
 #ifndef CUT_ENTRY_BYTES
-#error "CUT_ENTRY_BYTES is defined by the host (wspd_cl/kernel_constants.py)"
+#error "CUT_ENTRY_BYTES is defined by the host (wspd_cl/device/kernel_constants.py)"
 #endif
 typedef char cut_entry_size_matches_the_host[sizeof(CutEntry) == CUT_ENTRY_BYTES ? 1 : -1];
 

@@ -1,5 +1,5 @@
 /* The pixel trees of wspd-tiles built on the device, from the G-buffer there: for each tile of
- * a launch, the tree wspd_cl/pixel_tree.py build_pixel_tree gives it (the numpy reference),
+ * a launch, the tree wspd_cl/structures/pixel_tree.py build_pixel_tree gives it (the numpy reference),
  * written in the layout kernels/wspd_tiles.cl reads (pixel_tree_arrays):
  *   pix_nodes: 4 float4 per node, (lo, skip bits), (hi, start bits), (cone axis, cosine of the
  *              widened half-angle; 1 for one pixel), (largest albedo, end bits);
@@ -27,7 +27,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #if !defined(MAX_TILE) || !defined(VSTACK)
-#error "MAX_TILE and VSTACK are defined by the host (wspd_cl/kernel_constants.py)"
+#error "MAX_TILE and VSTACK are defined by the host (wspd_cl/device/kernel_constants.py)"
 #endif
 #define TILE_PIXELS (MAX_TILE * MAX_TILE)
 #define MISS_BUCKET 7         /* the key of a pixel that sees nothing: after the 6 buckets */

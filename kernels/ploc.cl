@@ -1,7 +1,7 @@
 /* The agglomerative light tree built on the device: parallel locally-ordered clustering (PLOC,
  * Meister and Bittner 2018) with the Lightcuts metric, the device twin of
- * wspd_cl/lighttree.py's build_light_tree (the numpy reference the tests compare against).
- * The host (wspd_cl/device_lighttree.py) sorts the leaves by (group, Morton code) and runs the
+ * wspd_cl/structures/light_tree.py's build_light_tree (the numpy reference the tests compare against).
+ * The host (wspd_cl/structures/light_tree_kernels.py) sorts the leaves by (group, Morton code) and runs the
  * rounds; each round:
  *   ploc_costs     the metric of every cluster against its PLOC_WINDOW successors
  *   ploc_nearest   each cluster's cheapest neighbour among PLOC_WINDOW on either side
@@ -19,7 +19,7 @@
 #include "rng.h"
 
 #ifndef PLOC_WINDOW
-#error "PLOC_WINDOW must be defined (wspd_cl/kernel_constants.py)"
+#error "PLOC_WINDOW must be defined (wspd_cl/device/kernel_constants.py)"
 #endif
 
 #define RNG_STREAM_PLOC 0x504c4f43u     /* 'PLOC': the representatives' draws */

@@ -23,10 +23,10 @@
 #endif
 
 #ifndef RNG_STREAM_SLC
-#error "RNG_STREAM_SLC is defined by the host (wspd_cl/kernel_constants.py)"
+#error "RNG_STREAM_SLC is defined by the host (wspd_cl/device/kernel_constants.py)"
 #endif
 #ifndef SLC_ENTRY_BYTES
-#error "SLC_ENTRY_BYTES is defined by the host (wspd_cl/kernel_constants.py)"
+#error "SLC_ENTRY_BYTES is defined by the host (wspd_cl/device/kernel_constants.py)"
 #endif
 
 /* An entry of a work-item's cut: the node and its refinement priority (its importance; -1 for an

@@ -1,4 +1,4 @@
-/* wspd-lit: per pixel, a cut through the lit tree (wspd_cl/lit_tree.py) accepted by a radiometric
+/* wspd-lit: per pixel, a cut through the lit tree (wspd_cl/structures/lit_tree.py) accepted by a radiometric
  * error bound relative to the pixel's estimate. Heap-free and stackless: the decision at each
  * node is local once the estimate is known, and the tree is walked in preorder with skips.
  *
@@ -30,7 +30,7 @@
  * ray. */
 typedef int4 Entry;
 #ifndef LIT_ENTRY_BYTES
-#error "LIT_ENTRY_BYTES is defined by the host (wspd_cl/kernel_constants.py)"
+#error "LIT_ENTRY_BYTES is defined by the host (wspd_cl/device/kernel_constants.py)"
 #endif
 typedef char entry_size_matches_the_host[sizeof(Entry) == LIT_ENTRY_BYTES ? 1 : -1];
 

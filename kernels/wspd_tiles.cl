@@ -1,5 +1,5 @@
 /* wspd-tiles: pairs (pixel node P, light node L) of two trees, the pixel tree of an image tile
- * (wspd_cl/pixel_tree.py) and the lit tree (lit_tree.h); one decision serves every pixel of P,
+ * (wspd_cl/structures/pixel_tree.py) and the lit tree (lit_tree.h); one decision serves every pixel of P,
  * and the pixels of P share shadow rays.
  *
  * pix_nodes: 4 float4 per pixel node, tile by tile in depth-first preorder (the subtree of x is
@@ -53,10 +53,10 @@
  * and that seed's tiles there traced 2400 rays per pixel against 400. At 0.05 instead of 0.01
  * the rel. RMSE of the bundled scenes moved by at most 1.4 % (docs/wspd-tiles.md). */
 #define VISIBLE_FLOOR 0.05f
-/* From the host (wspd_cl/kernel_constants.py): MAX_TILE, the largest tile side, and VSTACK,
+/* From the host (wspd_cl/device/kernel_constants.py): MAX_TILE, the largest tile side, and VSTACK,
  * the pixel nodes pending in one visibility decision (more than a tile's tree depth). */
 #if !defined(MAX_TILE) || !defined(VSTACK)
-#error "MAX_TILE and VSTACK are defined by the host (wspd_cl/kernel_constants.py)"
+#error "MAX_TILE and VSTACK are defined by the host (wspd_cl/device/kernel_constants.py)"
 #endif
 #define TILE_PIXELS (MAX_TILE * MAX_TILE)
 #define U_EXTRA 32            /* lit nodes below the top cut that U may evaluate per pixel */

@@ -1,7 +1,7 @@
 """Device-parametrised fixtures in pyopencl's style: `ctx_factory` runs a test once per test
 device: one usable PoCL device (PyPI's where it can build, as the default is chosen) and every
 usable device of the other runtimes (Intel's), never two PoCLs at once. Devices that cannot
-build or run kernels (wspd_cl.probe) are passed over and named, with the reason, in pytest's
+build or run kernels (wspd_cl.device.probe) are passed over and named, with the reason, in pytest's
 header and in its summary (which -q keeps).
 PYOPENCL_TEST narrows the candidates as in pyopencl (e.g. PYOPENCL_TEST=intel)."""
 import functools
@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import pyopencl as cl
-from wspd_cl.device import list_devices, preference_order, register_pip_runtimes
+from wspd_cl.device.opencl import list_devices, preference_order, register_pip_runtimes
 
 register_pip_runtimes()     # pip-installed OpenCL runtimes visible before pyopencl lists devices
 
@@ -133,7 +133,7 @@ _DEVICES: dict[int, object] = {}
 def dev(ctx_factory):
     """A wspd_cl Device (profiling queue, kernel cache) on the parametrised OpenCL device, made
     once per test process: its programs are built once, not once per test."""
-    from wspd_cl.device import Device
+    from wspd_cl.device.opencl import Device
     context = ctx_factory()
     key = context.int_ptr
     if key not in _DEVICES:

@@ -15,24 +15,24 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from wspd_cl.arrays import padded4  # noqa: E402
-from wspd_cl.bvh import build_bvh  # noqa: E402
-from wspd_cl.device import Device, select_device  # noqa: E402
-from wspd_cl.device_octree import list_clusters, octree_structure_arrays  # noqa: E402
-from wspd_cl.device_scene import DeviceScene  # noqa: E402
-from wspd_cl.gbuffer import primary_gbuffer  # noqa: E402
+from wspd_cl.base.arrays import padded4  # noqa: E402
+from wspd_cl.structures.bvh import build_bvh  # noqa: E402
+from wspd_cl.device.opencl import Device, select_device  # noqa: E402
+from wspd_cl.structures.octree_arrays import list_clusters, octree_structure_arrays  # noqa: E402
+from wspd_cl.device.scene_buffers import DeviceScene  # noqa: E402
+from wspd_cl.shading.gbuffer import primary_gbuffer  # noqa: E402
 from wspd_cl.methods import METHOD_NAMES, METHODS, make_method  # noqa: E402
-from wspd_cl.octree import build_octree  # noqa: E402
-from wspd_cl.pixel_tree import build_pixel_tree, pixel_tree_arrays  # noqa: E402
-from wspd_cl.rays import RayQueries  # noqa: E402
-from wspd_cl.render import render  # noqa: E402
-from wspd_cl.scene import load_scene  # noqa: E402
-from wspd_cl.vpl import generate_vpls  # noqa: E402
-from wspd_cl.wspd import wspd_pairs  # noqa: E402
+from wspd_cl.structures.octree import build_octree  # noqa: E402
+from wspd_cl.structures.pixel_tree import build_pixel_tree, pixel_tree_arrays  # noqa: E402
+from wspd_cl.device.ray_queries import RayQueries  # noqa: E402
+from wspd_cl.shading.render import render  # noqa: E402
+from wspd_cl.scene.loader import load_scene  # noqa: E402
+from wspd_cl.shading.vpls import generate_vpls  # noqa: E402
+from wspd_cl.structures.wspd_pairs import wspd_pairs  # noqa: E402
 
 # (scene file, VPLs, resolution): the Cornell box in two pixel batches (256, the smallest batch,
 # and a partial one of 24: the batch offsets are exercised), zero-area / needle triangles, and
-# mirrors, glass and a cut-out (kernels/surface.h; the -DWSPD_CL_CUTOUTS build). The trees that
+# mirrors, glass and a cut-out (kernels/include/surface.h; the -DWSPD_CL_CUTOUTS build). The trees that
 # kernels build (light tree, lit tree, pixel trees: ploc.cl, lit_build.cl, pixel_tree.cl and
 # pyopencl's scans and sorts) are built on the device in the first case only and by the numpy
 # builders in the others: under oclgrind they took half the tour's three minutes, and the other

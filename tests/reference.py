@@ -97,7 +97,7 @@ def point_triangle_distance(points, triangles):
 
 def octree_query(arrays, q, eps, cut=False):
     """The cluster nodes of the WSPD query (or the octree cut) for one point q, in plain Python
-    over the kernels' arrays (wspd_cl.device_octree.octree_arrays), float32 like the kernels."""
+    over the kernels' arrays (wspd_cl.structures.octree_arrays.octree_arrays), float32 like the kernels."""
     ball, link = arrays["ball"], arrays["link"]
     poff, partners = arrays["partner_offsets"], arrays["partners"]
     q = np.asarray(q, np.float32)

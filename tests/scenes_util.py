@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wspd_cl.scene import Camera, RenderSettings, Scene
+from wspd_cl.scene.loader import Camera, RenderSettings, Scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scenes" / "stress"))
 from make_stress import box, quad  # noqa: E402,F401  (the generator of scenes/stress)
@@ -45,7 +45,7 @@ def open_floor_with_vpls(n=3000, seed=2):
     """A floor (normal +y) seen from above with nothing to occlude it, and n VPLs above it facing
     mostly down, of intensities spread over three decades: (scene, VPLs) for the error-bound
     tests (with visibility 1 everywhere, a pixel's error is at most its cut's bounds)."""
-    from wspd_cl.vpl import VPLs
+    from wspd_cl.shading.vpls import VPLs
     rng = np.random.default_rng(seed)
     floor = quad([0, 0, 0], [1, 0, 0], [0, 0, 1], flip=True)                  # normal +y
     lamp = quad([0, -1, 0], [0.01, 0, 0], [0, 0, 0.01])                       # below, unseen

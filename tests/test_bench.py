@@ -10,18 +10,18 @@ import pytest
 from conftest import ROOT, SCENES, exit_code, messages
 from scenes_util import occluder_scene
 from wspd_cl.bench.analysis import equal_error_ratios, front, growth_exponents, time_at_error
-from wspd_cl.cache import ReferenceCache
+from wspd_cl.images.cache import ReferenceCache
 from wspd_cl.bench.devices_section import DEVICES_COLUMNS
 from wspd_cl.bench.plan import QUICK_PLAN
 from wspd_cl.bench.records import CSV_COLUMNS, STABILITY_COLUMNS
 from wspd_cl.bench.report import DISCUSSION_END, DISCUSSION_START
-from wspd_cl.bvh import build_bvh
+from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.cli import main
-from wspd_cl.device import Device, select_device
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.image import read_image
+from wspd_cl.device.opencl import Device, select_device
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.images.files import read_image
 from wspd_cl.methods import METHOD_NAMES
-from wspd_cl.vpl import generate_vpls
+from wspd_cl.shading.vpls import generate_vpls
 
 BUNDLED = ("cornell_box", "sphere_hall", "lamp_city", "gallery")
 
@@ -204,7 +204,7 @@ def test_samples_bench_writes_its_section_and_keeps_the_rest(tmp_path):
 
 
 def _infos_default_first():
-    from wspd_cl.device import default_device, list_devices
+    from wspd_cl.device.opencl import default_device, list_devices
     infos = [i for i in list_devices() if i.usability.usable]
     first = default_device(infos)
     return [first] + [i for i in infos if i is not first]
@@ -329,7 +329,7 @@ def test_differing_pixels_counts_pixels_beyond_the_tolerance():
 
 def test_device_labels_are_short_and_distinct():
     from wspd_cl.bench.devices import device_labels
-    from wspd_cl.device import DeviceInfo
+    from wspd_cl.device.opencl import DeviceInfo
     infos = [DeviceInfo("0:0", "Portable Computing Language", "cpu", "CPU", None),
              DeviceInfo("1:0", "NVIDIA CUDA", "H100", "GPU", None),
              DeviceInfo("1:1", "NVIDIA CUDA", "H100", "GPU", None),

@@ -6,15 +6,15 @@ import statistics
 import numpy as np
 
 from conftest import SCENES
-from wspd_cl.cache import ReferenceCache
+from wspd_cl.images.cache import ReferenceCache
 from wspd_cl.bench.plan import QUICK_PLAN, plan_with
 from wspd_cl.bench.runner import Bench
 from wspd_cl.bench.seeds import over_seeds_lines, seed_sweep, summarize
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.methods import make_method
-from wspd_cl.metrics import relative_rmse
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
+from wspd_cl.images.metrics import relative_rmse
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
 
 
 def test_seed_sweep_records_summaries_and_table(dev, tmp_path):
@@ -27,7 +27,7 @@ def test_seed_sweep_records_summaries_and_table(dev, tmp_path):
         [(m, s) for m in ("lightcuts", "wspd-tiles") for s in seeds]
 
     # a record is that of its own render on the same VPLs (the sweep's VPL set is the scene's)
-    from wspd_cl.bvh import build_bvh
+    from wspd_cl.structures.bvh import build_bvh
     common = shared_inputs(dev, scene, build_bvh(scene.triangles), max(plan.vpls),
                            plan.resolution)
     ref = render(scene, dev, make_method("brute"), **common).image

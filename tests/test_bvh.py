@@ -4,10 +4,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from reference import closest_hits, ray_triangle_t, segment_occluded
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.rays import RayQueries
-from wspd_cl.scene import Camera, Scene, load_scene
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.device.ray_queries import RayQueries
+from wspd_cl.scene.loader import Camera, Scene, load_scene
 from conftest import SCENES
 
 
@@ -187,8 +187,8 @@ def test_deep_bvh_fits_the_traversal_stack(dev):
     """Triangles of halving size nested at one corner make the SAH build as deep as it goes (the
     halving fallback bounds it); the stack the kernels are built with covers the collapsed
     layout's worst case, and traversal still agrees with numpy."""
-    from wspd_cl.bvh import BVH_WIDTH, ENTRY_ROWS, MAX_DEPTH, device_nodes
-    from wspd_cl.kernel_constants import BVH_STACK_SIZE
+    from wspd_cl.structures.bvh import BVH_WIDTH, ENTRY_ROWS, MAX_DEPTH, device_nodes
+    from wspd_cl.device.kernel_constants import BVH_STACK_SIZE
     k = np.arange(300)
     size = (0.85 ** k)[:, None, None]
     base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float64)
@@ -221,7 +221,7 @@ def test_deep_bvh_fits_the_traversal_stack(dev):
 def test_sah_cost_and_bins():
     """sah_cost is area-weighted node tests per root area (a single leaf costs its triangle count);
     the adaptive build stays within 10 % of a 64-bin build on the hall and a random soup."""
-    from wspd_cl.bvh import sah_bins, sah_cost
+    from wspd_cl.structures.bvh import sah_bins, sah_cost
     rng = np.random.default_rng(2)
     tri = (rng.random((3, 3, 3))).astype(np.float32)
     assert sah_cost(build_bvh(tri)) == pytest.approx(3.0)
@@ -236,7 +236,7 @@ def test_device_layout_holds_every_triangle_once_inside_its_boxes(name):
     """The 4-wide layout: every BVH-order triangle in exactly one packet lane, with the scene's
     own vertices; every inner lane refers to an entry whose children's boxes lie inside its box;
     every leaf box holds its packets' triangles; empty lanes have count -1."""
-    from wspd_cl.bvh import ENTRY_ROWS, PACKET_ROWS, device_nodes
+    from wspd_cl.structures.bvh import ENTRY_ROWS, PACKET_ROWS, device_nodes
     tri = load_scene(SCENES / f"{name}.toml").triangles
     bvh = build_bvh(tri)
     rows = device_nodes(bvh, tri)
@@ -273,7 +273,7 @@ def test_device_layout_holds_every_triangle_once_inside_its_boxes(name):
 def test_cpu_work_groups_divide_the_launch(dev):
     """On a CPU device a launch runs in work-groups of the largest divisor of its size up to
     CPU_WORK_GROUP (no padding, so kernels need no extra bounds); 2-D launches are left alone."""
-    from wspd_cl.device import CPU_WORK_GROUP, work_group_size
+    from wspd_cl.device.opencl import CPU_WORK_GROUP, work_group_size
     device = dev.context.devices[0]
     for n in (1, 6, 7, 421, 16384):
         got = work_group_size(device, (n,))

@@ -8,8 +8,8 @@ import pytest
 
 from conftest import SCENES, exit_code, messages, pocl_under_test
 from wspd_cl.cli import main
-from wspd_cl.errors import UserError
-from wspd_cl.image import read_image
+from wspd_cl.base.errors import UserError
+from wspd_cl.images.files import read_image
 
 CORNELL = str(SCENES / "cornell_box.toml")
 
@@ -172,7 +172,7 @@ def test_devices_with_a_bad_environment_variable_still_lists(monkeypatch, capsys
 
 
 def test_several_devices_by_spec(monkeypatch):
-    from wspd_cl.device import list_devices, select_devices
+    from wspd_cl.device.opencl import list_devices, select_devices
     monkeypatch.delenv("WSPD_CL_DEVICE", raising=False)
     every = [d for d in list_devices() if d.usability.usable]
     assert [d.spec for d in select_devices("all")] == [d.spec for d in every]
@@ -182,7 +182,7 @@ def test_several_devices_by_spec(monkeypatch):
 
 
 def test_device_selected_by_environment(monkeypatch, tmp_path):
-    from wspd_cl.device import list_devices, select_device
+    from wspd_cl.device.opencl import list_devices, select_device
     first = next(d for d in list_devices() if d.usability.usable)
     monkeypatch.setenv("WSPD_CL_DEVICE", first.spec)
     assert select_device(None).spec == first.spec
@@ -198,7 +198,7 @@ def test_bench_rays_reports_every_set_device_and_embree(capsys):
     assert main(["bench-rays", str(SCENES / "cornell_box.toml"), "--rays", "3000", "--vpls", "64",
                  "--repeat", "1", "--embree", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    from wspd_cl.device import list_devices
+    from wspd_cl.device.opencl import list_devices
     assert len(r["rows"]) == 3 * sum(d.usability.usable for d in list_devices())
     assert {row["rays"] for row in r["rows"]} == {"renderer", "random", "camera"}
     assert all(row["agreement"] > 0.999 and row["mrays_per_s"] > 0 for row in r["rows"])
@@ -226,8 +226,8 @@ file = "{SCENES / 'cornell_box' / 'cornell_box.obj'}"
 
 def test_kernels_build_from_a_path_with_spaces(tmp_path, monkeypatch, ctx_factory):
     import shutil
-    import wspd_cl.device as device_module
-    from wspd_cl.device import Programs
+    import wspd_cl.device.opencl as device_module
+    from wspd_cl.device.opencl import Programs
     spaced = tmp_path / "with space" / "kernels"
     shutil.copytree(device_module.KERNEL_DIR, spaced)
     monkeypatch.setattr(device_module, "KERNEL_DIR", spaced)
@@ -240,8 +240,8 @@ def test_a_kernel_that_fails_to_build_is_one_line_naming_file_and_device(tmp_pat
     """A compiler error (here: a broken copy of brute.cl) reaches the user as one line naming the
     kernel file, the device and the compiler's first error, through the CLI with exit 2."""
     import shutil
-    import wspd_cl.device as device_module
-    from wspd_cl.device import Programs
+    import wspd_cl.device.opencl as device_module
+    from wspd_cl.device.opencl import Programs
     broken = tmp_path / "kernels"
     shutil.copytree(device_module.KERNEL_DIR, broken)
     (broken / "brute.cl").write_text((broken / "brute.cl").read_text()
@@ -378,7 +378,7 @@ def test_out_of_resources_at_enqueue_is_one_line_naming_the_device(tmp_path, mon
     import threading
 
     import pyopencl as cl
-    from wspd_cl.device import list_devices, select_devices
+    from wspd_cl.device.opencl import list_devices, select_devices
     from wspd_cl.methods.brute import BruteForce
     if spec == "pocl":
         pocl_under_test()
@@ -424,7 +424,7 @@ def test_a_nearly_black_render_warns_and_a_lit_one_does_not(tmp_path, capsys):
     """Below 0.5 % lit pixels an image is nearly black (the warning counts them); the Cornell
     box's geometry shows no cause, so the warning says where else to look."""
     from wspd_cl.cli import _black_image_warning
-    from wspd_cl.scene import load_scene
+    from wspd_cl.scene.loader import load_scene
     scene = load_scene(SCENES / "cornell_box.toml")
     image = np.zeros((100, 100, 3), np.float32)
     assert "the image is black: the camera sees no lit surface" in _black_image_warning("x", scene, image)

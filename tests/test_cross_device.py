@@ -3,14 +3,14 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, device_choice, devices_under_test
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device import Device
-from wspd_cl.device_scene import DeviceScene
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.opencl import Device
+from wspd_cl.device.scene_buffers import DeviceScene
 from wspd_cl.methods import METHOD_NAMES, make_method
-from wspd_cl.gbuffer import primary_gbuffer
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
-from wspd_cl.vpl import generate_vpls
+from wspd_cl.shading.gbuffer import primary_gbuffer
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
+from wspd_cl.shading.vpls import generate_vpls
 
 DEVICES = devices_under_test()
 

@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 
 from test_wspd_lit import scene_vpls
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device_pixel_tree import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                        launch_tiles, tree_rows)
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.errors import UserError
-from wspd_cl.gbuffer import GBuffer, primary_gbuffer
-from wspd_cl.kernel_constants import MAX_TILE, VSTACK
-from wspd_cl.lit_tree import normal_buckets
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.base.errors import UserError
+from wspd_cl.shading.gbuffer import GBuffer, primary_gbuffer
+from wspd_cl.device.kernel_constants import MAX_TILE, VSTACK
+from wspd_cl.structures.lit_tree import normal_buckets
 from wspd_cl.methods.wspd_tiles import WspdTiles
-from wspd_cl.pixel_tree import build_pixel_tree, pixel_tree_arrays, tile_count
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
+from wspd_cl.structures.pixel_tree import build_pixel_tree, pixel_tree_arrays, tile_count
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
 from conftest import SCENES
 
 TILES = (1, 3, 8, MAX_TILE)

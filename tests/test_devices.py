@@ -8,12 +8,12 @@ import time
 import numpy as np
 import pytest
 
-import wspd_cl.device as device_module
-import wspd_cl.probe as probe_module
+import wspd_cl.device.opencl as device_module
+import wspd_cl.device.probe as probe_module
 from conftest import SCENES, device_choice, devices_under_test, exit_code, messages
-from wspd_cl.device import list_devices, select_device, select_devices
-from wspd_cl.errors import UserError
-from wspd_cl.image import read_image
+from wspd_cl.device.opencl import list_devices, select_device, select_devices
+from wspd_cl.base.errors import UserError
+from wspd_cl.images.files import read_image
 
 CORNELL = str(SCENES / "cornell_box.toml")
 REJECTED = ["-target-cpu", "generic"]     # what PoCL on Zen 5 does to itself, as an option

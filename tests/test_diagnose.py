@@ -1,4 +1,4 @@
-"""black_image_causes (wspd_cl.diagnose): the stress scenes that render black name their cause,
+"""black_image_causes (wspd_cl.scene.diagnose): the stress scenes that render black name their cause,
 every scene that renders an image names none, and each cause is found in a scene built for it
 (and not in its near twin that is lit)."""
 import warnings
@@ -8,8 +8,8 @@ import pytest
 
 from conftest import SCENES
 from scenes_util import box, make_scene, quad
-from wspd_cl.diagnose import black_image_causes
-from wspd_cl.scene import Camera, load_scene
+from wspd_cl.scene.diagnose import black_image_causes
+from wspd_cl.scene.loader import Camera, load_scene
 
 STRESS = SCENES / "stress"
 # the cases tests/test_stress.py renders black, and what must be named

@@ -8,13 +8,13 @@ from conftest import SCENES, exit_code, messages
 
 distributed = pytest.importorskip("distributed", reason="needs Dask distributed: pip install '.[dask]'")
 
-from wspd_cl.device import Device, select_device  # noqa: E402
-from wspd_cl.distributed import KILL_HOOK, connect, render_distributed  # noqa: E402
-from wspd_cl.errors import UserError  # noqa: E402
-from wspd_cl.image import read_image  # noqa: E402
+from wspd_cl.device.opencl import Device, select_device  # noqa: E402
+from wspd_cl.shading.distributed import KILL_HOOK, connect, render_distributed  # noqa: E402
+from wspd_cl.base.errors import UserError  # noqa: E402
+from wspd_cl.images.files import read_image  # noqa: E402
 from wspd_cl.methods import make_method  # noqa: E402
-from wspd_cl.render import render  # noqa: E402
-from wspd_cl.scene import load_scene  # noqa: E402
+from wspd_cl.shading.render import render  # noqa: E402
+from wspd_cl.scene.loader import load_scene  # noqa: E402
 
 RES = (24, 20)
 SETTINGS = dict(resolution=RES, vpl_count=1500, max_bounces=2, seed=0, clamp=0.01)

@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import SCENES, exit_code
-from wspd_cl.errors import UserError
-from wspd_cl.scene import load_scene
+from wspd_cl.base.errors import UserError
+from wspd_cl.scene.loader import load_scene
 
 CORNELL_TOML = (SCENES / "cornell_box.toml").read_text().replace(
     '"cornell_box/', f'"{SCENES.as_posix()}/cornell_box/')

@@ -126,7 +126,7 @@ def test_listing_devices_makes_the_pip_runtimes_visible(tmp_path):
     """The other half of the above: the first listing sets up what the import no longer does
     (with Intel's runtime installed by pip, a vendors folder in the temporary folder)."""
     code = ("import os\n"
-            "from wspd_cl.device import list_devices\n"
+            "from wspd_cl.device.opencl import list_devices\n"
             "names = [d.platform for d in list_devices()]\n"
             "print(bool(os.environ.get('OCL_ICD_VENDORS')), any('Intel' in n for n in names))\n")
     vendors_set, intel_listed = run_fresh(code, tmp_path).split()

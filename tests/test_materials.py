@@ -1,4 +1,4 @@
-"""Surfaces beyond Lambertian (wspd_cl/surface.py, wspd_cl/materials.py) read from the files that
+"""Surfaces beyond Lambertian (wspd_cl/scene/surface.py, wspd_cl/scene/materials.py) read from the files that
 describe them: OBJ + MTL (map_Kd, vt, vn, illum mirrors and glass), glTF / GLB (PBR base colour
 texture, metallic mirrors, KHR_materials_transmission glass, NORMAL) and PLY normals. Every
 expectation is computed here from what the test wrote into the file (the image's texels, the
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, messages
-from wspd_cl.errors import UserError
-from wspd_cl.scene import load_mesh_file, load_scene
-from wspd_cl.surface import DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Texture
+from wspd_cl.base.errors import UserError
+from wspd_cl.scene.loader import load_mesh_file, load_scene
+from wspd_cl.scene.surface import DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Texture
 
 # 3 wide, 2 high: a transposition or a flip shows
 IMAGE = np.array([[[255, 0, 0], [0, 255, 0], [0, 0, 255]],
@@ -187,8 +187,8 @@ def test_absurd_texture_size_is_a_user_error(tmp_path, size):
 
 
 def test_too_many_texels_in_all_is_a_user_error(tmp_path, monkeypatch):
-    import wspd_cl.surface
-    monkeypatch.setattr(wspd_cl.surface, "MAX_TEXTURE_TEXELS", 5)     # the image has 6
+    import wspd_cl.scene.surface
+    monkeypatch.setattr(wspd_cl.scene.surface, "MAX_TEXTURE_TEXELS", 5)     # the image has 6
     write_image(tmp_path / "tex.png", IMAGE)
     path = write_obj(tmp_path, TEXTURED, "newmtl tex\nmap_Kd tex.png\n")
     with pytest.raises(UserError, match="6 texels"):
@@ -624,7 +624,7 @@ def test_cli_renders_a_textured_scene(tmp_path):
     out = tmp_path / "o.exr"
     r = _cli("render", str(path), "-o", str(out), "--resolution", "16x16", "--vpls", "32", "-q")
     assert r.returncode == 0 and messages(r.stderr) == [], r.stderr
-    from wspd_cl.image import read_image
+    from wspd_cl.images.files import read_image
     img = read_image(out)
     assert np.isfinite(img).all() and img.max() > 0
 
@@ -652,7 +652,7 @@ def test_cli_renders_a_textured_glb_as_its_texture(tmp_path):
     import PIL.Image
     import trimesh
     from trimesh.visual.material import PBRMaterial
-    from wspd_cl.image import read_image
+    from wspd_cl.images.files import read_image
     v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
     f = np.array([[0, 1, 2], [0, 2, 3]])
     quad = trimesh.Trimesh(v, f, process=False)
@@ -682,7 +682,7 @@ def test_cli_renders_a_textured_glb_as_its_texture(tmp_path):
 def test_cli_renders_what_the_mirror_reflects(tmp_path):
     """A mirror (illum 5) in x = 0 seen obliquely reflects a red wall the camera cannot see
     directly: the mirror's pixels are red."""
-    from wspd_cl.image import read_image
+    from wspd_cl.images.files import read_image
     obj = ("v 0 -1 -2\nv 0 -1 2\nv 0 3 2\nv 0 3 -2\n"          # the mirror, in x = 0
            "v -1 -3 -3\nv 7 -3 -3\nv 7 5 -3\nv -1 5 -3\n"      # the red wall, in z = -3
            "v 2 4 -1\nv 2.6 4 -1\nv 2.6 4 -0.4\n"              # a small light, facing down

@@ -1,4 +1,4 @@
-"""The mesh loader (wspd_cl.scene.load_mesh_file over wspd_cl.mesh_files) checked against the
+"""The mesh loader (wspd_cl.scene.loader.load_mesh_file over wspd_cl.scene.mesh_files) checked against the
 file formats' specifications, not against trimesh: generated files, read here by an independent
 minimal parser (OBJ, from the Wavefront OBJ specification) or known from how they were written
 (PLY, glTF / GLB, STL), compared triangle by triangle with their materials, as multisets of
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from wspd_cl.errors import UserError
-from wspd_cl.mesh_files import canonical_obj
+from wspd_cl.base.errors import UserError
+from wspd_cl.scene.mesh_files import canonical_obj
 from wspd_cl.methods import make_method
-from wspd_cl.render import render
-from wspd_cl.scene import DEFAULT_ALBEDO, load_mesh_file, load_scene
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import DEFAULT_ALBEDO, load_mesh_file, load_scene
 
 DATA = Path(__file__).parent / "data"
 FIXTURE = DATA / "cornell_relative.obj"

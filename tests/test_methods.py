@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 
 from scenes_util import occluder_scene
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device import NamedKernel, kernel_signatures
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.errors import UserError
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.opencl import NamedKernel, kernel_signatures
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.base.errors import UserError
 from wspd_cl.methods import METHOD_NAMES, METHODS, ShadingMethod, make_method, method_spec
-from wspd_cl.metrics import relative_rmse
-from wspd_cl.render import render
-from wspd_cl.vpl import VPLs, generate_vpls
+from wspd_cl.images.metrics import relative_rmse
+from wspd_cl.shading.render import render
+from wspd_cl.shading.vpls import VPLs, generate_vpls
 
 def test_registry_names_every_method_once():
     assert METHOD_NAMES == tuple(METHODS) and len(set(METHOD_NAMES)) == len(METHOD_NAMES)
@@ -144,8 +144,8 @@ def test_kernels_take_shared_constants_from_the_host_and_check_record_sizes(dev,
     import warnings
 
     import pyopencl as cl
-    from wspd_cl.device import KERNEL_DIR
-    from wspd_cl.kernel_constants import SHARED
+    from wspd_cl.device.opencl import KERNEL_DIR
+    from wspd_cl.device.kernel_constants import SHARED
     options = [o for o in dev.programs.options if not o.startswith(f"-D{name}=")]
     source = (KERNEL_DIR / filename).read_text()
 

@@ -6,8 +6,8 @@ import pytest
 
 from conftest import messages
 from wspd_cl.cli import main
-from wspd_cl.image import read_image, write_image
-from wspd_cl.metrics import compare_images
+from wspd_cl.images.files import read_image, write_image
+from wspd_cl.images.metrics import compare_images
 
 
 def test_metrics_by_hand():

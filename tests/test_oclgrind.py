@@ -16,7 +16,7 @@ import pytest
 
 from conftest import devices_under_test
 from kernel_tour import tour
-from wspd_cl.device import KERNEL_DIR, Device, select_device
+from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
 from wspd_cl.methods import METHOD_NAMES
 
 OCLGRIND = shutil.which("oclgrind")

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from wspd_cl.octree import build_octree
+from wspd_cl.structures.octree import build_octree
 
 
 def point_set(kind, n, rng):

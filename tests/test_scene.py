@@ -6,8 +6,8 @@ from trimesh.visual.material import PBRMaterial
 
 from conftest import SCENES, messages
 from wspd_cl.cli import main
-from wspd_cl.errors import UserError
-from wspd_cl.scene import load_scene, triangle_areas
+from wspd_cl.base.errors import UserError
+from wspd_cl.scene.loader import load_scene, triangle_areas
 
 OBJ = """mtllib m.mtl
 v 0 0 0

@@ -5,14 +5,14 @@ import pytest
 from reference import closest_hits, shade_brute
 from scenes_util import occluder_scene
 from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device import Device
-from wspd_cl.device_scene import DeviceScene
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.opencl import Device
+from wspd_cl.device.scene_buffers import DeviceScene
 from wspd_cl.methods import make_method
-from wspd_cl.gbuffer import camera_rays, gather_grid, jitter, primary_gbuffer, sample_grid
-from wspd_cl.rng import philox4x32
-from wspd_cl.render import render
-from wspd_cl.vpl import generate_vpls
+from wspd_cl.shading.gbuffer import camera_rays, gather_grid, jitter, primary_gbuffer, sample_grid
+from wspd_cl.base.rng import philox4x32
+from wspd_cl.shading.render import render
+from wspd_cl.shading.vpls import generate_vpls
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def scene():
 
 
 def test_philox_matches_random123s_known_answers():
-    """The numpy twin of kernels/rng.h's Philox4x32-10 against Random123's kat_vectors."""
+    """The numpy twin of kernels/include/rng.h's Philox4x32-10 against Random123's kat_vectors."""
     cases = [((0, 0, 0, 0), (0, 0), (0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8)),
              ((0xFFFFFFFF,) * 4, (0xFFFFFFFF,) * 2, (0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD)),
              ((0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344), (0xA4093822, 0x299F31D0),

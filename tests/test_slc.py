@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, exit_code
-from wspd_cl.bvh import build_bvh
-from wspd_cl.errors import UserError
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.base.errors import UserError
 from wspd_cl.methods import make_method
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
-from wspd_cl.vpl import VPLs
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
+from wspd_cl.shading.vpls import VPLs
 
 SEEDS = 48          # renders averaged per convergence check
 Z = 3.0             # the tolerance, in standard errors of the mean

@@ -10,14 +10,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import SCENES
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device import Device, select_device
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.opencl import Device, select_device
 from wspd_cl.methods import METHOD_NAMES, make_method
-from wspd_cl.metrics import relative_rmse
-from wspd_cl.octree import build_octree
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
-from wspd_cl.vpl import VPLs
+from wspd_cl.images.metrics import relative_rmse
+from wspd_cl.structures.octree import build_octree
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
+from wspd_cl.shading.vpls import VPLs
 
 
 STRESS = SCENES / "stress"
@@ -79,8 +79,8 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     """Octree partition and WSPD separation / coverage on each case's own VPL set."""
     from test_octree import check_octree
     from test_wspd import check_wspd
-    from wspd_cl.device_scene import DeviceScene
-    from wspd_cl.vpl import generate_vpls
+    from wspd_cl.device.scene_buffers import DeviceScene
+    from wspd_cl.shading.vpls import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())
     dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
     vpls, _ = generate_vpls(dev, dscene, min(300, scene.settings.vpls), scene.settings.max_bounces, 0)
@@ -176,7 +176,7 @@ def test_random_small_scenes_keep_the_invariants(seed, boxes, bounces):
     for _ in range(boxes):
         lo = rng.uniform([-0.9, 0.0, -0.9], [0.7, 1.0, 0.7])
         parts.append((box(lo, lo + rng.uniform(0.01, 0.5, 3)), rng.uniform(0, 1, 3), (0, 0, 0)))
-    from wspd_cl.scene import Camera
+    from wspd_cl.scene.loader import Camera
     scene = make_scene(room(*parts), Camera((0, 1, -0.95), tuple(rng.uniform([-0.5, 0, 0], [0.5, 1, 1]))))
     dev = _default_device()
     kw = dict(resolution=(8, 8), vpl_count=120, max_bounces=bounces, seed=int(seed % 1000),

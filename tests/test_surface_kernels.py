@@ -1,18 +1,18 @@
-"""Textures, shading normals, mirrors and glass in the kernels (kernels/surface.h, primary.cl,
+"""Textures, shading normals, mirrors and glass in the kernels (kernels/include/surface.h, primary.cl,
 vpl.cl) against numpy references worked out from the geometry: analytic ray-plane hits, the
-bilinear lookup of wspd_cl/surface.py, the law of reflection, Fresnel's equations."""
+bilinear lookup of wspd_cl/scene/surface.py, the law of reflection, Fresnel's equations."""
 import numpy as np
 import pytest
 
 from reference import point_triangle_distance
 from scenes_util import make_scene, quad
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.gbuffer import camera_rays, primary_gbuffer
-from wspd_cl.kernel_constants import MAX_SPECULAR_DEPTH
-from wspd_cl.scene import Camera
-from wspd_cl.surface import GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture
-from wspd_cl.vpl import generate_vpls
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.shading.gbuffer import camera_rays, primary_gbuffer
+from wspd_cl.device.kernel_constants import MAX_SPECULAR_DEPTH
+from wspd_cl.scene.loader import Camera
+from wspd_cl.scene.surface import GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture
+from wspd_cl.shading.vpls import generate_vpls
 
 RES = (32, 32)
 LIGHT = (quad([0, 3.0, 0], [0.3, 0, 0], [0, 0, 0.3]), (0.5, 0.5, 0.5), (20, 20, 20))  # faces -y
@@ -267,7 +267,7 @@ def test_cutout_holes_let_camera_rays_through(dev, wrap):
 def test_cutout_holes_let_shadow_rays_through(dev):
     """Segments from behind the back wall's front to random points in front of the cut-out
     wall: occluded exactly where they cross the wall at an alpha at or above the cutoff."""
-    from wspd_cl.rays import RayQueries
+    from wspd_cl.device.ray_queries import RayQueries
     scene, texture, cdev = _cutout_scene(dev)
     bvh = build_bvh(scene.triangles)
     rays = RayQueries(cdev, DeviceScene.upload(cdev, scene, bvh), bvh)

@@ -1,4 +1,4 @@
-"""The path-traced truth (wspd_cl/truth.py): the conversion to Mitsuba 3 keeps the triangles, the
+"""The path-traced truth (wspd_cl/truth/mitsuba.py): the conversion to Mitsuba 3 keeps the triangles, the
 emitted power and the camera rays, and brute force over the VPLs agrees with Mitsuba's path
 tracer within Mitsuba's own measured noise. Needs the `truth` extra (CI installs it)."""
 import json
@@ -10,16 +10,16 @@ from conftest import SCENES, exit_code, messages
 
 mi = pytest.importorskip("mitsuba", reason="the truth tests need Mitsuba 3: pip install '.[truth]'")
 
-from wspd_cl.bvh import build_bvh  # noqa: E402
-from wspd_cl.device import Device, select_devices  # noqa: E402
-from wspd_cl.device_scene import DeviceScene  # noqa: E402
+from wspd_cl.structures.bvh import build_bvh  # noqa: E402
+from wspd_cl.device.opencl import Device, select_devices  # noqa: E402
+from wspd_cl.device.scene_buffers import DeviceScene  # noqa: E402
 from wspd_cl.methods import make_method  # noqa: E402
-from wspd_cl.metrics import relative_rmse  # noqa: E402
-from wspd_cl.rays import RayQueries  # noqa: E402
-from wspd_cl.gbuffer import camera_rays  # noqa: E402
-from wspd_cl.render import render  # noqa: E402
-from wspd_cl.scene import load_scene  # noqa: E402
-from wspd_cl.truth import (MitsubaTruth, Truth, material_groups, sample_positions,  # noqa: E402
+from wspd_cl.images.metrics import relative_rmse  # noqa: E402
+from wspd_cl.device.ray_queries import RayQueries  # noqa: E402
+from wspd_cl.shading.gbuffer import camera_rays  # noqa: E402
+from wspd_cl.shading.render import render  # noqa: E402
+from wspd_cl.scene.loader import load_scene  # noqa: E402
+from wspd_cl.truth.mitsuba import (MitsubaTruth, Truth, material_groups, sample_positions,  # noqa: E402
                           truth_key)
 
 RES = (32, 32)
@@ -218,7 +218,7 @@ def test_truth_command(tmp_path):
     assert exit_code(["truth", *args]) == 0
     first = json.loads(stats.read_text())
     assert first["cached"] is False and first["spp"] == 8 and first["resolution"] == [16, 12]
-    from wspd_cl.image import read_image
+    from wspd_cl.images.files import read_image
     image = read_image(out)
     assert image.shape == (12, 16, 3) and image.max() > 0 and np.isfinite(image).all()
     assert exit_code(["truth", *args]) == 0
@@ -236,7 +236,7 @@ def test_truth_command_box_filter(tmp_path, capsys):
     assert "box pixel filter" in capsys.readouterr().err
     first = json.loads(stats.read_text())
     assert first["pixel_filter"] == "box" and first["cached"] is False
-    from wspd_cl.image import read_image
+    from wspd_cl.images.files import read_image
     image = read_image(out)
     assert image.shape == (12, 16, 3) and image.max() > 0 and np.isfinite(image).all()
     assert exit_code(["truth", *args, "-q"]) == 0
@@ -263,7 +263,7 @@ def test_truth_without_mitsuba(tmp_path, capsys, monkeypatch):
     """Without the extra: one line naming it, exit 2, nothing written."""
     import sys
 
-    from wspd_cl import truth
+    from wspd_cl.truth import mitsuba as truth
     monkeypatch.setitem(sys.modules, "mitsuba", None)        # import mitsuba -> ImportError
     truth.choose_variant.cache_clear()
     try:

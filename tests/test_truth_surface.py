@@ -1,4 +1,4 @@
-"""The path-traced truth of scenes with a surface (wspd_cl/truth.py, wspd_cl/surface.py):
+"""The path-traced truth of scenes with a surface (wspd_cl/truth/mitsuba.py, wspd_cl/scene/surface.py):
 textures read back through Mitsuba agree with Texture.lookup, shading normals reach Mitsuba's
 meshes, mirrors and glass become the conductor and dielectric they should, and a mirror and a
 glass slab render as they must. Needs the `truth` extra, as tests/test_truth.py."""
@@ -10,10 +10,10 @@ from conftest import SCENES
 mi = pytest.importorskip("mitsuba", reason="the truth tests need Mitsuba 3: pip install '.[truth]'")
 
 from scenes_util import box, make_scene, quad  # noqa: E402
-from wspd_cl.scene import Camera, load_scene  # noqa: E402
-from wspd_cl.surface import (DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface,  # noqa: E402
+from wspd_cl.scene.loader import Camera, load_scene  # noqa: E402
+from wspd_cl.scene.surface import (DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface,  # noqa: E402
                              Texture)
-from wspd_cl.truth import (MAX_SPECULAR_DEPTH, MitsubaTruth, facing_normals,  # noqa: E402
+from wspd_cl.truth.mitsuba import (MAX_SPECULAR_DEPTH, MitsubaTruth, facing_normals,  # noqa: E402
                            material_groups, mitsuba_scene_dict, truth_key)
 
 LIGHT = (quad([0, 3, 0], [0.2, 0, 0], [0, 0, 0.2]), (0, 0, 0), (1, 1, 1))   # faces -y
@@ -89,7 +89,7 @@ def test_mitsuba_bitmap_puts_v0_at_the_top(tmp_path):
     """The convention the conversion relies on: Mitsuba's bitmap texture reads image row 0 (the
     top) at v < 1 / h and the last row at v near 1, the opposite of ours, with texel centres
     at (i + 0.5) / w as ours."""
-    from wspd_cl.image import write_image
+    from wspd_cl.images.files import write_image
     texels = np.array([[[1, 0, 0], [0, 1, 0]], [[0, 0, 1], [1, 1, 1]]], np.float32)  # row 0: top
     write_image(tmp_path / "t.exr", texels)
     mt = MitsubaTruth(_textured_quad_scene(WRAP_REPEAT)[0], (4, 4), 0)        # the variant
@@ -105,7 +105,7 @@ def test_mitsuba_bitmap_puts_v0_at_the_top(tmp_path):
 
 def _lookup_codes(texture, uv):
     """Bilinear interpolation of the 8-bit sRGB codes, decoded afterwards (the wrong order)."""
-    from wspd_cl.surface import srgb_to_linear
+    from wspd_cl.scene.surface import srgb_to_linear
     x = uv[:, 0] * texture.width - 0.5
     y = (1.0 - uv[:, 1]) * texture.height - 0.5
     x0, y0 = np.floor(x), np.floor(y)
@@ -201,7 +201,7 @@ def test_mirror_glass_and_texture_bsdfs(tmp_path):
     mirrors a twosided `none` conductor of their tint (each tint its own mesh), glass a bare
     dielectric of its ior against 1 and its tint; the diffuse-depth integrator with B + 1
     diffuse vertices and MAX_SPECULAR_DEPTH delta bounces."""
-    from wspd_cl.truth import choose_variant
+    from wspd_cl.truth.mitsuba import choose_variant
     mi.set_variant(choose_variant()[0])
     scene = _specular_scene()
     d = mitsuba_scene_dict(scene, 2, (8, 8), tmp_path)
@@ -226,7 +226,7 @@ def test_mirror_glass_and_texture_bsdfs(tmp_path):
     assert "emitter" in d["material_4"] and all("emitter" not in d[f"material_{g}"]
                                                  for g in (0, 1, 2, 3, 5))
     assert all(d[f"material_{g}"]["face_normals"] for g in range(6))
-    from wspd_cl.truth_integrator import register
+    from wspd_cl.truth.integrator import register
     register()                                       # the integrator, in this variant
     loaded = mi.load_dict(d)
     assert sum(s.face_count() for s in loaded.shapes()) == len(scene.triangles)
@@ -236,7 +236,7 @@ def test_surfaceless_conversion_is_the_plain_one(tmp_path):
     """A scene without a surface: one mesh per (albedo, emission), each a twosided diffuse of
     rgb albedo with face normals, max_depth B + 2 and rr_depth B + 3, no texture written. A
     plain surface (flat, untextured, diffuse) groups and converts the same way."""
-    from wspd_cl.truth import choose_variant
+    from wspd_cl.truth.mitsuba import choose_variant
     mi.set_variant(choose_variant()[0])
     scene = load_scene(SCENES / "cornell_box.toml")
     assert scene.surface is None
@@ -412,11 +412,11 @@ def test_mirror_shows_a_lit_diffuse_wall():
 def test_cutout_becomes_a_mask_with_our_threshold(tmp_path):
     """A cut-out's Mitsuba shape is a `mask` whose opacity image is 1 exactly where our
     bilinear alpha reaches the cutoff (at the opacity texels' centres)."""
-    from wspd_cl.image import read_image
-    from wspd_cl.surface import Surface, Texture
-    from wspd_cl.truth import CUTOUT_SUPERSAMPLING, mitsuba_scene_dict
+    from wspd_cl.images.files import read_image
+    from wspd_cl.scene.surface import Surface, Texture
+    from wspd_cl.truth.mitsuba import CUTOUT_SUPERSAMPLING, mitsuba_scene_dict
     from scenes_util import make_scene, quad
-    from wspd_cl.scene import Camera
+    from wspd_cl.scene.loader import Camera
     mi = pytest.importorskip("mitsuba")
     mi.set_variant("scalar_rgb")
     wall = quad([0, 0, 0], [1, 0, 0], [0, 1, 0])
@@ -443,7 +443,7 @@ def test_cutout_becomes_a_mask_with_our_threshold(tmp_path):
     ours = s.textures[0].lookup(uv)[:, 3] >= 0.4
     assert np.array_equal(opacity.ravel() > 0.5, ours)
     assert 0 < ours.mean() < 1
-    from wspd_cl.truth_integrator import register
+    from wspd_cl.truth.integrator import register
     register()
     mi.load_dict(d)                                  # Mitsuba accepts it
 
@@ -454,9 +454,9 @@ def test_diffuse_depth_integrator_is_path_without_delta_surfaces(tmp_path):
     each pixel's r + g + b within 4.5 standard errors of the difference, and the image's total
     within 3."""
     mi = pytest.importorskip("mitsuba")
-    from wspd_cl.truth import choose_variant, mitsuba_scene_dict, sample_positions
-    from wspd_cl.truth_integrator import register
-    from wspd_cl.scene import load_scene
+    from wspd_cl.truth.mitsuba import choose_variant, mitsuba_scene_dict, sample_positions
+    from wspd_cl.truth.integrator import register
+    from wspd_cl.scene.loader import load_scene
     from conftest import SCENES
     variant, _ = choose_variant()
     if variant == "scalar_rgb":

@@ -5,10 +5,10 @@ import pytest
 from conftest import SCENES
 from reference import point_triangle_distance
 from scenes_util import closed_box_scene
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.scene import load_scene
-from wspd_cl.vpl import VPLs, generate_vpls
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.scene.loader import load_scene
+from wspd_cl.shading.vpls import VPLs, generate_vpls
 
 
 def _generate(dev, scene, count, bounces=2, seed=0):

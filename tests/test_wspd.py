@@ -4,8 +4,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from test_octree import KINDS, point_set
-from wspd_cl.octree import build_octree
-from wspd_cl.wspd import well_separated, wspd_pairs
+from wspd_cl.structures.octree import build_octree
+from wspd_cl.structures.wspd_pairs import well_separated, wspd_pairs
 
 
 def leaf_ranges(tree):

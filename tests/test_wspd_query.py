@@ -5,16 +5,16 @@ import pytest
 from conftest import SCENES
 from reference import octree_query
 from test_octree import point_set
-from wspd_cl.bvh import build_bvh
-from wspd_cl.device_octree import list_clusters, octree_arrays, octree_structure_arrays
-from wspd_cl.device_scene import DeviceScene
+from wspd_cl.structures.bvh import build_bvh
+from wspd_cl.structures.octree_arrays import list_clusters, octree_arrays, octree_structure_arrays
+from wspd_cl.device.scene_buffers import DeviceScene
 from wspd_cl.methods import make_method
 from wspd_cl.methods.wspd import DEFAULT_EPS
-from wspd_cl.octree import build_octree
-from wspd_cl.render import render
-from wspd_cl.scene import load_scene
-from wspd_cl.vpl import VPLs, generate_vpls
-from wspd_cl.wspd import wspd_pairs
+from wspd_cl.structures.octree import build_octree
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import load_scene
+from wspd_cl.shading.vpls import VPLs, generate_vpls
+from wspd_cl.structures.wspd_pairs import wspd_pairs
 
 # relative RMSE of wspd at the default eps against brute force on the Cornell box (README)
 DOCUMENTED_RMSE = 0.01

@@ -6,17 +6,17 @@ import pytest
 
 from scenes_util import make_scene, open_floor_with_vpls, quad
 from test_wspd_lit import _render, arrays64, scene_vpls
-from wspd_cl.arrays import CONE_MARGIN, LUMINANCE
-from wspd_cl.device_scene import DeviceScene
-from wspd_cl.gbuffer import primary_gbuffer
-from wspd_cl.lit_tree import lit_tree_arrays, normal_buckets
+from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE
+from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.shading.gbuffer import primary_gbuffer
+from wspd_cl.structures.lit_tree import lit_tree_arrays, normal_buckets
 from wspd_cl.methods import make_method
 from wspd_cl.methods.wspd_tiles import WspdTiles
-from wspd_cl.pixel_tree import (build_pixel_tree, pixel_tree_arrays, tile_groups,
+from wspd_cl.structures.pixel_tree import (build_pixel_tree, pixel_tree_arrays, tile_groups,
                                 tile_node_counts)
-from wspd_cl.render import render
-from wspd_cl.scene import Camera
-from wspd_cl.vpl import VPLs
+from wspd_cl.shading.render import render
+from wspd_cl.scene.loader import Camera
+from wspd_cl.shading.vpls import VPLs
 
 
 def gbuffer(dev, scene, bvh, res):
@@ -112,7 +112,7 @@ def lit_and_pixel_trees(dev, kind):
     """(scene, bvh, vpls, G-buffer, method built on them) for the bound and partition tests."""
     if kind == "open floor":
         scene, vpls = open_floor_with_vpls(2000)
-        from wspd_cl.bvh import build_bvh
+        from wspd_cl.structures.bvh import build_bvh
         bvh = build_bvh(scene.triangles)
     else:
         scene, bvh, vpls = scene_vpls(dev, kind, 3000)
@@ -228,7 +228,7 @@ def test_shared_visibility_traces_per_pixel_rays_on_shadow_edges(dev):
     one in a thousand where one light's shadow edge slips between a node's sampled pixels (one
     light of the 12 misjudged: under a quarter of the pixel), and trace fewer rays than one per
     pixel and light."""
-    from wspd_cl.bvh import build_bvh
+    from wspd_cl.structures.bvh import build_bvh
     scene, vpls = half_shadowed_floor()
     bvh = build_bvh(scene.triangles)
     res = (48, 48)
@@ -259,7 +259,7 @@ def test_several_devices_share_the_tiles(dev, shared):
     scene, bvh, vpls = scene_vpls(dev, "cornell_box", 800)
     method = make_method("wspd-tiles", shared_visibility=shared)
     one = _render(dev, scene, bvh, vpls, method, (40, 24))
-    from wspd_cl.device import Device
+    from wspd_cl.device.opencl import Device
     other = Device(dev.context)
     both = render_on(scene, bvh, vpls, [dev, other], make_method("wspd-tiles",
                                                                  shared_visibility=shared))
@@ -269,7 +269,7 @@ def test_several_devices_share_the_tiles(dev, shared):
 
 
 def render_on(scene, bvh, vpls, devices, method):
-    from wspd_cl.render import render
+    from wspd_cl.shading.render import render
     return render(scene, devices, method, resolution=(40, 24), vpl_count=len(vpls),
                   max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh, ray_budget=1 << 14)
 

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cli_types
+from .base import option_types as cli_types
 from .bench import commands as bench_commands
 from .bench import options as bench_options
-from .errors import UserError
+from .base.errors import UserError
 
 EXIT_USAGE = 2
 
@@ -36,7 +36,7 @@ def add_render_parser(sub) -> None:
     from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
     from .methods.slc import DEFAULT_CUT_SIZE
     from .methods.wspd import DEFAULT_EPS
-    from .pixel_tree import TILE
+    from .structures.pixel_tree import TILE
 
     r = sub.add_parser("render", help="render a scene to an image",
                        description="Render a scene (.toml, or a bare mesh file: OBJ+MTL, PLY, "
@@ -136,7 +136,7 @@ DEFAULT_TRUTH_SPP = 1024
 
 def add_truth_parser(sub) -> None:
     """`wspd-cl truth SCENE`: the path-traced truth, by Mitsuba 3."""
-    from .truth import PIXEL_FILTERS
+    from .truth.mitsuba import PIXEL_FILTERS
 
     t = sub.add_parser("truth", help="the path-traced truth of a scene, by Mitsuba 3",
                        description="Render the scene with Mitsuba 3's path tracer (pip install "
@@ -184,12 +184,12 @@ def add_devices_parser(sub) -> None:
 def cmd_render(args) -> int:
     """`wspd-cl render`: the outputs checked, then the method's options, the devices, the scene
     and the settings; the render; the image and what else was asked for, written together."""
-    from .device import Device, opencl_error, select_devices
-    from .image import atomic_outputs, check_output_path, write_heatmap, write_image
+    from .device.opencl import Device, opencl_error, select_devices
+    from .images.files import atomic_outputs, check_output_path, write_heatmap, write_image
     from .methods import METHODS, make_method
-    from .render import render
-    from .scene import check_resolution, check_settings, load_scene
-    from .vpl import VPLs
+    from .shading.render import render
+    from .scene.loader import check_resolution, check_settings, load_scene
+    from .shading.vpls import VPLs
 
     out = check_output_path(args.output or f"{Path(args.scene).stem}.png")
     stats_path = check_output_path(args.stats, (".json",), "--stats")
@@ -208,7 +208,7 @@ def cmd_render(args) -> int:
     if args.scheduler is None and args.scheduler_timeout is not None:
         raise UserError("--scheduler-timeout applies to --scheduler only")
     if args.scheduler is not None:
-        from .distributed import require_distributed
+        from .shading.distributed import require_distributed
         require_distributed()
         if len(infos) > 1:
             raise UserError("--scheduler: --device names one device, the client's (VPLs, "
@@ -245,7 +245,7 @@ def cmd_render(args) -> int:
         if args.scheduler is None:
             result = render(scene, devices, method_with(seed=settings.seed), **params)
         else:
-            from .distributed import DEFAULT_TIMEOUT, connect, render_distributed
+            from .shading.distributed import DEFAULT_TIMEOUT, connect, render_distributed
             with connect(args.scheduler, args.scheduler_timeout or DEFAULT_TIMEOUT) as client:
                 result = render_distributed(scene, client, devices[0],
                                             method_with(seed=settings.seed), **params)
@@ -289,8 +289,8 @@ NEARLY_BLACK = 0.005     # a render is nearly black below this fraction of lit p
 
 def _black_image_warning(name: str, scene, image: np.ndarray) -> str | None:
     """The warning for a black or nearly black image ((h, w, 3) radiance), naming the causes
-    the scene's geometry shows (wspd_cl.diagnose); None for an image with light in it."""
-    from .diagnose import black_image_causes
+    the scene's geometry shows (wspd_cl.scene.diagnose); None for an image with light in it."""
+    from .scene.diagnose import black_image_causes
     lit = int((image.max(axis=2) > 0).sum())
     if lit >= NEARLY_BLACK * image.shape[0] * image.shape[1]:
         return None
@@ -304,8 +304,8 @@ def _black_image_warning(name: str, scene, image: np.ndarray) -> str | None:
 
 def cmd_compare(args) -> int:
     """`wspd-cl compare`: the metrics on stdout (a line, or JSON), the heat map if asked for."""
-    from .image import atomic_outputs, check_output_path, read_image, write_heatmap
-    from .metrics import compare_images, relative_error_map
+    from .images.files import atomic_outputs, check_output_path, read_image, write_heatmap
+    from .images.metrics import compare_images, relative_error_map
 
     heatmap = check_output_path(args.heatmap, (".png",), "--heatmap")
     for path in (args.reference, args.test):
@@ -339,10 +339,10 @@ def cmd_compare(args) -> int:
 def cmd_truth(args) -> int:
     """`wspd-cl truth`: the outputs and options checked, the extra found, the truth rendered
     (or read from the cache) and written with its statistics."""
-    from .image import atomic_outputs, check_output_path, write_image
-    from .scene import check_resolution, load_scene
-    from .cache import chosen_cache
-    from .truth import FAST_VARIANT, choose_variant, render_truth
+    from .images.files import atomic_outputs, check_output_path, write_image
+    from .scene.loader import check_resolution, load_scene
+    from .images.cache import chosen_cache
+    from .truth.mitsuba import FAST_VARIANT, choose_variant, render_truth
 
     out = check_output_path(args.output or f"{Path(args.scene).stem}-truth.exr")
     stats_path = check_output_path(args.stats, (".json",), "--stats")
@@ -386,7 +386,7 @@ def cmd_devices(args) -> int:
     not), the default marked."""
     import os
 
-    from .device import default_device, found_devices, none_usable, select_device
+    from .device.opencl import default_device, found_devices, none_usable, select_device
 
     devices = found_devices()
     chosen, origin, problem = default_device(devices), "", None

@@ -11,21 +11,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bvh import build_bvh
-from ..device import Device
-from ..device_lighttree import (build_light_tree_on_device, build_lit_tree_on_device,
-                                prepare_tree_build)
-from ..device_scene import DeviceScene
-from ..lighttree import build_light_tree
-from ..lit_tree import build_lit_tree
+from ..structures.bvh import build_bvh
+from ..device.opencl import Device
+from ..structures.light_tree_kernels import (build_light_tree_on_device, build_lit_tree_on_device,
+                                             prepare_tree_build)
+from ..device.scene_buffers import DeviceScene
+from ..structures.light_tree import build_light_tree
+from ..structures.lit_tree import build_lit_tree
 from ..methods import make_method
 from ..methods.base import TREE_BUILDS
-from ..metrics import relative_error_map, relative_rmse
-from ..octree import build_octree
-from ..render import render
-from ..scene import Scene
-from ..vpl import generate_vpls
-from ..wspd import wspd_pairs
+from ..images.metrics import relative_error_map, relative_rmse
+from ..structures.octree import build_octree
+from ..shading.render import render
+from ..scene.loader import Scene
+from ..shading.vpls import generate_vpls
+from ..structures.wspd_pairs import wspd_pairs
 from .report import json_text, markdown_table
 from .shared import shared_inputs
 
@@ -106,10 +106,11 @@ def pixel_tree_figures(scene: Scene, device: Device, resolutions, repeats: int =
     the allocations and the kernel), the median of repeats after a warm-up, per resolution."""
     import statistics
 
-    from ..device import event_seconds
-    from ..device_pixel_tree import TREE_ARRAYS, enqueue_pixel_trees, launch_tiles, tree_rows
-    from ..gbuffer import primary_gbuffer
-    from ..pixel_tree import TILE, build_pixel_tree, pixel_tree_arrays, tile_count
+    from ..device.opencl import event_seconds
+    from ..structures.pixel_tree_kernels import (TREE_ARRAYS, enqueue_pixel_trees, launch_tiles,
+                                                 tree_rows)
+    from ..shading.gbuffer import primary_gbuffer
+    from ..structures.pixel_tree import TILE, build_pixel_tree, pixel_tree_arrays, tile_count
     device = device.for_scene(scene)
     dscene = DeviceScene.upload(device, scene, build_bvh(scene.triangles))
     rows = []
@@ -190,7 +191,7 @@ def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(3
     size and relative RMSE of lightcuts at `error` on one VPL set."""
     from functools import partial
 
-    from ..lighttree import build_light_tree_greedy
+    from ..structures.light_tree import build_light_tree_greedy
     from ..methods.lightcuts import Lightcuts
     common, ref = _reference(scene, device, n_vpls, resolution)
     builders = [(f"locally ordered, window {w}", partial(build_light_tree, window=w)) for w in windows]
@@ -273,7 +274,7 @@ def write_report(path: Path, json_path: Path, build_rows, tree_rows, quality_row
                  device_quality_rows, pixel_rows, device, command) -> None:
     """The report (path, markdown) and every row as JSON (json_path), renamed into place
     together."""
-    from ..image import atomic_outputs
+    from ..images.files import atomic_outputs
     with atomic_outputs(path, json_path) as (t_md, t_json):
         t_md.write_text(markdown(build_rows, tree_rows, quality_rows, device_quality_rows,
                                  pixel_rows, device, command))

@@ -90,12 +90,12 @@ def growth_chart(records: list[dict], path: str | Path) -> None:
 
 def _exposure(reference: np.ndarray) -> float:
     """Exposure (EV) that maps the reference's 99th-percentile luminance to 1."""
-    from ..arrays import LUMINANCE
+    from ..base.arrays import LUMINANCE
     return -float(np.log2(max(float(np.percentile(reference @ LUMINANCE, 99)), 1e-30)))
 
 
 def _image_cell(fig, cell, rgb: np.ndarray, exposure: float, title: str) -> None:
-    from ..image import tonemap_srgb8
+    from ..images.files import tonemap_srgb8
     ax = fig.add_subplot(cell)
     ax.imshow(tonemap_srgb8(rgb, exposure), interpolation="nearest")
     ax.set_title(title, fontsize=9)

@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import UserError
-from .options import (bench_plan, check_bench_options, device_plan, results_page_path,
-                      samples_plan, truth_plan)
+from ..base.errors import UserError
+from .options import (bench_plan, check_bench_options, device_plan, results_page_path, samples_plan,
+                      truth_plan)
 from .shared import bundled_scenes
 
 BUNDLED_SCENES = ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml",
@@ -29,9 +29,9 @@ def command_line(default: str) -> str:
 def run_bench(args) -> int:
     """`wspd-cl bench`: the options checked, then the devices, then the scenes; then the
     knob sweeps (or --stress / --devices) and the results page."""
-    from ..device import Device, opencl_error, select_device
-    from ..scene import load_scene
-    from ..cache import ReferenceCache, chosen_cache
+    from ..device.opencl import Device, opencl_error, select_device
+    from ..scene.loader import load_scene
+    from ..images.cache import ReferenceCache, chosen_cache
     from .results_page import write_results
     from .runner import Bench
     from .stability_section import write_stability
@@ -100,7 +100,7 @@ def _update_readme(page: Path, truth: bool = False) -> None:
 def bench_device_list(spec: str | None) -> list:
     """The devices of `bench --devices`: those of the comma list spec in its order, else every
     device with the default one first (the others' images are compared with its)."""
-    from ..device import default_device, select_devices
+    from ..device.opencl import default_device, select_devices
     infos = select_devices(spec or "all")
     if spec and spec.strip().lower() != "all":
         return infos
@@ -112,7 +112,7 @@ def _run_device_bench(out: Path, plan, scenes, infos) -> int:
     """`bench --devices`: plan (a DevicePlan) on infos, then the Devices section of out."""
     import pyopencl as cl
 
-    from ..device import opencl_error
+    from ..device.opencl import opencl_error
     from .devices import DeviceBench
     from .devices_section import write_devices
     try:
@@ -127,8 +127,8 @@ def _run_truth_bench(out: Path, args, scenes, info) -> int:
     --cache / --no-cache name the truths' cache here."""
     import pyopencl as cl
 
-    from ..device import Device, opencl_error
-    from ..cache import chosen_cache
+    from ..device.opencl import Device, opencl_error
+    from ..images.cache import chosen_cache
     from .truth_bench import TruthBench, check_truth_extras
     from .truth_section import write_truth
     check_truth_extras()
@@ -155,9 +155,9 @@ def _write_bench_page(writer, out: Path, result) -> int:
 
 def run_bench_build(args) -> int:
     """`wspd-cl bench-build`: build figures and light-tree quality, then the report."""
-    from ..device import Device, select_device
-    from ..image import check_output_path
-    from ..scene import load_scene
+    from ..device.opencl import Device, select_device
+    from ..images.files import check_output_path
+    from ..scene.loader import load_scene
     from .build import (DEVICE_QUALITY_SCENES, build_figures, device_tree_quality,
                         pixel_tree_figures, tree_quality, write_report)
 
@@ -183,8 +183,8 @@ def run_bench_build(args) -> int:
 def run_bench_rays(args) -> int:
     """`wspd-cl bench-rays`: one line per ray set and device on stderr as it goes, then a table
     (or JSON) on stdout."""
-    from ..device import Device, select_devices
-    from ..scene import load_scene
+    from ..device.opencl import Device, select_devices
+    from ..scene.loader import load_scene
     from .rays import RAY_SETS, ray_throughput
     from .results_page import ray_table
 

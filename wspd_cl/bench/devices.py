@@ -17,13 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bvh import build_bvh
-from ..device import KERNEL_DIR, Device, DeviceInfo, Programs
-from ..errors import UserError
+from ..structures.bvh import build_bvh
+from ..device.opencl import KERNEL_DIR, Device, DeviceInfo, Programs
+from ..base.errors import UserError
 from ..methods import make_method
-from ..metrics import relative_rmse
-from ..render import render
-from ..scene import Scene
+from ..images.metrics import relative_rmse
+from ..shading.render import render
+from ..scene.loader import Scene
 from .plan import default_knob
 from .rays import ray_throughput
 from .shared import Timed, run_meta, shared_inputs
@@ -54,7 +54,7 @@ class DeviceBenchResult:
 
 COLD_BUILD = """
 import sys, time
-from wspd_cl.device import KERNEL_DIR, Device, select_device
+from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
 device = Device.open(select_device(sys.argv[1]))
 t0 = time.perf_counter()
 for path in sorted(KERNEL_DIR.glob("*.cl")):

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .report import DEVICES_END, DEVICES_START, json_text, markdown_table, records_csv, write_section
+from .report import (DEVICES_END, DEVICES_START, json_text, markdown_table, records_csv,
+                     write_section)
 
 DEVICES_CSV, DEVICES_JSON = "devices.csv", "devices.json"
 DEVICES_COLUMNS = ["scene", "triangles", "method", "knob", "vpls", "resolution", "label", "device",

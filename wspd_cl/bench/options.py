@@ -6,8 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..cli_types import nonneg_float, nonneg_int, positive_float, positive_int, resolution
-from ..errors import UserError
+from ..base.option_types import nonneg_float, nonneg_int, positive_float, positive_int, resolution
+from ..base.errors import UserError
 
 
 def choice_list(text: str, choices, what: str) -> tuple[str, ...]:
@@ -177,7 +177,7 @@ def results_page_path(args) -> Path:
     """The results page `bench` writes (-o, default docs/results.md, with --quick
     bench-quick.md), checked as an output whose assets folder (the path without .md) can be
     made."""
-    from ..image import check_output_path
+    from ..images.files import check_output_path
     out = check_output_path(args.output or ("bench-quick.md" if args.quick else "docs/results.md"),
                             (".md",), "-o")
     if out.with_suffix("").is_file():
@@ -189,7 +189,7 @@ def check_bench_options(args) -> None:
     """The rules between `bench`'s options: the modes and the cache options exclude each other,
     --devices takes one VPL count and none of the options it does not use, and the resolutions
     are within the renderer's limits. UserError naming the options otherwise."""
-    from ..scene import check_resolution
+    from ..scene.loader import check_resolution
     if args.cache and args.no_cache:
         raise UserError("--cache and --no-cache exclude each other")
     modes = [f"--{m}" for m in ("stress", "devices", "truth", "samples") if getattr(args, m)]

@@ -28,14 +28,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..bvh import build_bvh, sah_cost
-from ..device import Device
-from ..device_scene import DeviceScene
-from ..errors import UserError
-from ..rays import RayQueries
-from ..gbuffer import camera_rays, primary_gbuffer
-from ..scene import Scene
-from ..vpl import generate_vpls
+from ..structures.bvh import build_bvh, sah_cost
+from ..device.opencl import Device
+from ..device.scene_buffers import DeviceScene
+from ..base.errors import UserError
+from ..device.ray_queries import RayQueries
+from ..shading.gbuffer import camera_rays, primary_gbuffer
+from ..scene.loader import Scene
+from ..shading.vpls import generate_vpls
 
 RAY_SETS = ("renderer", "random", "camera")
 

@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import UserError
+from ..base.errors import UserError
 from ..methods import DEFAULT_METHOD
 from .analysis import equal_error_ratios, error_ranges
 from .report import with_block, markdown_table, number
@@ -117,7 +117,7 @@ def write_readme_block(readme: Path, start: str, end: str, source_json: Path, bl
     """Rewrite readme's block between the markers start and end, atomically, as
     block(source_json's content, the results page's path relative to readme); False (nothing
     written) when the README has no such block."""
-    from ..image import atomic_outputs
+    from ..images.files import atomic_outputs
     text = readme.read_text()
     if start not in text or end not in text:
         return False

@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..metrics import compare_images, relative_error_map
-from ..render import RenderResult
-from ..scene import Scene
+from ..images.metrics import compare_images, relative_error_map
+from ..shading.render import RenderResult
+from ..scene.loader import Scene
 from .plan import default_knob, knob_name
 
 CSV_COLUMNS = ["sweep", "scene", "triangles", "method", "knob_name", "knob", "default", "vpls",

@@ -78,7 +78,7 @@ def write_section(path: Path, start: str, end: str, block: str, files: dict) -> 
     """The results page (path) with the section between the markers start and end replaced by
     block (the page is created when missing, the rest of it is kept), and the files of the
     assets folder, {name: writer(temporary path)}; all renamed into place together."""
-    from ..image import atomic_outputs
+    from ..images.files import atomic_outputs
     folder = path.with_suffix("")
     folder.mkdir(exist_ok=True)
     paths = [path] + [folder / name for name in files]

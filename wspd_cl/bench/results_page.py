@@ -11,10 +11,9 @@ from ..methods import DEFAULT_METHOD
 from .analysis import equal_error_ratios, error_ranges, growth_exponents
 from .records import CSV_COLUMNS, BenchResult
 from .report import (DEVICES_END, DEVICES_START, DISCUSSION_END, DISCUSSION_START, NO_DEVICES,
-                     NO_DISCUSSION, NO_SAMPLES, NO_STABILITY, NO_TRUTH, SAMPLES_END,
-                     SAMPLES_START, STABILITY_END, STABILITY_START,
-                     TRUTH_END, TRUTH_START, json_text, kept_block, markdown_table, number,
-                     records_csv)
+                     NO_DISCUSSION, NO_SAMPLES, NO_STABILITY, NO_TRUTH, SAMPLES_END, SAMPLES_START,
+                     STABILITY_END, STABILITY_START, TRUTH_END, TRUTH_START, json_text, kept_block,
+                     markdown_table, number, records_csv)
 
 
 def _knob(r: dict) -> str:
@@ -325,7 +324,7 @@ def _peer_lines(peers: list[dict], scale: dict | None = None) -> list[str]:
 def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
     """docs/results.md (path) and its assets folder (path without suffix): charts, CSV, JSON.
     Every file is written to a temporary name first and renamed into place together."""
-    from ..image import atomic_outputs
+    from ..images.files import atomic_outputs
     from .charts import error_chart, growth_chart, heatmap_grid
     folder = path.with_suffix("")
     folder.mkdir(exist_ok=True)

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import time
 
-from ..bvh import build_bvh
-from ..device import Device
+from ..structures.bvh import build_bvh
+from ..device.opencl import Device
 from ..methods import DEFAULT_METHOD, make_method
-from ..render import RenderResult, render
-from ..scene import Scene
-from ..cache import ReferenceCache
+from ..shading.render import RenderResult, render
+from ..scene.loader import Scene
+from ..images.cache import ReferenceCache
 from .plan import BenchPlan, default_knob, knob_name
 from .records import BenchResult, Reference, brute_record, default_maps, setting_record
 from .shared import Timed, bundled_scenes, run_meta, shared_inputs
@@ -53,7 +53,7 @@ class Bench(Timed):
             if self.plan.peer_rays:
                 result.peers.append(self._peer(scene, bvh))
         if self.plan.peer_rays and self.plan.bvh_scale:
-            from ..scene import load_scene
+            from ..scene.loader import load_scene
             from .rays import bvh_quality
             big = load_scene(bundled_scenes("bench") / "stress" / "million_triangles.toml")
             result.meta["bvh_scale"] = bvh_quality("million_triangles (stress)", big.triangles)
@@ -152,7 +152,7 @@ class Bench(Timed):
         (bench/rays.py)."""
         import importlib.util
 
-        from ..device import found_devices, usable_devices
+        from ..device.opencl import found_devices, usable_devices
         from .rays import bvh_quality, ray_throughput
         embree = importlib.util.find_spec("embreex") is not None
         if self.peer_devices is None:         # opened (and their kernels built) once per run

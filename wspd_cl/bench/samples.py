@@ -14,10 +14,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..bvh import build_bvh
+from ..structures.bvh import build_bvh
 from ..methods import make_method
-from ..metrics import compare_images
-from ..render import render
+from ..images.metrics import compare_images
+from ..shading.render import render
 from .analysis import equal_error_ratios
 from .plan import default_knob
 from .records import CSV_COLUMNS, BenchResult, brute_record, timing_record
@@ -105,7 +105,7 @@ def _timed(bench, scene, method_name: str, knob, common: dict) -> dict:
 
 def _against_truth(bench, scene, common, refs, plan: SamplesPlan, cache: Path | None) -> list:
     """Brute force at spp 1 and front_spp against Mitsuba's truths, centre and box."""
-    from ..truth import render_truth
+    from ..truth.mitsuba import render_truth
     s = scene.settings
     rows = []
     truths = {f: render_truth(scene, plan.resolution, plan.truth_spp, s.max_bounces, 0, cache,
@@ -250,7 +250,7 @@ def _truth_lines(rows: list[dict], plan: SamplesPlan) -> list[str]:
 
 def edges_picture(path, edges: dict) -> None:
     """The edge picture: the images side by side, and a 4x nearest-neighbour crop of each."""
-    from ..image import tonemap_srgb8
+    from ..images.files import tonemap_srgb8
     from .charts import _exposure, _figure
     images = edges["images"]
     fig, axes = _figure(2 * len(images), width=3.2, height=3.4)

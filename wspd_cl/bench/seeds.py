@@ -10,10 +10,10 @@ import statistics
 
 import numpy as np
 
-from ..bvh import build_bvh
+from ..structures.bvh import build_bvh
 from ..methods import make_method
-from ..metrics import relative_error_map, relative_rmse
-from ..render import render
+from ..images.metrics import relative_error_map, relative_rmse
+from ..shading.render import render
 from .plan import default_knob
 from .report import markdown_table, number
 from .shared import shared_inputs

@@ -7,11 +7,11 @@ import os
 import time
 from pathlib import Path
 
-from ..device import Device
-from ..device_scene import DeviceScene
-from ..errors import UserError
-from ..scene import Scene
-from ..vpl import generate_vpls
+from ..device.opencl import Device
+from ..device.scene_buffers import DeviceScene
+from ..base.errors import UserError
+from ..scene.loader import Scene
+from ..shading.vpls import generate_vpls
 
 
 def shared_inputs(device: Device, scene: Scene, bvh, n: int, resolution) -> dict:

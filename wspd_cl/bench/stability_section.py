@@ -7,8 +7,8 @@ from pathlib import Path
 
 from .records import STABILITY_COLUMNS, BenchResult
 from .seeds import over_seeds_lines
-from .report import (STABILITY_END, STABILITY_START, json_text, markdown_table, number,
-                     records_csv, write_section)
+from .report import (STABILITY_END, STABILITY_START, json_text, markdown_table, number, records_csv,
+                     write_section)
 
 STABILITY_CSV, STABILITY_JSON, WORST_CASES = "stability.csv", "stability.json", "worst-cases.png"
 

@@ -1,7 +1,7 @@
 """`wspd-cl bench --truth`: the VPL images against the path-traced truth (Mitsuba 3), and against
 the path tracer a user would run instead.
 
-Per scene, one truth (wspd_cl/truth.py, cached) at the plan's resolution and the scene's
+Per scene, one truth (wspd_cl/truth/mitsuba.py, cached) at the plan's resolution and the scene's
 bounces. Then
 - the VPL method's own bias: brute force against the truth as the VPL count varies (at the
   scene's clamp) and as the clamp varies (at clamp_vpls VPLs);
@@ -19,15 +19,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bvh import build_bvh
-from ..device import Device
-from ..device_scene import DeviceScene
-from ..errors import UserError
+from ..structures.bvh import build_bvh
+from ..device.opencl import Device
+from ..device.scene_buffers import DeviceScene
+from ..base.errors import UserError
 from ..methods import METHOD_NAMES, make_method
-from ..metrics import compare_images
-from ..render import render
-from ..scene import Scene
-from ..vpl import generate_vpls
+from ..images.metrics import compare_images
+from ..shading.render import render
+from ..scene.loader import Scene
+from ..shading.vpls import generate_vpls
 from .plan import default_knob
 from .shared import Timed, run_meta
 
@@ -88,7 +88,7 @@ class TruthBench(Timed):
         self.device, self.plan, self.truth_cache = device, plan, truth_cache
 
     def __call__(self, scenes: list[Scene]) -> TruthBenchResult:
-        from ..truth import MitsubaTruth, choose_variant, render_truth
+        from ..truth.mitsuba import MitsubaTruth, choose_variant, render_truth
         variant, why = choose_variant()
         result = TruthBenchResult(meta=run_meta(self.device, scenes, self.plan))
         result.meta["mitsuba_variant"], result.meta["mitsuba_variant_why"] = variant, why
@@ -127,7 +127,7 @@ class TruthBench(Timed):
     def _direct(self, scene: Scene, bvh) -> dict:
         """Direct light only: brute force over direct_vpls VPLs at the smallest clamp against a
         direct-light truth of direct_spp (sweep "direct")."""
-        from ..truth import render_truth
+        from ..truth.mitsuba import render_truth
         plan, s = self.plan, scene.settings
         truth, _ = render_truth(scene, plan.resolution, plan.direct_spp, 0, 0, self.truth_cache)
         clamp = min(plan.clamps)
@@ -190,7 +190,7 @@ def check_truth_extras() -> None:
     variant (timing the scalar one against our renderer on every core would not be fair)."""
     import os
 
-    from ..truth import FAST_VARIANT, choose_variant, require_mitsuba
+    from ..truth.mitsuba import FAST_VARIANT, choose_variant, require_mitsuba
     require_mitsuba()
     try:
         import flip_evaluator  # noqa: F401

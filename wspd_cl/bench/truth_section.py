@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import front, time_at_error
-from .report import TRUTH_END, TRUTH_START, json_text, markdown_table, number, records_csv, write_section
+from .report import (TRUTH_END, TRUTH_START, json_text, markdown_table, number, records_csv,
+                     write_section)
 from .truth_bench import FLIP_AIM, TruthBenchResult
 
 TRUTH_CSV, TRUTH_JSON, TRUTH_CHART, TRUTH_IMAGES = ("truth.csv", "truth.json",
@@ -108,7 +109,7 @@ def truth_block(result: TruthBenchResult, assets: str, command: str) -> str:
              "one-sided area emitters, the same pixel-centre camera rays, max_depth = bounces + 2, "
              f"no Russian roulette) at {plan['truth_spp']:,} spp, {w}x{h} pixels, the scenes' own "
              "bounces; for a scene with mirrors, glass or cut-outs (the gallery) our diffuse-depth "
-             "path tracer in its place (wspd_cl/truth_integrator.py: bounces + 1 diffuse "
+             "path tracer in its place (wspd_cl/truth/integrator.py: bounces + 1 diffuse "
              "vertices, delta bounces not counted, the same estimate as `path` without them; "
              "its rows say `Mitsuba path` too). Our renders are at one gather point per pixel, "
              "so glass, whose Fresnel choice is one per gather point, is noise in them "

@@ -24,7 +24,7 @@ import inspect
 from dataclasses import dataclass
 from typing import Callable
 
-from ..errors import UserError
+from ..base.errors import UserError
 from .base import DEFAULT_ERROR, Batch, Output, ShadeInputs, ShadingMethod, Structure
 
 __all__ = ["DEFAULT_ERROR", "Batch", "Output", "ShadeInputs", "ShadingMethod", "Structure",

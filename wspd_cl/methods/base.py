@@ -7,10 +7,10 @@ from typing import ClassVar
 import numpy as np
 import pyopencl as cl
 
-from ..device import Device, DeviceArray, array_bytes
-from ..device_scene import DeviceScene
-from ..errors import UserError
-from ..gbuffer import GBuffer
+from ..device.opencl import Device, DeviceArray, array_bytes
+from ..device.scene_buffers import DeviceScene
+from ..base.errors import UserError
+from ..shading.gbuffer import GBuffer
 
 
 # The error of the error-bounded methods (lightcuts, wspd-lit, wspd-tiles): refine until every
@@ -165,7 +165,7 @@ class ShadeInputs:
         return have
 
     def kernel_args(self, offset: int) -> dict:
-        """The arguments every shading kernel takes, by name (kernels/shading.h's convention):
+        """The arguments every shading kernel takes, by name (kernels/include/shading.h's convention):
         the pixel range start, the G-buffer, the clamp, the BVH and the three outputs."""
         return {"offset": offset, "n_pixels": self.n_pixels, **self.g_arrays,
                 "dmin2": self.dmin2, "ray_eps": self.scene.eps, "nodes": self.scene.nodes,

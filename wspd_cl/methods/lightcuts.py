@@ -7,12 +7,12 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import UserError
-from ..kernel_constants import CUT_ENTRY_BYTES
-from ..device_lighttree import build_light_tree_on_device, prepare_tree_build
-from ..lighttree import build_light_tree, light_tree_arrays
-from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure,
-                   arrays_bytes, checked_error, checked_tree_build, device_for)
+from ..base.errors import UserError
+from ..device.kernel_constants import CUT_ENTRY_BYTES
+from ..structures.light_tree_kernels import build_light_tree_on_device, prepare_tree_build
+from ..structures.light_tree import build_light_tree, light_tree_arrays
+from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
+                   checked_error, checked_tree_build, device_for)
 
 DEFAULT_MAX_CUT = 1000
 HEAP_BUDGET = 256 << 20    # bytes of cut heaps per batch of pixels

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UserError
-from ..kernel_constants import SLC_ENTRY_BYTES
-from ..device_lighttree import prepare_tree_build
+from ..base.errors import UserError
+from ..device.kernel_constants import SLC_ENTRY_BYTES
+from ..structures.light_tree_kernels import prepare_tree_build
 from .base import ShadeInputs, ShadingMethod, Structure, checked_tree_build
 from .lightcuts import HEAP_BUDGET, light_tree_structure
 

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..device_octree import octree_structure_arrays
-from ..errors import UserError
-from ..octree import build_octree
-from ..wspd import wspd_pairs
+from ..structures.octree_arrays import octree_structure_arrays
+from ..base.errors import UserError
+from ..structures.octree import build_octree
+from ..structures.wspd_pairs import wspd_pairs
 from .base import ShadeInputs, ShadingMethod, Structure, arrays_bytes
 
 DEFAULT_EPS = 0.5

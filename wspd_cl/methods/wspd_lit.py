@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernel_constants import LIT_ENTRY_BYTES
-from ..device_lighttree import lit_tree_of, prepare_tree_build
-from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure,
-                   arrays_bytes, checked_error, checked_tree_build, device_for)
+from ..device.kernel_constants import LIT_ENTRY_BYTES
+from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
+from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
+                   checked_error, checked_tree_build, device_for)
 
 COARSE_CAPACITY = 256      # coarse-cut entries kept per pixel, in a scratch array
 RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most

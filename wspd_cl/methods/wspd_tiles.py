@@ -9,14 +9,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..device import array_bytes, event_seconds
-from ..device_pixel_tree import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees, launch_tiles,
-                                 tree_rows)
-from ..errors import UserError
-from ..kernel_constants import MAX_TILE, VSTACK
-from ..device_lighttree import lit_tree_of, prepare_tree_build
-from ..pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
-                          tile_node_counts)
+from ..device.opencl import array_bytes, event_seconds
+from ..structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
+                                             launch_tiles, tree_rows)
+from ..base.errors import UserError
+from ..device.kernel_constants import MAX_TILE, VSTACK
+from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
+from ..structures.pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
+                                     tile_node_counts)
 from .base import (DEFAULT_ERROR, Batch, Output, ShadeInputs, ShadingMethod, Structure,
                    arrays_bytes, checked_error, checked_tree_build, device_for)
 

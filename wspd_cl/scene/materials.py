@@ -1,0 +1,349 @@
+"""Materials as the file formats write them -> what the renderer models (wspd_cl/scene/surface.py):
+OBJ's MTL files (read here: trimesh keeps too little of them), glTF's PBR materials (from trimesh,
+with the JSON for what trimesh drops: extensions, samplers) and PLY's vertex normals.
+
+What a file asks for that the renderer cannot model (a glossy lobe, a normal map, an unknown
+extension) is collected in `Dropped` and said in one warning per file. docs/scene-format.md's
+material table is the summary of this module.
+"""
+from __future__ import annotations
+
+import json
+import shlex
+import struct
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..base.errors import UserError
+from .surface import (DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture,
+                      check_texture_size, read_texture, rgba8)
+
+DEFAULT_ALBEDO = (0.8, 0.8, 0.8)   # of a material without Kd (wspd_cl/scene/loader.py's default)
+MTL_ALPHA_CUTOFF = 0.5       # an MTL map_d's texels below this are holes
+MIRROR_MIN_KS = 0.5          # MTL illum 3/5: a mirror when max(Ks) >= this and max(Kd) <= ...
+MIRROR_MAX_KD = 0.05
+SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= this
+DEFAULT_IOR = 1.5
+GLTF_REPEAT, GLTF_CLAMP, GLTF_MIRRORED = 10497, 33071, 33648
+KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior"}
+
+
+@dataclass
+class Dropped:
+    """What one file asks for and the renderer leaves out, as (material, what) pairs; `say`
+    warns once, naming the file. textures: the textures made for the file, by what they are
+    made of, so that its geometries and instances share them (one upload each)."""
+    source: str
+    items: list[tuple[str, str]] = field(default_factory=list)
+    textures: dict = field(default_factory=dict)
+
+    def texture(self, key, make) -> Texture:
+        """The texture of key, made by make() the first time."""
+        if key not in self.textures:
+            self.textures[key] = make()
+        return self.textures[key]
+
+    def add(self, material: str, what: str) -> None:
+        if (material, what) not in self.items:
+            self.items.append((material, what))
+
+    def say(self) -> None:
+        if self.items:
+            text = "; ".join(f"material '{m}': {w}" if m else w for m, w in self.items)
+            warnings.warn(f"{self.source}: not modelled, rendered without it: {text}",
+                          stacklevel=4)
+
+
+# --------------------------------------------------------------------------- MTL
+
+def parse_mtl(path: Path) -> dict[str, dict[str, list[str]]]:
+    """The materials of an MTL file: name -> {lower-case keyword: its arguments}; {} when the
+    file is missing (trimesh then gives the default colour, as we do)."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return {}
+    materials, current = {}, None
+    for line in text.replace("\r", "\n").split("\n"):
+        words = line.split()
+        if words and words[0].lower() == "newmtl":      # a name may hold '#'
+            current = materials.setdefault(" ".join(words[1:]), {})
+            continue
+        words = line.split("#", 1)[0].split()
+        if words and current is not None:
+            current[words[0].lower()] = words[1:]
+    return materials
+
+
+def mtl_files(obj_text: bytes, obj_path: Path) -> list[Path]:
+    """The MTL files an OBJ's `mtllib` statements name, beside the OBJ."""
+    out = []
+    for line in obj_text.decode("utf-8", "replace").split("\n"):
+        if line.startswith("mtllib "):
+            try:
+                names = shlex.split(line[7:], posix=False)
+            except ValueError:                          # an unbalanced quote
+                names = line[7:].split()
+            out.extend(obj_path.parent / name.replace("\\", "/") for name in names)
+    return out
+
+
+def _numbers(args: list[str], n: int, what: str, where: str) -> np.ndarray:
+    try:
+        values = [float(a) for a in args[:n]]
+    except ValueError:
+        raise UserError(f"{where}: {what} is not a list of numbers: {' '.join(args)}") from None
+    if not values:
+        raise UserError(f"{where}: {what} has no value")
+    return np.asarray(values * n if len(values) == 1 else values, dtype=np.float64)[:n]
+
+
+def _map_file(args: list[str], mtl: Path, material: str, what: str,
+              dropped: Dropped) -> tuple[Path, int]:
+    """The image file of an MTL texture statement (`map_Kd [options] file`) and its wrap mode;
+    options other than `-clamp` are said dropped."""
+    wrap, i = WRAP_REPEAT, 0
+    option_args = {"-blendu": 1, "-blendv": 1, "-boost": 1, "-mm": 2, "-o": 3, "-s": 3, "-t": 3,
+                   "-texres": 1, "-clamp": 1, "-bm": 1, "-imfchan": 1, "-type": 1, "-cc": 1}
+    while i < len(args) and args[i].lower() in option_args:
+        opt, n = args[i].lower(), option_args[args[i].lower()]
+        if opt == "-clamp":
+            wrap = WRAP_CLAMP if args[i + 1:i + 2] == ["on"] else WRAP_REPEAT
+        else:
+            dropped.add(material, f"{what} option {opt}")
+        i += 1
+        if opt in ("-o", "-s", "-t"):       # u [v [w]]: up to 3 numbers
+            taken = 0
+            while taken < n and i < len(args) - 1 and _is_number(args[i]):
+                i, taken = i + 1, taken + 1
+        else:
+            i += n
+    if i >= len(args):
+        raise UserError(f"{mtl} (material '{material}'): {what} names no file")
+    return mtl.parent / " ".join(args[i:]).replace("\\", "/"), wrap
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
+def _mtl_texture(args, mtl, material, what, dropped) -> Texture | None:
+    """The texture of an MTL map statement; a missing file is a warning (None: the factor
+    colour is used, as viewers do); an unreadable one an error."""
+    path, wrap = _map_file(args, mtl, material, what, dropped)
+    if not path.is_file():
+        dropped.add(material, f"{what} {path.name} not found (its factor colour used)")
+        return None
+    return dropped.texture(("file", str(path.resolve()), wrap),
+                           lambda: read_texture(path, material, wrap))
+
+
+def _with_map_d(texture: Texture | None, props, mtl: Path, name: str, surface: Surface,
+                dropped: Dropped) -> Texture | None:
+    """The diffuse texture with map_d's cut-out in its alpha (a white one when there is no
+    map_Kd), and surface.alpha_cutoff set: map_d's alpha channel where it has one, else its
+    first; texels below MTL_ALPHA_CUTOFF are holes."""
+    mask = _mtl_texture(props["map_d"], mtl, name, "map_d", dropped)
+    if mask is None:
+        return texture
+    alpha = mask.texels[..., 3] if (mask.texels[..., 3] < 255).any() else mask.texels[..., 0]
+    if texture is None:
+        rgb = np.full(mask.texels.shape[:2] + (3,), 255, np.uint8)
+        texture = dropped.texture(("map_d", id(mask)), lambda: Texture(
+            np.ascontiguousarray(np.concatenate([rgb, alpha[..., None]], axis=2)), mask.source,
+            mask.wrap))
+    elif texture.texels.shape[:2] == alpha.shape:
+        base = texture
+        texture = dropped.texture(("map_d", id(mask), id(base)), lambda: Texture(
+            np.ascontiguousarray(np.concatenate([base.texels[..., :3], alpha[..., None]], axis=2)),
+            base.source, base.wrap))
+    else:
+        dropped.add(name, f"map_d of {alpha.shape[1]}x{alpha.shape[0]} texels over a map_Kd of "
+                          f"{texture.width}x{texture.height} (rendered opaque)")
+        return texture
+    surface.alpha_cutoff[:] = MTL_ALPHA_CUTOFF
+    return texture
+
+
+def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: np.ndarray,
+                dropped: Dropped) -> tuple[Surface, np.ndarray | None]:
+    """The surface of n triangles of MTL material `name` (props from parse_mtl) and the albedo
+    factor it implies: 0 for mirrors and glass (illum 3/5 with Ks >= MIRROR_MIN_KS and no Kd or
+    Kd <= MIRROR_MAX_KD; illum 4/6/7), DEFAULT_ALBEDO without Kd, None: Kd as trimesh read it."""
+    where = f"{mtl} (material '{name}')"
+    surface = Surface.plain(n)
+    kd = _numbers(props["kd"], 3, "Kd", where) if "kd" in props else None
+    ks = _numbers(props["ks"], 3, "Ks", where) if "ks" in props else np.zeros(3)
+    illum = int(_numbers(props["illum"], 1, "illum", where)[0]) if props.get("illum") else 2
+    albedo = None
+    if illum in (4, 6, 7):
+        surface.kind[:] = GLASS
+        surface.ior[:] = float(_numbers(props["ni"], 1, "Ni", where)[0]) if "ni" in props \
+            else DEFAULT_IOR
+        if "tf" in props:
+            surface.tint[:] = np.clip(_numbers(props["tf"], 3, "Tf", where), 0, 1)
+        albedo = np.zeros(3)
+    elif illum in (3, 5) and ks.max() >= MIRROR_MIN_KS and (kd is None or kd.max() <= MIRROR_MAX_KD):
+        surface.kind[:] = MIRROR
+        surface.tint[:] = np.clip(ks, 0, 1)
+        albedo = np.zeros(3)
+    elif ks.max() > 0 and illum != 1 and illum != 0:
+        dropped.add(name, f"specular lobe (Ks {' '.join(props['ks'])}"
+                          + (f", Ns {props['ns'][0]}" if "ns" in props else "") + ")")
+    for key, what in (("map_bump", "bump map"), ("bump", "bump map"), ("norm", "normal map"),
+                      ("map_ks", "specular map"), ("map_ns", "glossiness map"),
+                      ("refl", "reflection map"), ("map_ke", "emission map"),
+                      ("disp", "displacement map"), ("map_ka", "ambient map")):
+        if key in props:
+            dropped.add(name, what)
+    if "d" in props and surface.kind[0] == DIFFUSE:
+        d = float(_numbers([a for a in props["d"] if a != "-halo"], 1, "d", where)[0])
+        if d < 1:
+            dropped.add(name, f"transparency (d {d:g})")
+    if "tr" in props and surface.kind[0] == DIFFUSE:
+        tr = float(_numbers(props["tr"], 1, "Tr", where)[0])
+        if tr > 0:
+            dropped.add(name, f"transparency (Tr {tr:g})")
+    if surface.kind[0] != DIFFUSE:
+        return surface, albedo
+    if kd is None:                  # trimesh's default is its 0.4 grey; ours, the loader's
+        albedo = np.asarray(DEFAULT_ALBEDO, dtype=np.float64)
+    texture = _mtl_texture(props["map_kd"], mtl, name, "map_Kd", dropped) \
+        if "map_kd" in props else None
+    if "map_d" in props:
+        texture = _with_map_d(texture, props, mtl, name, surface, dropped)
+    if texture is not None:
+        surface.textures.append(texture)
+        surface.texture[:] = 0
+        surface.uv[:] = uv
+    return surface, albedo
+
+
+# --------------------------------------------------------------------------- glTF
+
+def gltf_json(path: Path) -> dict:
+    """The JSON of a .gltf or .glb file ({} when it cannot be read: trimesh has read it)."""
+    try:
+        data = path.read_bytes()
+        if data[:4] == b"glTF":
+            length = struct.unpack("<I", data[12:16])[0]
+            return json.loads(data[20:20 + length])
+        return json.loads(data)
+    except (OSError, ValueError, struct.error):
+        return {}
+
+
+def _json_material(doc: dict, material) -> dict | None:
+    """The JSON material that trimesh's PBRMaterial was read from: the one of the same name,
+    base colour, metallic and roughness factors (None when none or several differ)."""
+    def same(m):
+        pbr = m.get("pbrMetallicRoughness", {})
+        factor = np.round(np.asarray(pbr.get("baseColorFactor", [1, 1, 1, 1])) * 255)
+        ours = material.baseColorFactor
+        return (m.get("name") == material.name
+                and (ours is None or np.array_equal(factor, np.asarray(ours, dtype=float)))
+                and pbr.get("metallicFactor") == material.metallicFactor
+                and pbr.get("roughnessFactor") == material.roughnessFactor)
+    found = [m for m in doc.get("materials", []) if same(m)]
+    return found[0] if found and all(f == found[0] for f in found) else None
+
+
+def _pil_texture(image, source: str, material: str, wrap: int) -> Texture:
+    """A texture from the image trimesh decoded (with Pillow) out of a glTF file."""
+    pixels = np.asarray(image.convert("RGBA") if image.mode not in ("RGBA",) else image)
+    check_texture_size(pixels.shape[1], pixels.shape[0], f"{source} (material '{material}')")
+    return Texture(rgba8(pixels.astype(np.uint8)), source, wrap)
+
+
+def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None,
+                 dropped: Dropped) -> tuple[Surface, np.ndarray | None]:
+    """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial, doc the file's
+    JSON) and the albedo it implies for specular kinds (None: the base colour)."""
+    name = material.name or "(unnamed)"
+    surface = Surface.plain(n)
+    entry = _json_material(doc, material) or {}
+    ext = entry.get("extensions", {})
+    for key in ext:
+        if key not in KNOWN_GLTF_EXTENSIONS:
+            dropped.add(name, f"extension {key}")
+    base = (np.asarray(material.baseColorFactor, dtype=np.float64)[:3] / 255.0
+            if material.baseColorFactor is not None else np.ones(3))
+    metallic = 1.0 if material.metallicFactor is None else float(material.metallicFactor)
+    rough = 1.0 if material.roughnessFactor is None else float(material.roughnessFactor)
+    transmission = float(ext.get("KHR_materials_transmission", {}).get("transmissionFactor", 0))
+    if transmission > 0 and rough <= SMOOTH_ROUGHNESS:
+        surface.kind[:] = GLASS
+        surface.ior[:] = float(ext.get("KHR_materials_ior", {}).get("ior", DEFAULT_IOR))
+        surface.tint[:] = base
+        if transmission < 1:
+            dropped.add(name, f"partial transmission ({transmission:g}, rendered as clear glass)")
+        return surface, np.zeros(3)
+    if metallic > 0 and rough <= SMOOTH_ROUGHNESS and metallic >= 0.5:
+        surface.kind[:] = MIRROR
+        surface.tint[:] = base
+        if metallic < 1:
+            dropped.add(name, f"metallic {metallic:g} (rendered as a mirror)")
+        return surface, np.zeros(3)
+    if metallic > 0:
+        dropped.add(name, f"metallic lobe (metallic {metallic:g}, roughness {rough:g})")
+    if transmission > 0:
+        dropped.add(name, f"rough transmission (roughness {rough:g})")
+    for attr, what in (("normalTexture", "normal map"), ("occlusionTexture", "occlusion map"),
+                       ("metallicRoughnessTexture", "metallic-roughness map"),
+                       ("emissiveTexture", "emission map")):
+        if getattr(material, attr, None) is not None:
+            dropped.add(name, what)
+    image = material.baseColorTexture
+    info = entry.get("pbrMetallicRoughness", {}).get("baseColorTexture", {})
+    if image is not None and uv is not None:
+        if info.get("texCoord", 0) != 0:
+            dropped.add(name, f"texture coordinate set {info['texCoord']} (set 0 used)")
+        wrap = WRAP_REPEAT
+        tex = doc.get("textures", [])[info["index"]] if "index" in info and \
+            info["index"] < len(doc.get("textures", [])) else {}
+        sampler = doc.get("samplers", [])[tex["sampler"]] if "sampler" in tex and \
+            tex["sampler"] < len(doc.get("samplers", [])) else {}
+        modes = {sampler.get("wrapS", GLTF_REPEAT), sampler.get("wrapT", GLTF_REPEAT)}
+        if modes == {GLTF_CLAMP}:
+            wrap = WRAP_CLAMP
+        elif modes != {GLTF_REPEAT}:
+            dropped.add(name, "mirrored or mixed texture wrap modes (repeat used)")
+        surface.textures.append(dropped.texture(
+            ("gltf", id(image), wrap),
+            lambda: _pil_texture(image, f"{source}: baseColorTexture", name, wrap)))
+        surface.texture[:] = 0
+        surface.uv[:] = uv
+        if material.alphaMode == "MASK":      # alpha = texel alpha x factor alpha >= cutoff
+            alpha = (material.baseColorFactor[3] / 255.0
+                     if material.baseColorFactor is not None else 1.0)
+            cutoff = 0.5 if material.alphaCutoff is None else float(material.alphaCutoff)
+            surface.alpha_cutoff[:] = min(cutoff / max(alpha, 1e-6), 2.0)
+    elif image is not None:
+        dropped.add(name, "baseColorTexture without texture coordinates")
+    if material.alphaMode == "BLEND":
+        dropped.add(name, "alpha blending (rendered opaque)")
+    if material.alphaMode == "MASK" and surface.texture[0] < 0:
+        dropped.add(name, "alpha mask without a base colour texture (rendered opaque)")
+    return surface, None
+
+
+# --------------------------------------------------------------------------- normals
+
+def file_normals(geom) -> np.ndarray | None:
+    """(n_vertices, 3) float64: the vertex normals the file gave (OBJ vn, glTF NORMAL, PLY
+    nx ny nz), None when it gave none. trimesh 5.2.5 keeps normals read from a file in its
+    cache, where it would otherwise compute them on demand from the faces: only the cached
+    ones are the file's."""
+    cache = getattr(getattr(geom, "_cache", None), "cache", {})
+    normals = cache.get("vertex_normals")
+    if normals is None:
+        return None
+    normals = np.asarray(normals, dtype=np.float64)
+    return normals if normals.shape == (len(geom.vertices), 3) else None

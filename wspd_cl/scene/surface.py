@@ -1,0 +1,244 @@
+"""What a surface is beyond its Lambertian albedo, per triangle: shading normals, a diffuse texture
+(whose alpha may cut holes), or a perfect specular kind (mirror, smooth glass).
+
+A scene whose files describe none of these carries no `Surface` (Scene.surface is None) and the
+kernels never look one up, so such a scene renders as it did before these existed, bit for bit.
+docs/scene-format.md's material table says what each file format's fields become.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..base.errors import UserError
+
+DIFFUSE, MIRROR, GLASS = 0, 1, 2          # Surface.kind (kernels/include/surface.h: SURFACE_*)
+KIND_NAMES = {DIFFUSE: "diffuse", MIRROR: "mirror", GLASS: "glass"}
+MAX_TEXTURE_SIDE = 16384                  # texels, either side
+MAX_TEXTURE_TEXELS = 1 << 27              # all textures of a scene together (512 MiB as uchar4)
+WRAP_REPEAT, WRAP_CLAMP = 0, 1            # Texture.wrap (kernels/include/surface.h)
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """The sRGB transfer function inverted (IEC 61966-2-1): values in [0, 1] -> linear [0, 1]."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+SRGB_TABLE = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)   # 8-bit code -> linear
+
+
+@dataclass(frozen=True)
+class Texture:
+    """An image for a diffuse texture: texels (h, w, 4) uint8, rgb sRGB-encoded and alpha
+    linear (OpenGL's and glTF's convention), row 0 at the top of the image; texture coordinate
+    v = 0 is the image's bottom row (OBJ's and trimesh's convention). wrap: WRAP_REPEAT or
+    WRAP_CLAMP, in u and v. source: the file (or 'file.glb: image k') for messages."""
+    texels: np.ndarray
+    source: str
+    wrap: int = WRAP_REPEAT
+
+    @property
+    def width(self) -> int:
+        return self.texels.shape[1]
+
+    @property
+    def height(self) -> int:
+        return self.texels.shape[0]
+
+    def linear_rgb(self) -> np.ndarray:
+        """(h, w, 3) float32 linear rgb of the texels."""
+        return SRGB_TABLE[self.texels[..., :3]]
+
+    def lookup(self, uv: np.ndarray) -> np.ndarray:
+        """(n, 4) float32: linear rgb and alpha at texture coordinates uv ((n, 2)), bilinear
+        between texel centres, wrapped (or clamped) as the kernels do (kernels/include/surface.h)."""
+        uv = np.asarray(uv, dtype=np.float64)
+        lin = np.concatenate([self.linear_rgb(), self.texels[..., 3:] / np.float32(255)], axis=2)
+        x = uv[:, 0] * self.width - 0.5
+        y = (1.0 - uv[:, 1]) * self.height - 0.5
+        x0, y0 = np.floor(x), np.floor(y)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+
+        def texel(ix, iy):
+            if self.wrap == WRAP_REPEAT:
+                ix, iy = np.mod(ix, self.width), np.mod(iy, self.height)
+            else:
+                ix, iy = np.clip(ix, 0, self.width - 1), np.clip(iy, 0, self.height - 1)
+            return lin[iy.astype(np.int64), ix.astype(np.int64)]
+
+        return ((1 - fy) * ((1 - fx) * texel(x0, y0) + fx * texel(x0 + 1, y0))
+                + fy * ((1 - fx) * texel(x0, y0 + 1) + fx * texel(x0 + 1, y0 + 1))
+                ).astype(np.float32)
+
+
+def read_texture(path, material: str, wrap: int = WRAP_REPEAT) -> Texture:
+    """A texture file read with OpenImageIO, converted to 8 bits per channel (rgb from grey or
+    rgb, alpha from a 2nd or 4th channel, else opaque). A UserError naming the file and the
+    material when it cannot be read or is of an absurd size."""
+    import OpenImageIO as oiio
+
+    where = f"{path} (material '{material}')"
+    with _stderr_muted():             # image libraries (libpng) print their errors themselves
+        inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            msg = (oiio.geterror() or "unreadable").splitlines()[0]
+            raise UserError(f"{where}: cannot read texture ({msg})")
+        try:
+            spec = inp.spec()
+            check_texture_size(spec.width, spec.height, where)
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT8)
+        finally:
+            inp.close()
+    if pixels is None or getattr(pixels, "size", 0) == 0:
+        raise UserError(f"{where}: cannot read texture ({oiio.geterror() or 'no pixels'})")
+    return Texture(rgba8(np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)),
+                   str(path), wrap)
+
+
+@contextlib.contextmanager
+def _stderr_muted():
+    """File descriptor 2 sent to /dev/null for the duration (what C libraries write there
+    directly; OpenImageIO's error text is read with geterror instead)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def check_texture_size(width: int, height: int, where: str) -> None:
+    if not (0 < width <= MAX_TEXTURE_SIDE and 0 < height <= MAX_TEXTURE_SIDE):
+        raise UserError(f"{where}: texture of {width}x{height} texels (at most "
+                        f"{MAX_TEXTURE_SIDE} either side)")
+
+
+def rgba8(pixels: np.ndarray) -> np.ndarray:
+    """(h, w, 4) uint8 from (h, w, c) uint8 of 1 (grey), 2 (grey, alpha), 3 or 4+ channels."""
+    c = pixels.shape[2]
+    grey = pixels[..., :1]
+    rgb = np.repeat(grey, 3, axis=2) if c < 3 else pixels[..., :3]
+    alpha = pixels[..., 1:2] if c == 2 else pixels[..., 3:4] if c >= 4 else \
+        np.full(pixels.shape[:2] + (1,), 255, np.uint8)
+    return np.ascontiguousarray(np.concatenate([rgb, alpha], axis=2), dtype=np.uint8)
+
+
+@dataclass
+class Surface:
+    """Per-triangle surface data of a scene (n triangles), in the scene's triangle order.
+
+    normals:  (n, 3, 3) float32 shading normal at each corner (unit), or all zero for a flat
+              triangle (the geometric normal shades it)
+    uv:       (n, 3, 2) float32 texture coordinates at each corner (v = 0: image bottom)
+    texture:  (n,) int32 index into textures of the diffuse texture (its rgb times the albedo),
+              -1 for none
+    alpha_cutoff: (n,) float32: where the texture's alpha (bilinear) is below it, the surface
+              is a hole for every ray; 0: opaque
+    kind:     (n,) int32 DIFFUSE, MIRROR or GLASS
+    tint:     (n, 3) float32 a mirror's reflectance, or glass's transmittance (1 for clear)
+    ior:      (n,) float32 glass's index of refraction (outside: 1)
+    textures: the images, each uploaded once
+    """
+    normals: np.ndarray
+    uv: np.ndarray
+    texture: np.ndarray
+    alpha_cutoff: np.ndarray
+    kind: np.ndarray
+    tint: np.ndarray
+    ior: np.ndarray
+    textures: list[Texture] = field(default_factory=list)
+
+    @classmethod
+    def plain(cls, n: int) -> "Surface":
+        """n flat, untextured diffuse triangles."""
+        return cls(np.zeros((n, 3, 3), np.float32), np.zeros((n, 3, 2), np.float32),
+                   np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.int32),
+                   np.ones((n, 3), np.float32), np.ones(n, np.float32))
+
+    def __len__(self) -> int:
+        return len(self.kind)
+
+    def take(self, index) -> "Surface":
+        """The triangles at index, the textures kept."""
+        return Surface(self.normals[index], self.uv[index], self.texture[index],
+                       self.alpha_cutoff[index], self.kind[index], self.tint[index],
+                       self.ior[index], self.textures)
+
+    @property
+    def is_plain(self) -> bool:
+        """True when every triangle is flat, untextured, opaque and diffuse."""
+        return (not self.normals.any() and (self.texture < 0).all()
+                and not self.alpha_cutoff.any() and (self.kind == DIFFUSE).all())
+
+    @property
+    def has_cutouts(self) -> bool:
+        """True when some triangle's texture alpha cuts holes (kernels built with
+        -DWSPD_CL_CUTOUTS: kernels/include/bvh.h)."""
+        return bool(self.alpha_cutoff.any())
+
+    @property
+    def texel_bytes(self) -> int:
+        return sum(t.texels.nbytes for t in self.textures)
+
+    @staticmethod
+    def concatenate(parts: list["Surface"]) -> "Surface":
+        """One surface of the parts' triangles in order, their textures renumbered (a texture
+        that several parts hold, the same object, kept once)."""
+        textures, index, pieces = [], {}, []
+        for p in parts:
+            for t in p.textures:
+                if id(t) not in index:
+                    index[id(t)] = len(textures)
+                    textures.append(t)
+            renumber = np.array([index[id(t)] for t in p.textures] + [-1], np.int32)
+            pieces.append((p, renumber[p.texture]))       # -1 picks the last entry: -1
+        cat = lambda name: np.concatenate([getattr(p, name) for p, _ in pieces])  # noqa: E731
+        return Surface(cat("normals"), cat("uv"), np.concatenate([t for _, t in pieces]),
+                       cat("alpha_cutoff"), cat("kind"), cat("tint"), cat("ior"), textures)
+
+    def check_texels(self, where: str) -> None:
+        """A UserError naming where when the textures hold more than MAX_TEXTURE_TEXELS."""
+        texels = sum(t.width * t.height for t in self.textures)
+        if texels > MAX_TEXTURE_TEXELS:
+            raise UserError(f"{where}: textures of {texels} texels in all (at most "
+                            f"{MAX_TEXTURE_TEXELS})")
+
+    def check(self, where: str) -> "Surface":
+        """This surface with unusable shading normals (zero-length or NaN at a corner) made
+        flat, said in one warning, the others made unit length; a
+        UserError naming where for NaN or infinite texture coordinates (of textured
+        triangles), a texture of more than MAX_TEXTURE_TEXELS texels in all, or an index of
+        refraction outside [1, 10]."""
+        import warnings
+
+        textured = self.texture >= 0
+        if not np.isfinite(self.uv[textured]).all():
+            raise UserError(f"{where}: texture coordinates hold NaN or infinite values")
+        if np.abs(self.uv[textured]).max(initial=0) > 1e6:
+            raise UserError(f"{where}: texture coordinates beyond +-1e6")
+        self.check_texels(where)
+        glass = self.kind == GLASS
+        if not ((self.ior[glass] >= 1) & (self.ior[glass] <= 10)).all():
+            raise UserError(f"{where}: index of refraction must lie in [1, 10], got "
+                            f"{self.ior[glass][~((self.ior[glass] >= 1) & (self.ior[glass] <= 10))][0]}")
+        if not (np.isfinite(self.tint) & (self.tint >= 0) & (self.tint <= 1)).all():
+            raise UserError(f"{where}: specular colour must lie in [0, 1]")
+        smooth = self.normals.any(axis=(1, 2))
+        lengths = np.linalg.norm(self.normals.astype(np.float64), axis=2)
+        bad = smooth & (~np.isfinite(lengths).all(axis=1) | (lengths < 1e-8).any(axis=1))
+        normals = np.where(smooth[:, None, None] & ~bad[:, None, None],
+                           self.normals / np.maximum(lengths, 1e-30)[..., None], 0.0)
+        if bad.any():
+            warnings.warn(f"{where}: {int(bad.sum())} triangle(s) with zero-length or NaN vertex "
+                          f"normals shade flat", stacklevel=4)
+        return Surface(normals.astype(np.float32), np.nan_to_num(self.uv).astype(np.float32),
+                       self.texture, self.alpha_cutoff, self.kind, self.tint, self.ior,
+                       self.textures)

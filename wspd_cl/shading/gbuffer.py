@@ -1,0 +1,132 @@
+"""The shading points of an image, its gather points: spp camera rays per pixel, traced on a
+device (kernels/primary.cl), and the same rays in numpy.
+
+A pixel's spp gather points are the strata of a cols x rows grid over its footprint
+(`sample_grid`), each jittered within its stratum (kernels/include/rng.h, keyed by the render's seed
+and the gather point's id: the same points on every device); with spp = 1 the one gather point
+is the pixel centre. The gather points of a width x height image form the (width x cols) x
+(height x rows) grid of strata, row-major from the top: gather point (X, Y) belongs to pixel
+(X // cols, Y // rows). Every method shades that grid as an image of its own; the image is the
+mean of each pixel's gather points (a box filter over the pixel)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..device.opencl import Device, DeviceArray, event_seconds
+from ..device.scene_buffers import DeviceScene
+from ..device.kernel_constants import RNG_STREAM_CAMERA
+from ..base.rng import uniform4
+from ..scene.loader import Scene
+
+def sample_grid(spp: int) -> tuple[int, int]:
+    """(cols, rows) of a pixel's strata, cols x rows = spp, as square as spp's divisors allow
+    (cols >= rows): 16 -> (4, 4), 8 -> (4, 2), 2 -> (2, 1), 1 -> (1, 1)."""
+    rows = max(r for r in range(1, math.isqrt(spp) + 1) if spp % r == 0)
+    return spp // rows, rows
+
+
+def gather_grid(width: int, height: int, spp: int) -> tuple[int, int]:
+    """(width, height) of the grid of gather points of a width x height image at spp."""
+    cols, rows = sample_grid(spp)
+    return width * cols, height * rows
+
+
+def box_filter(values: np.ndarray, width: int, height: int, spp: int,
+               reduce=np.mean) -> np.ndarray:
+    """Per pixel of the width x height image, reduce (np.mean, np.sum) over its gather points:
+    values (n_points, ...) in gather-grid order -> (height, width, ...)."""
+    cols, rows = sample_grid(spp)
+    grid = values.reshape(height, rows, width, cols, *values.shape[1:])
+    return reduce(grid, axis=(1, 3))
+
+
+def jitter(n_points: int, spp: int, seed: int) -> np.ndarray:
+    """(n_points, 2) float32: each gather point's position within its stratum, in [0, 1)^2
+    (0.5, 0.5 at spp 1), as kernels/primary.cl draws it."""
+    if spp == 1:
+        return np.full((n_points, 2), 0.5, np.float32)
+    return uniform4(seed, RNG_STREAM_CAMERA, np.arange(n_points, dtype=np.uint32))[:, :2]
+
+
+@dataclass(frozen=True)
+class GBuffer:
+    """The gather points, traced once: (n, 4) float32 arrays per gather point, in gather-grid
+    order (width x height, row-major, y = 0 at the top): position (w = 1 on a hit), normal facing
+    the camera, albedo, emitted radiance towards the camera; spp: gather points per pixel (the
+    image is width / cols x height / rows pixels, see sample_grid); seconds: kernel time of the
+    camera rays. Host arrays only (picklable)."""
+    pos: np.ndarray
+    normal: np.ndarray
+    albedo: np.ndarray
+    emission: np.ndarray
+    width: int
+    height: int
+    seconds: float
+    spp: int = 1
+
+    NAMES = ("g_pos", "g_normal", "g_albedo", "g_emission")   # their kernel argument names
+
+    @property
+    def n_pixels(self) -> int:
+        """The gather points (the pixels of the grid every method shades)."""
+        return self.width * self.height
+
+    @property
+    def hit(self) -> np.ndarray:
+        """(n,) bool: the gather points whose camera ray hits a surface."""
+        return self.pos[:, 3] > 0.5
+
+    def upload(self, device: Device) -> dict[str, DeviceArray]:
+        """The G-buffer on device, by kernel argument name."""
+        return {k: device.upload(a) for k, a in
+                zip(self.NAMES, (self.pos, self.normal, self.albedo, self.emission))}
+
+
+def camera_vectors(scene: Scene, width: int, height: int) -> tuple[np.ndarray, ...]:
+    """origin, forward (unit), right and up scaled to the image plane at distance 1 (float4)."""
+    cam = scene.camera
+    pos, at, up = (np.asarray(v, dtype=np.float64) for v in (cam.position, cam.look_at, cam.up))
+    forward = (at - pos) / np.linalg.norm(at - pos)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, forward)
+    tan_half = math.tan(math.radians(cam.fov) / 2)
+    vecs = (pos, forward, right * tan_half * width / height, true_up * tan_half)
+    return tuple(np.append(v, 0.0).astype(np.float32) for v in vecs)
+
+
+def camera_rays(scene: Scene, width: int, height: int, spp: int = 1,
+                seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The gather points' camera rays of a width x height image, in gather-grid order, as
+    kernels/primary.cl forms them: (n, 3) float64 origins and unit directions."""
+    gw, gh = gather_grid(width, height, spp)
+    origin, forward, right, up = (v[:3].astype(np.float64)
+                                  for v in camera_vectors(scene, width, height))
+    y, x = np.mgrid[0:gh, 0:gw]
+    j = jitter(gw * gh, spp, seed).astype(np.float64)
+    sx = 2 * (x.ravel() + j[:, 0]) / gw - 1
+    sy = 1 - 2 * (y.ravel() + j[:, 1]) / gh
+    d = forward + sx[:, None] * right + sy[:, None] * up
+    return np.broadcast_to(origin, d.shape), d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def primary_gbuffer(device: Device, dscene: DeviceScene, scene: Scene, width: int,
+                    height: int, spp: int = 1, seed: int = 0) -> GBuffer:
+    """The G-buffer of a width x height image's gather points at spp (jitter seeded by seed),
+    traced on device (kernels/primary.cl) and read back."""
+    gw, gh = gather_grid(width, height, spp)
+    n = gw * gh
+    bufs = {k: device.array(np.float32, n, (4,)) for k in GBuffer.NAMES}
+    device = device.with_cutouts(dscene.cutouts)
+    kernel = device.programs.kernel("primary.cl", "primary_rays")
+    origin, forward, right, up = camera_vectors(scene, width, height)
+    ev = kernel(device.queue, (n,), width=gw, height=gh, seed=np.uint32(seed),
+                jittered=int(spp > 1), eps=dscene.eps, origin=origin, forward=forward,
+                right=right, up=up, nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
+                emission=dscene.emission, **dscene.surface, **bufs)
+    ev.wait()
+    arrays = [device.read(bufs[k]) for k in GBuffer.NAMES]
+    return GBuffer(*arrays, gw, gh, event_seconds([ev]), spp)

@@ -21,7 +21,7 @@ def test_registry_names_every_method_once():
         assert isinstance(method, ShadingMethod) and method.name == name
         assert (spec.knob is None) == (spec.knob_default is None)
         if spec.knob:
-            assert spec.knob in spec.params
+            assert spec.knob in spec.param_names
             assert getattr(method, spec.knob) == spec.knob_default
 
 

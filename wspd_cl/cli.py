@@ -31,12 +31,7 @@ class _Parser(argparse.ArgumentParser):
 
 def add_render_parser(sub) -> None:
     """`wspd-cl render SCENE`: one image of a scene, with any method."""
-    from .methods import DEFAULT_METHOD, METHOD_NAMES, METHODS
-    from .methods.base import TREE_BUILDS
-    from .methods.lightcuts import DEFAULT_ERROR, DEFAULT_MAX_CUT
-    from .methods.slc import DEFAULT_CUT_SIZE
-    from .methods.wspd import DEFAULT_EPS
-    from .structures.pixel_tree import TILE
+    from .methods import DEFAULT_METHOD, METHODS, add_method_options
 
     r = sub.add_parser("render", help="render a scene to an image",
                        description="Render a scene (.toml, or a bare mesh file: OBJ+MTL, PLY, "
@@ -45,33 +40,12 @@ def add_render_parser(sub) -> None:
     r.add_argument("scene", help="scene file (.toml) or mesh file (.obj, .ply, .gltf, .glb, ...)")
     r.add_argument("-o", "--output", help="output image, .exr or .png (default: SCENE_NAME.png "
                    "in the current folder)")
-    r.add_argument("--method", choices=METHOD_NAMES, default=DEFAULT_METHOD,
+    r.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD,
                    help="how each pixel gathers the VPLs: " + "; ".join(
                        f"{s.name}: {s.summary}" for s in METHODS.values())
                    + f"; default: {DEFAULT_METHOD} "
                    "(the fastest at equal error in docs/results.md)")
-    r.add_argument("--error", type=cli_types.nonneg_float, metavar="X",
-                   help=f"lightcuts / wspd-lit / wspd-tiles: refine until every cluster's error bound is below X "
-                   f"times the pixel's estimate (default: {DEFAULT_ERROR})")
-    r.add_argument("--max-cut", type=cli_types.positive_int, metavar="K",
-                   help=f"lightcuts: at most K clusters per pixel (default: {DEFAULT_MAX_CUT})")
-    r.add_argument("--cut-size", type=cli_types.positive_int, metavar="K",
-                   help=f"slc: nodes of each pixel's cut, one VPL drawn and one shadow ray each; "
-                   f"above the VPL count it is clamped to it, with a warning (default: "
-                   f"{DEFAULT_CUT_SIZE})")
-    r.add_argument("--eps", type=cli_types.positive_float, metavar="E",
-                   help=f"wspd / octree-cut: separation epsilon, larger is coarser and faster "
-                   f"(default: {DEFAULT_EPS})")
-    r.add_argument("--tile", type=cli_types.positive_int, metavar="T",
-                   help=f"wspd-tiles: gather points (pixels at --spp 1) along the side of a tile of "
-                   f"the image, 1 to 16 (default: {TILE})")
-    r.add_argument("--no-shared-visibility", dest="shared_visibility", action="store_const",
-                   const=False, help="wspd-tiles: every pixel traces its own shadow ray for "
-                   "every light cluster it receives, instead of sharing a few rays per pixel node")
-    r.add_argument("--tree-build", choices=TREE_BUILDS,
-                   help="lightcuts / slc / wspd-lit / wspd-tiles: where the light tree is built: device "
-                   "(OpenCL kernels on the render's first device) or numpy (the host reference, "
-                   "several times slower; default: device)")
+    add_method_options(r)
     r.add_argument("--cluster-map", metavar="F.png",
                    help="write a heat map of the lights or clusters evaluated per pixel")
     r.add_argument("--vpls", type=cli_types.positive_int, metavar="N",
@@ -186,7 +160,7 @@ def cmd_render(args) -> int:
     and the settings; the render; the image and what else was asked for, written together."""
     from .device.opencl import Device, opencl_error, select_devices
     from .images.files import atomic_outputs, check_output_path, write_heatmap, write_image
-    from .methods import METHODS, make_method
+    from .methods import METHODS, cli_params, make_method
     from .shading.render import render
     from .scene.loader import check_resolution, check_settings, load_scene
     from .shading.vpls import VPLs
@@ -198,11 +172,8 @@ def cmd_render(args) -> int:
     outputs = [p for p in (out, stats_path, vpl_path, map_path) if p is not None]
     if len({p.resolve() for p in outputs}) < len(outputs):
         raise UserError("two outputs name the same file")
-    method_with = functools.partial(make_method, args.method, eps=args.eps, error=args.error,
-                                    max_cut=args.max_cut, cut_size=args.cut_size,
-                                    tile=args.tile,
-                                    shared_visibility=args.shared_visibility,
-                                    tree_build=args.tree_build)
+    method_with = functools.partial(make_method, args.method,
+                                    **{p.name: getattr(args, p.name) for p in cli_params()})
     method_with(seed=0)     # an option the method does not take fails before the devices
     infos = select_devices(args.device)
     if args.scheduler is None and args.scheduler_timeout is not None:

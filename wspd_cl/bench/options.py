@@ -51,10 +51,30 @@ def add_bench_rays_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
+def add_bench_method_options(parser) -> None:
+    """`bench`'s options of the method parameters it sets, from their declarations: --NAME V
+    [V ...] per knob (its sweep's values), --NAME V per fixed parameter."""
+    from ..methods import bench_params, takers
+    from ..methods.params import english_list
+    for p in bench_params("knob"):
+        parser.add_argument(p.option, type=p.type, nargs="+", metavar=p.metavar,
+                            help=f"{p.bench_label} of {english_list(takers(p.name))} (default: "
+                            f"{' '.join(f'{v:g}' for v in p.sweep)})")
+    for p in bench_params("fixed"):
+        parser.add_argument(p.option, type=p.type, metavar=p.metavar,
+                            help=f"{' / '.join(takers(p.name))} {p.bench_label} (default: "
+                            f"{p.default})")
+
+
+def bench_method_options() -> list[str]:
+    """The `bench` options of method parameters, as argparse names (dest)."""
+    from ..methods import bench_params
+    return [p.name for kind in ("knob", "fixed") for p in bench_params(kind)]
+
+
 def add_bench_parser(sub) -> None:
     """`wspd-cl bench [SCENE ...]`: speed against accuracy, --stress or --devices."""
     from ..methods import METHOD_NAMES
-    from ..methods.lightcuts import DEFAULT_MAX_CUT
 
     p = sub.add_parser("bench", help="speed against accuracy of every method on the same inputs "
                        "-> docs/results.md", description="Per scene: one VPL set for every method, "
@@ -109,15 +129,7 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--resolution", type=resolution, metavar="WxH",
                    help="resolution of the knob sweeps (default: 128x128, so that the methods' ratios stand "
                    "above the timing noise; brute force is slow)")
-    p.add_argument("--eps", type=positive_float, nargs="+", metavar="E",
-                   help="eps values of wspd and octree-cut (default: 0.2 0.35 0.5 1 2 4)")
-    p.add_argument("--error", type=nonneg_float, nargs="+", metavar="X",
-                   help="error values of lightcuts, wspd-lit and wspd-tiles (default: 0.002 0.005 0.01 0.02 0.05 0.1 "
-                   "0.2)")
-    p.add_argument("--max-cut", type=positive_int, metavar="K",
-                   help=f"lightcuts max cut (default: {DEFAULT_MAX_CUT})")
-    p.add_argument("--cut-size", type=positive_int, nargs="+", metavar="K",
-                   help="cut sizes of slc (default: 8 16 32 64 128 256 512 1024)")
+    add_bench_method_options(p)
     p.add_argument("--repeat", type=positive_int, metavar="K",
                    help="runs per setting, medians reported (default: 3)")
     p.add_argument("--growth-vpls", type=nonneg_int, nargs="+", metavar="N",
@@ -209,8 +221,7 @@ def check_bench_options(args) -> None:
     if args.truth:
         if args.truth_spp is not None and (args.truth_spp < 2 or args.truth_spp % 2):
             raise UserError(f"--truth-spp {args.truth_spp}: use an even count of at least 2")
-        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "cut_size",
-                                                         "repeat",
+        unused = [f"--{k.replace('_', '-')}" for k in (*bench_method_options(), "repeat",
                                                          "growth_vpls", "growth_resolution",
                                                          "peer_rays")
                   if getattr(args, k) is not None]
@@ -220,8 +231,7 @@ def check_bench_options(args) -> None:
     if args.devices:
         if args.vpls and len(args.vpls) > 1:
             raise UserError("--devices takes one --vpls count")
-        unused = [f"--{k.replace('_', '-')}" for k in ("eps", "error", "max_cut", "cut_size",
-                                                         "growth_vpls",
+        unused = [f"--{k.replace('_', '-')}" for k in (*bench_method_options(), "growth_vpls",
                                                          "growth_resolution", "cache")
                   if getattr(args, k) is not None] + (["--no-cache"] if args.no_cache else [])
         if unused:
@@ -239,10 +249,12 @@ def bench_plan(args):
     no growth sweep)."""
     from .plan import QUICK_PLAN, BenchPlan, plan_with
     base = QUICK_PLAN if args.quick else BenchPlan(repeat=1) if args.stress else BenchPlan()
+    from ..methods import bench_params
     return plan_with(base, methods=args.methods,
-                     vpls=_tuple(args.vpls), resolution=args.resolution, eps=_tuple(args.eps),
-                     errors=_tuple(args.error), cut_sizes=_tuple(args.cut_size),
-                     max_cut=args.max_cut, repeat=args.repeat,
+                     vpls=_tuple(args.vpls), resolution=args.resolution,
+                     sweeps={p.name: _tuple(getattr(args, p.name)) for p in bench_params("knob")},
+                     fixed={p.name: getattr(args, p.name) for p in bench_params("fixed")},
+                     repeat=args.repeat,
                      growth_vpls=_tuple(args.growth_vpls and [v for v in args.growth_vpls if v]),
                      growth_resolution=args.growth_resolution, peer_rays=args.peer_rays)
 

@@ -5,7 +5,9 @@ markers FIGURES_START and FIGURES_END of README.md, so that the README never quo
 hand. The full tables and every equal-error verdict are on the results page (docs/results.md).
 
 `wspd-cl bench` rewrites the block whenever it writes the checkout's docs/results.md;
-`python -m wspd_cl.bench.readme_figures` rewrites it from the runs.json already there."""
+`python -m wspd_cl.bench.readme_figures` rewrites it from the runs.json already there, and the
+methods table (between METHODS_START and METHODS_END) from the methods' declarations
+(methods.methods_table)."""
 from __future__ import annotations
 
 import json
@@ -13,13 +15,16 @@ import sys
 from pathlib import Path
 
 from ..base.errors import UserError
-from ..methods import DEFAULT_METHOD
+from ..methods import DEFAULT_METHOD, methods_table
 from .analysis import equal_error_ratios, error_ranges
 from .report import with_block, markdown_table, number
 
 FIGURES_START = ("<!-- figures: written by wspd-cl bench from docs/results/runs.json "
                  "(python -m wspd_cl.bench.readme_figures); do not edit by hand -->")
 FIGURES_END = "<!-- /figures -->"
+METHODS_START = ("<!-- methods: written from the methods' declarations "
+                 "(python -m wspd_cl.bench.readme_figures); do not edit by hand -->")
+METHODS_END = "<!-- /methods -->"
 SCENE_LABELS = {"cornell_box": "Cornell box", "sphere_hall": "sphere hall", "lamp_city": "lamp city",
                 "gallery": "gallery"}
 # (baseline, method, what the line says, the speed-up it is held to or None): the founding
@@ -136,11 +141,25 @@ def write_readme_figures(readme: Path, runs_json: Path) -> bool:
     return write_readme_block(readme, FIGURES_START, FIGURES_END, runs_json, figures_block)
 
 
+def write_readme_methods(readme: Path) -> bool:
+    """Rewrite readme's methods table from the declarations; False when the README has none."""
+    from ..images.files import atomic_outputs
+    text = readme.read_text()
+    if METHODS_START not in text or METHODS_END not in text:
+        return False
+    new = with_block(text, METHODS_START, METHODS_END, "\n" + methods_table())
+    if new != text:
+        with atomic_outputs(readme) as (tmp,):
+            tmp.write_text(new)
+    return True
+
+
 def main(argv: list[str]) -> int:
     root = Path.cwd()
     readme = Path(argv[0]) if argv else root / "README.md"
     runs = Path(argv[1]) if len(argv) > 1 else readme.parent / "docs" / "results" / "runs.json"
     try:
+        write_readme_methods(readme)
         if not write_readme_figures(readme, runs):
             raise UserError(f"{readme}: no figures block (the markers {FIGURES_START!r} and "
                             f"{FIGURES_END!r})")

@@ -11,6 +11,8 @@ from ..device.opencl import Device, DeviceArray, array_bytes
 from ..device.scene_buffers import DeviceScene
 from ..base.errors import UserError
 from ..shading.gbuffer import GBuffer
+from ..base.option_types import nonneg_float
+from .params import Param
 
 
 # The error of the error-bounded methods (lightcuts, wspd-lit, wspd-tiles): refine until every
@@ -21,6 +23,15 @@ DEFAULT_ERROR = 0.02
 # Where the light and lit trees are built: by OpenCL kernels on the render's first device
 # (device_lighttree), or by the numpy reference (lighttree, lit_tree).
 TREE_BUILDS = ("device", "numpy")
+
+
+ERROR = Param("error", DEFAULT_ERROR, "refine until every cluster's error bound is below X times "
+              "the pixel's estimate (default: {default})", type=nonneg_float, metavar="X",
+              bench="knob", sweep=(0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2),
+              quick_sweep=(0.005, 0.1), bench_label="error values")
+TREE_BUILD = Param("tree_build", "device", "where the light tree is built: device (OpenCL kernels "
+                   "on the render's first device) or numpy (the host reference, several times "
+                   "slower; default: {default})", choices=TREE_BUILDS)
 
 
 def checked_tree_build(value) -> str:
@@ -176,9 +187,12 @@ class ShadingMethod:
     """The interface every method implements (the base holds the optional parts' defaults).
     Methods are frozen dataclasses: parameters checked in __post_init__, never changed after.
 
-    name: its registry name; kernel_files: the .cl files it uses, built before timing."""
+    name: its registry name; kernel_files: the .cl files it uses, built before timing; params:
+    its parameters (methods/params.py), every field but seed, each field's default the
+    declaration's."""
     name: ClassVar[str]
     kernel_files: ClassVar[tuple[str, ...]]
+    params: ClassVar[tuple[Param, ...]] = ()
 
     def build(self, vpls, device: Device | None = None) -> Structure:
         """The structure of a VPL set (vpl.VPLs), with its build statistics, as host arrays;

@@ -8,13 +8,17 @@ from typing import Callable
 import numpy as np
 
 from ..base.errors import UserError
+from ..base.option_types import positive_int
 from ..device.kernel_constants import CUT_ENTRY_BYTES
 from ..structures.light_tree_kernels import build_light_tree_on_device, prepare_tree_build
 from ..structures.light_tree import build_light_tree, light_tree_arrays
-from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
+from .params import Param
+from .base import (ERROR, TREE_BUILD, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
                    checked_error, checked_tree_build, device_for)
 
 DEFAULT_MAX_CUT = 1000
+MAX_CUT = Param("max_cut", DEFAULT_MAX_CUT, "at most K clusters per pixel (default: {default})",
+                type=positive_int, metavar="K", bench="fixed", bench_label="max cut")
 HEAP_BUDGET = 256 << 20    # bytes of cut heaps per batch of pixels
 RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most
 
@@ -53,14 +57,17 @@ class Lightcuts(ShadingMethod):
     (luminance); with record_cuts = K > 0 also "cut_nodes", (n_pixels, K) int32, the first K
     nodes of each pixel's cut (the cut size is the render's clusters; -1 past it). Node ids are
     those of the structure's tree."""
-    error: float = DEFAULT_ERROR
-    max_cut: int = DEFAULT_MAX_CUT
+    error: float = ERROR.default
+    max_cut: int = MAX_CUT.default
     seed: int = 0
-    tree_build: str = "device"
+    tree_build: str = TREE_BUILD.default
     tree_builder: Callable | None = None
     record_cuts: int = 0
     name = "lightcuts"
     kernel_files = ("lightcuts.cl",)
+    params = (ERROR, MAX_CUT, TREE_BUILD,
+              Param("tree_builder", None, "a host light-tree builder used instead"),
+              Param("record_cuts", 0, "nodes of each pixel's cut kept as a diagnostic"))
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..device.kernel_constants import LIT_ENTRY_BYTES
 from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
-from .base import (DEFAULT_ERROR, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
+from .params import Param
+from .base import (ERROR, TREE_BUILD, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
                    checked_error, checked_tree_build, device_for)
 
 COARSE_CAPACITY = 256      # coarse-cut entries kept per pixel, in a scratch array
@@ -30,13 +31,17 @@ class WspdLit(ShadingMethod):
     (n_pixels, K) int32, the first K entries of each pixel's cut in preorder (accepted node x as
     x, dropped x as -x - 1; NO_ENTRY past the end) and "cut_entries" (n_pixels,) int32 their
     number. Node ids are those of the structure's tree."""
-    error: float = DEFAULT_ERROR
+    error: float = ERROR.default
     seed: int = 0
     record_cuts: int = 0
     given_estimate: np.ndarray | None = None
-    tree_build: str = "device"
+    tree_build: str = TREE_BUILD.default
     name = "wspd-lit"
     kernel_files = ("wspd_lit.cl",)
+    params = (ERROR, TREE_BUILD,
+              Param("record_cuts", 0, "entries of each pixel's cut kept as a diagnostic"),
+              Param("given_estimate", None, "each pixel's estimate, given instead of the coarse "
+                    "cut's"))
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))

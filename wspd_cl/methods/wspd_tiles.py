@@ -13,11 +13,13 @@ from ..device.opencl import array_bytes, event_seconds
 from ..structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                              launch_tiles, tree_rows)
 from ..base.errors import UserError
+from ..base.option_types import positive_int
 from ..device.kernel_constants import MAX_TILE, VSTACK
 from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
 from ..structures.pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
                                      tile_node_counts)
-from .base import (DEFAULT_ERROR, Batch, Output, ShadeInputs, ShadingMethod, Structure,
+from .params import Param
+from .base import (ERROR, TREE_BUILD, Batch, Output, ShadeInputs, ShadingMethod, Structure,
                    arrays_bytes, checked_error, checked_tree_build, device_for)
 
 RAYS_PER_PIXEL_CAP = 200   # the batch-sizing guess of rays per pixel, at most
@@ -47,15 +49,25 @@ class WspdTiles(ShadingMethod):
     and "pair_count" (n_tiles,) int32 their number (more than K: the record is partial). Light
     node ids are those of the structure's tree, pixel node ids those of the whole image's
     pixel tree (pixel_tree.build_pixel_tree of the G-buffer)."""
-    error: float = DEFAULT_ERROR
+    error: float = ERROR.default
     seed: int = 0
     tile: int = TILE
     shared_visibility: bool = True
     record_pairs: int = 0
-    tree_build: str = "device"
+    tree_build: str = TREE_BUILD.default
     pixel_tree: str | None = None
     name = "wspd-tiles"
     kernel_files = ("wspd_tiles.cl", "pixel_tree.cl")
+    params = (ERROR,
+              Param("tile", TILE, "gather points (pixels at --spp 1) along the side of a tile of "
+                    "the image, 1 to 16 (default: {default})", type=positive_int, metavar="T"),
+              Param("shared_visibility", True, "every pixel traces its own shadow ray for every "
+                    "light cluster it receives, instead of sharing a few rays per pixel node",
+                    flag="--no-shared-visibility"),
+              TREE_BUILD,
+              Param("record_pairs", 0, "pairs of each tile kept as a diagnostic"),
+              Param("pixel_tree", None, "where each launch builds its tiles' pixel trees "
+                    "(None: as tree_build)"))
 
     def __post_init__(self):
         object.__setattr__(self, "error", checked_error(self.error))

@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
@@ -40,7 +39,6 @@ RES = int(next((a for a in sys.argv[1:] if a.isdigit()), 128))
 N = 100_000
 CUTS = (64, 256, 1024)
 SCENES = ("cornell_box", "sphere_hall", "lamp_city")
-SKIP_DESCENT = "-DWSPD_CL_SLC_SKIP_DESCENT"
 
 # pbrt-v4's LightBounds::Importance in the kernel's terms (the shipped bound's two lines replaced)
 BOUND = """    return luminance(s->albedo * lt_power[c].xyz)
@@ -71,8 +69,8 @@ def time_split(info):
           "| descent share | cut share | shadow-ray share | rel. RMSE |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     base = Device.open(info)
-    variants = [Device(base.context, (SKIP_DESCENT,)),
-                Device(base.context, (SKIP_DESCENT, SKIP_SHADOW_RAYS))]
+    variants = [base.with_variant(slc_skip_descent=True),
+                base.with_variant(slc_skip_descent=True, skip_shadow_rays=True)]
     for name in SCENES:
         scene = load_scene(f"scenes/{name}.toml")
         common = shared_inputs(base, scene, build_bvh(scene.triangles), N, (RES, RES))

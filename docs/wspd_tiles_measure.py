@@ -14,7 +14,6 @@ import sys
 import numpy as np
 
 from wspd_cl.images.cache import ReferenceCache
-from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import Device, select_device
@@ -46,7 +45,7 @@ def reference(dev, scene, common):
 def main():
     info = select_device(None)
     dev = Device.open(info)
-    bare = Device(dev.context, (SKIP_SHADOW_RAYS,))
+    bare = dev.with_variant(skip_shadow_rays=True)
     print(f"{info.name}, {N} VPLs, {RES}x{RES}, medians of 3 runs\n")
     print("| scene | method | render s | without rays s | rays/pixel | clusters/pixel | "
           "rel. RMSE | p99 |")

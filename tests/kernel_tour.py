@@ -66,7 +66,7 @@ def tour(base: Device) -> dict[str, np.ndarray]:
         with warnings.catch_warnings():   # the degenerate case's zero-area triangles are dropped
             warnings.simplefilter("ignore", UserWarning)
             scene = load_scene(ROOT / path)
-        device = track(base.for_scene(scene))      # the cut-out case: its own kernel builds
+        device = track(DeviceScene.device_for_scene(base, scene))   # the cut-out case: its builds
         bvh = build_bvh(scene.triangles)
         dscene = DeviceScene.upload(device, scene, bvh)
         vpls, _ = generate_vpls(device, dscene, n_vpls, 2, 0)                      # vpl.cl

@@ -4,9 +4,7 @@ import pytest
 
 from reference import closest_hits, shade_brute
 from scenes_util import occluder_scene
-from wspd_cl.bench.runner import SKIP_SHADOW_RAYS
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.device.opencl import Device
 from wspd_cl.device.scene_buffers import DeviceScene
 from wspd_cl.methods import make_method
 from wspd_cl.shading.gbuffer import camera_rays, gather_grid, jitter, primary_gbuffer, sample_grid
@@ -128,7 +126,7 @@ def test_brute_matches_numpy_sum(dev, scene, spp):
     shadowed = (unoccluded - ref).max(axis=1) > 1e-3 * unoccluded.max()
     assert 0.05 < shadowed.mean() < 0.95
     # the benchmark's no-shadow-ray build counts every light as visible: the unoccluded sum
-    bare = Device(dev.context, (SKIP_SHADOW_RAYS,))
+    bare = dev.with_variant(skip_shadow_rays=True)
     skipped = render(scene, bare, make_method("brute"), resolution=(w, h), vpl_count=64,
                      max_bounces=1, seed=3, clamp=clamp, vpls=vpls, bvh=bvh, spp=spp)
     rel_bare = (np.abs(skipped.image.reshape(-1, 3) - unoccluded).max(axis=1)

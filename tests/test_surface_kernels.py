@@ -240,7 +240,7 @@ def _cutout_scene(dev, wrap=WRAP_REPEAT):
     scene.emission = np.concatenate([scene.emission, np.zeros((2, 3), np.float32)])
     plain = Surface.plain(2)
     scene.surface = Surface.concatenate([scene.surface, plain])
-    return scene, scene.surface.textures[0], dev.for_scene(scene)
+    return scene, scene.surface.textures[0], DeviceScene.device_for_scene(dev, scene)
 
 
 def _cut_alpha(texture, points):
@@ -250,7 +250,8 @@ def _cut_alpha(texture, points):
 @pytest.mark.parametrize("wrap", [WRAP_REPEAT, WRAP_CLAMP])
 def test_cutout_holes_let_camera_rays_through(dev, wrap):
     scene, texture, cdev = _cutout_scene(dev, wrap)
-    assert cdev is not dev and cdev.for_scene(scene) is cdev
+    assert cdev is not dev and DeviceScene.device_for_scene(cdev, scene) is cdev
+    assert cdev.variant.cutouts and cdev.context is dev.context and cdev.queue is dev.queue
     g = _gbuffer(cdev, scene)
     hits, _ = _plane_hits(scene, [0, 0, 0], np.array([0, 0, 1.0]))
     on = (np.abs(hits[:, :2]) < 1.95).all(axis=1)
@@ -286,9 +287,9 @@ def test_cutout_holes_let_shadow_rays_through(dev):
 def test_any_device_of_the_context_traces_with_the_build_the_scene_needs(dev):
     """The G-buffer of a cut-out scene is the same from the base device and from its cut-out
     twin, and so is that of a plain scene (each function switches to the build its DeviceScene
-    needs: Device.with_cutouts)."""
+    needs: DeviceScene.device_for)."""
     scene, _, cdev = _cutout_scene(dev)
-    assert cdev.with_cutouts(False) is dev and dev.with_cutouts(True) is cdev
+    assert cdev.with_variant(cutouts=False) is dev and dev.with_variant(cutouts=True) is cdev
     for s in (scene, _textured_wall()[0]):
         a, b = _gbuffer(dev, s), _gbuffer(cdev, s)
         assert np.array_equal(a.pos, b.pos) and np.array_equal(a.albedo, b.albedo)

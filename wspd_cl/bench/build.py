@@ -43,7 +43,7 @@ def build_figures(scene: Scene, device: Device, sizes, eps_list, progress=print)
     device (numpy peak memory beside them), on VPL sets of the scene (the first n of one set of
     max(sizes)). Returns (wspd rows, tree rows)."""
     bvh = build_bvh(scene.triangles)
-    device = device.for_scene(scene)
+    device = DeviceScene.device_for_scene(device, scene)
     dscene = DeviceScene.upload(device, scene, bvh)
     vpls, _ = generate_vpls(device, dscene, max(sizes), scene.settings.max_bounces, 0)
     prepare_tree_build(device)
@@ -111,7 +111,7 @@ def pixel_tree_figures(scene: Scene, device: Device, resolutions, repeats: int =
                                                  tree_rows)
     from ..shading.gbuffer import primary_gbuffer
     from ..structures.pixel_tree import TILE, build_pixel_tree, pixel_tree_arrays, tile_count
-    device = device.for_scene(scene)
+    device = DeviceScene.device_for_scene(device, scene)
     dscene = DeviceScene.upload(device, scene, build_bvh(scene.triangles))
     rows = []
     for w, h in resolutions:

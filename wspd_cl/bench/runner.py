@@ -22,7 +22,6 @@ from .plan import BenchPlan, default_knob, knob_name
 from .records import BenchResult, Reference, brute_record, default_maps, setting_record
 from .shared import Timed, bundled_scenes, run_meta, shared_inputs
 
-SKIP_SHADOW_RAYS = "-DWSPD_CL_SKIP_SHADOW_RAYS"
 # the method whose images the knob sweep shows beside the default method's at equal render time
 # (its noise: results_page's "Noise at equal render time")
 EQUAL_TIME_PEER = "slc"
@@ -34,7 +33,7 @@ class Bench(Timed):
     def __init__(self, device: Device, plan: BenchPlan, cache: ReferenceCache, progress=print):
         super().__init__(progress)
         self.device, self.plan, self.cache = device, plan, cache
-        self.no_rays = Device(device.context, (SKIP_SHADOW_RAYS,))
+        self.no_rays = device.with_variant(skip_shadow_rays=True)   # device/variants.py
         self.peer_devices: list[Device] | None = None
 
     def __call__(self, scenes: list[Scene]) -> BenchResult:

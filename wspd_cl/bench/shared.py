@@ -19,7 +19,7 @@ def shared_inputs(device: Device, scene: Scene, bvh, n: int, resolution) -> dict
     device with the scene's bounces and seed, the BVH, the scene's clamp, the resolution
     (width, height in pixels)."""
     s = scene.settings
-    device = device.for_scene(scene)
+    device = DeviceScene.device_for_scene(device, scene)
     vpls, _ = generate_vpls(device, DeviceScene.upload(device, scene, bvh), n, s.max_bounces,
                             s.seed)
     return dict(resolution=tuple(resolution), vpl_count=n, max_bounces=s.max_bounces,

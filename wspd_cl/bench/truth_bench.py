@@ -145,7 +145,7 @@ class TruthBench(Timed):
         (brute force's records: sweep "vpls", the others' "method"); at clamp_vpls, brute force
         at each clamp (sweep "clamp"). images gets brute force's at clamp_vpls (the picture's)."""
         plan, s = self.plan, scene.settings
-        device = self.device.for_scene(scene)          # a scene with cut-outs: their builds
+        device = DeviceScene.device_for_scene(self.device, scene)        # a scene with cut-outs: their builds
         dscene = DeviceScene.upload(device, scene, bvh)
         methods = ("brute",) + tuple(m for m in plan.methods if m != "brute")
         device.programs.program("vpl.cl")              # built before the VPL generation is timed

@@ -14,7 +14,7 @@ import functools
 import os
 import re
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ import pyopencl as cl
 from ..base.errors import UserError
 from .kernel_constants import build_defines
 from .probe import Usability, build_error_line, usability
+from .variants import BuildVariant
 
 
 def register_pip_runtimes() -> None:
@@ -376,13 +377,13 @@ class NamedKernel:
 
 
 class Programs:
-    """The wspd-cl kernels of one context: each .cl file is built once, its kernels kept.
+    """The wspd-cl kernels of one context and build variant (options: its -D flags,
+    device/variants.py): each .cl file is built once, its kernels kept.
 
     ``programs.kernel("brute.cl", "shade_brute")`` returns a cached NamedKernel."""
 
     def __init__(self, context: cl.Context, options: tuple[str, ...] = ()):
         self.context = context
-        self.extra_options = tuple(options)
         self.options = list(base_build_options(context.devices[0])) + list(options)
         self._programs: dict[str, cl.Program] = {}
         self._kernels: dict[tuple, NamedKernel] = {}
@@ -422,41 +423,33 @@ class Programs:
 
 
 class Device:
-    """A context with one profiling queue on its (first) device, and its Programs (built with
-    the extra build options, e.g. ("-DWSPD_CL_SKIP_SHADOW_RAYS",))."""
+    """A context with one profiling queue on its (first) device, and its Programs, built as
+    variant says (device/variants.py; e.g. BuildVariant(skip_shadow_rays=True))."""
 
-    def __init__(self, context: cl.Context, build_options: tuple[str, ...] = ()):
+    def __init__(self, context: cl.Context, variant: BuildVariant = BuildVariant()):
         self.context = context
         self.queue = cl.CommandQueue(context,
                                      properties=cl.command_queue_properties.PROFILING_ENABLE)
-        self.programs = Programs(context, build_options)
+        self.variant = variant
+        self.programs = Programs(context, variant.options())
+        self._twins = {variant: self}
 
     @classmethod
     def open(cls, info: DeviceInfo) -> "Device":
         return cls(cl.Context([info.device]))
 
-    CUTOUTS = "-DWSPD_CL_CUTOUTS"
-
-    def for_scene(self, scene) -> "Device":
-        """The device whose kernels a scene needs (with_cutouts of whether it has alpha
-        cut-outs, Scene.surface.has_cutouts)."""
-        return self.with_cutouts(scene.surface is not None and scene.surface.has_cutouts)
-
-    def with_cutouts(self, cutouts: bool) -> "Device":
+    def with_variant(self, **flags) -> "Device":
         """This device, or its twin on the same context and queue whose programs are built with
-        or without CUTOUTS (kernels/include/bvh.h: the nodes of a scene with cut-outs), made once and
-        kept; every kernel that traverses a DeviceScene's nodes must come from the device of
-        with_cutouts(dscene.cutouts)."""
-        if cutouts == (self.CUTOUTS in self.programs.options):
-            return self
-        if getattr(self, "_twin", None) is None:
+        the variant's flags changed as given (e.g. cutouts=True), made once and kept: the twins
+        of a device share their buffers, and each builds its own kernels."""
+        variant = replace(self.variant, **flags)
+        if variant not in self._twins:
             twin = object.__new__(Device)
-            twin.context, twin.queue = self.context, self.queue
-            options = tuple(o for o in self.programs.extra_options if o != self.CUTOUTS)
-            twin.programs = Programs(self.context, options + ((self.CUTOUTS,) if cutouts else ()))
-            twin._twin = self
-            self._twin = twin
-        return self._twin
+            twin.context, twin.queue, twin.variant = self.context, self.queue, variant
+            twin.programs = Programs(self.context, variant.options())
+            twin._twins = self._twins
+            self._twins[variant] = twin
+        return self._twins[variant]
 
     @property
     def name(self) -> str:

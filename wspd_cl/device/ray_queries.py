@@ -18,7 +18,7 @@ from .scene_buffers import DeviceScene
 class RayQueries:
     def __init__(self, device: Device, dscene: DeviceScene, bvh: BVH):
         self.device, self.dscene, self.bvh = device, dscene, bvh
-        device = device.with_cutouts(dscene.cutouts)
+        device = dscene.device_for(device)
         self._closest = device.programs.kernel("trace.cl", "closest_hit_rays")
         self._occluded = device.programs.kernel("trace.cl", "occluded_segments")
         self._grouped = device.programs.kernel("trace.cl", "occluded_segment_groups")

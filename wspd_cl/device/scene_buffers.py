@@ -28,8 +28,8 @@ class DeviceScene:
     surface: the kernels' surface arguments (kernels/include/surface.h: has_surface, surface, tex_info,
     texels, srgb), one-element buffers and has_surface 0 for a scene without Scene.surface;
     texel_bytes, surface_bytes: their sizes, upload_seconds: the time to pack and upload them.
-    cutouts: whether nodes holds alpha cut-outs (kernels/include/bvh.h), so that its kernels come from
-    Device.with_cutouts(True) (every function here that launches one takes care of it)."""
+    cutouts: whether nodes holds alpha cut-outs (kernels/include/bvh.h), the build variant its
+    kernels need: a kernel that reads these buffers comes from device_for(device)."""
     nodes: DeviceArray
     tris: DeviceArray
     albedo: DeviceArray
@@ -45,6 +45,21 @@ class DeviceScene:
     surface_bytes: int = 0
     upload_seconds: float = 0.0
     cutouts: bool = False
+
+    @staticmethod
+    def variant_of(scene: Scene) -> dict:
+        """The build-variant flags (device/variants.py) the kernels of scene's buffers need."""
+        return {"cutouts": scene.surface is not None and scene.surface.has_cutouts}
+
+    @classmethod
+    def device_for_scene(cls, device: Device, scene: Scene) -> Device:
+        """device's twin whose kernels read the buffers of scene (for builds before the upload)."""
+        return device.with_variant(**cls.variant_of(scene))
+
+    def device_for(self, device: Device) -> Device:
+        """device's twin (the same context and queue) whose kernels read these buffers: its
+        own variant with this scene's flags."""
+        return device.with_variant(cutouts=self.cutouts)
 
     @classmethod
     def upload(cls, device: Device, scene: Scene, bvh: BVH) -> "DeviceScene":
@@ -66,7 +81,7 @@ class DeviceScene:
                    "texels": device.upload(texels), "srgb": device.upload(SRGB_TABLE)}
         device.queue.finish()
         upload_seconds = time.perf_counter() - t0
-        cutouts = scene.surface is not None and scene.surface.has_cutouts
+        cutouts = cls.variant_of(scene)["cutouts"]
         nodes = device_nodes(bvh, scene.triangles, header_rows=int(cutouts))
         if cutouts:
             nodes = cutout_rows(nodes, scene.surface.take(bvh.order))

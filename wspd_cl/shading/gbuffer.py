@@ -120,7 +120,7 @@ def primary_gbuffer(device: Device, dscene: DeviceScene, scene: Scene, width: in
     gw, gh = gather_grid(width, height, spp)
     n = gw * gh
     bufs = {k: device.array(np.float32, n, (4,)) for k in GBuffer.NAMES}
-    device = device.with_cutouts(dscene.cutouts)
+    device = dscene.device_for(device)
     kernel = device.programs.kernel("primary.cl", "primary_rays")
     origin, forward, right, up = camera_vectors(scene, width, height)
     ev = kernel(device.queue, (n,), width=gw, height=gh, seed=np.uint32(seed),

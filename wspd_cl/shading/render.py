@@ -128,7 +128,7 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
     sizes them."""
     width, height = resolution
     spp = check_spp(spp, "--spp")
-    devices = [d.for_scene(scene) for d in devices]     # cut-outs: their kernel builds
+    devices = [DeviceScene.device_for_scene(d, scene) for d in devices]   # their kernel builds
     stats: dict = {"scene": scene.name, "method": method.name,
                    "device": " + ".join(d.name for d in devices),
                    "resolution": list(resolution), "spp": spp,
@@ -224,7 +224,7 @@ class DeviceShading:
 
     def __init__(self, device: Device, prep: PreparedRender, dscene: DeviceScene | None = None,
                  where: str | None = None):
-        device = device.for_scene(prep.scene)
+        device = DeviceScene.device_for_scene(device, prep.scene)
         self.device, self.prep, self.where = device, prep, where or device.name
         self._lock = threading.Lock()
         try:
@@ -360,7 +360,7 @@ def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[in
     shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
     shaded by exactly one device, from the same shading point, VPLs, BVH and clamp."""
     devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
-    devices = [d.for_scene(scene) for d in devices]
+    devices = [DeviceScene.device_for_scene(d, scene) for d in devices]
     prep, dscene = prepare_render(scene, devices, method, resolution=resolution,
                                   vpl_count=vpl_count, max_bounces=max_bounces, seed=seed,
                                   clamp=clamp, vpls=vpls, bvh=bvh, structure=structure,

@@ -80,7 +80,7 @@ def generate_vpls(device: Device, dscene: DeviceScene, count: int, max_bounces: 
     they come from. Launches of light paths until they hold count VPLs (each launch reads back
     one number, its VPL count), then the VPLs compacted on the device into (count, 4) arrays,
     read back once. Returns (VPLs, kernel seconds)."""
-    device = device.with_cutouts(dscene.cutouts)
+    device = dscene.device_for(device)
     paths_kernel = device.programs.kernel("vpl.cl", "light_paths")
     per_path = max_bounces + 1
     slots = (count + 64) * per_path * 16

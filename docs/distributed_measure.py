@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.device.opencl import Device, select_device
 from wspd_cl.shading.distributed import RenderJob, render_distributed, shipped
 from wspd_cl.methods import make_method
@@ -39,8 +40,9 @@ def sizes(device, scene, resolution, vpl_count):
     for method in METHODS:
         t0 = time.perf_counter()
         prep, _ = prepare_render(scene, [device], make_method(method, seed=0),
-                                 resolution=resolution, vpl_count=vpl_count, max_bounces=2,
-                                 seed=0, clamp=0.01, shading_devices=16)
+                                 RenderSettings(vpl_count=vpl_count, max_bounces=2, clamp=0.01,
+                                                seed=0, resolution=resolution),
+                                 shading_devices=16)
         build_s = time.perf_counter() - t0
         job = RenderJob("k", shipped(prep))
         total = nbytes(job)
@@ -65,15 +67,17 @@ def timings(device, scene, resolution, vpl_count):
     import distributed
     rows = []
     for method in ("brute", "wspd-tiles"):
-        one = render(scene, device, make_method(method, seed=0), resolution=resolution,
-                     vpl_count=vpl_count, max_bounces=2, seed=0, clamp=0.01)
+        one = render(scene, device, make_method(method, seed=0),
+                     RenderSettings(vpl_count=vpl_count, max_bounces=2, clamp=0.01, seed=0,
+                                    resolution=resolution))
         row = [method, f"{one.stats['render_s']:.2f}"]
         for workers in (1, 2):
             with distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                           dashboard_address=None) as cluster, \
                     distributed.Client(cluster) as client:
-                kw = dict(resolution=resolution, vpl_count=vpl_count, max_bounces=2, seed=0,
-                          clamp=0.01, vpls=one.vpls)
+                kw = dict(settings=RenderSettings(vpl_count=vpl_count, max_bounces=2, clamp=0.01,
+                                                  seed=0, resolution=resolution),
+                          vpls=one.vpls)
                 first = render_distributed(scene, client, device, make_method(method, seed=0), **kw)
                 r = render_distributed(scene, client, device, make_method(method, seed=0), **kw)
             assert np.array_equal(r.image, one.image) and np.array_equal(first.image, one.image)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
@@ -103,8 +104,9 @@ def importances(info):
     for name in ("cornell_box", "lamp_city"):
         scene = load_scene(f"scenes/{name}.toml")
         dev = Device.open(info)
-        kw = dict(resolution=(12, 12), vpl_count=2000, max_bounces=scene.settings.max_bounces,
-                  seed=0, clamp=scene.settings.clamp, bvh=build_bvh(scene.triangles))
+        kw = dict(settings=RenderSettings(vpl_count=2000, max_bounces=scene.settings.max_bounces,
+                                          clamp=scene.settings.clamp, seed=0, resolution=(12, 12)),
+                  bvh=build_bvh(scene.triangles))
         ref = render(scene, dev, make_method("brute"), **kw)
         kw["vpls"] = ref.vpls
         for k in (8, 64):

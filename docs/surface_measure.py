@@ -21,6 +21,7 @@ VPLs at --gather gather points per pixel (against the box-filtered truths), FLIP
 RMSE against each, and the share of the truth's energy that a VPL
 renderer misses by construction. About 10 minutes.
 """
+from wspd_cl.base.settings import RenderSettings
 from __future__ import annotations
 
 import argparse
@@ -75,9 +76,10 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int], gather: i
         print(f"bounces {bounces}: truth noise {full.noise:.4f} / {vpl_truth.noise:.4f} (full / "
               f"VPL paths); energy a VPL renderer cannot represent: {100 * missing:.1f} %")
         for method in ("brute", DEFAULT_METHOD):
-            r = render(scene, device, make_method(method, seed=s.seed), resolution=resolution,
-                       vpl_count=vpls, max_bounces=bounces, seed=s.seed,
-                       clamp=s.clamp if bounces else 1e-4, spp=gather)
+            r = render(scene, device, make_method(method, seed=s.seed),
+                       RenderSettings(vpl_count=vpls, max_bounces=bounces,
+                                      clamp=s.clamp if bounces else 1e-4, seed=s.seed,
+                                      resolution=resolution, spp=gather))
             a, b = compare_images(full.image, r.image), compare_images(vpl_truth.image, r.image)
             print(f"  {method}: FLIP {a['flip']:.4f} / {b['flip']:.4f}, rel. RMSE "
                   f"{a['relative_rmse']:.4f} / {b['relative_rmse']:.4f} (full / VPL paths)")

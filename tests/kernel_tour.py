@@ -15,6 +15,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import padded4  # noqa: E402
 from wspd_cl.structures.bvh import build_bvh  # noqa: E402
 from wspd_cl.device.opencl import Device, select_device  # noqa: E402
@@ -79,9 +80,10 @@ def tour(base: Device) -> dict[str, np.ndarray]:
         for name in METHOD_NAMES:                                        # primary.cl, shading
             method = method_of(name, **({"max_cut": 16} if "max_cut" in METHODS[name].params
                                         else {}))
-            r = render(scene, device, method, resolution=res, vpl_count=n_vpls, max_bounces=2,
-                       seed=0, clamp=0.01, vpls=vpls, bvh=bvh,
-                       ray_budget=1)                       # the smallest batches
+            r = render(scene, device, method,
+                       RenderSettings(vpl_count=n_vpls, max_bounces=2, clamp=0.01, seed=0,
+                                      resolution=res),
+                       vpls=vpls, bvh=bvh, ray_budget=1)       # the smallest batches
             out[f"{case}/{name}/image"], out[f"{case}/{name}/clusters"] = r.image, r.clusters
             out[f"{case}/{name}/batches"] = np.array(r.stats["devices"][0]["batches"])
 

@@ -15,7 +15,7 @@ def make_scene(parts, camera, name="test", resolution=(32, 32)):
     tris = np.concatenate([p[0] for p in parts]).astype(np.float32)
     albedo = np.concatenate([np.tile(p[1], (len(p[0]), 1)) for p in parts]).astype(np.float32)
     emis = np.concatenate([np.tile(p[2], (len(p[0]), 1)) for p in parts]).astype(np.float32)
-    return Scene(name, tris, albedo, emis, camera, resolution, RenderSettings())
+    return Scene(name, tris, albedo, emis, camera, RenderSettings(resolution=resolution))
 
 
 def occluder_scene():

@@ -248,7 +248,7 @@ def test_plan_knobs_and_parameters_follow_the_registry():
         assert spec.knob_default in knobs and knobs == sorted(knobs)
         for knob in knobs:       # every parameter the plan passes is one the method takes
             params = QUICK_PLAN.method_params(name, knob)
-            assert params[spec.knob] == knob and set(params) <= set(spec.params)
+            assert params[spec.knob] == knob and set(params) <= set(spec.param_names)
             make_method(name, **params)
 
 

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, device_choice, devices_under_test
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import Device
 from wspd_cl.device.scene_buffers import DeviceScene
@@ -44,8 +45,10 @@ def test_methods_agree_across_devices(two_devices, method, scene_name):
     # the same seed draws the same light paths on both devices (up to float rounding)
     np.testing.assert_allclose(vpls_b.position, vpls.position, atol=1e-4 * scene.diagonal)
     res = (40, 40)
-    images = [render(scene, dev, make_method(method), resolution=res, vpl_count=1500,
-                     max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh).image.reshape(-1, 3)
+    images = [render(scene, dev, make_method(method),
+                     RenderSettings(vpl_count=1500, max_bounces=2, clamp=0.01, seed=0,
+                                    resolution=res),
+                     vpls=vpls, bvh=bvh).image.reshape(-1, 3)
               for dev in (a, b)]
     hits = [camera_hits(dev, scene, bvh, res) for dev in (a, b)]
     same = np.abs(hits[0] - hits[1]).max(axis=1) <= 1e-5 * scene.diagonal
@@ -59,7 +62,8 @@ def test_methods_agree_across_devices(two_devices, method, scene_name):
     assert rmse <= tolerance, (a.name, b.name, rmse)
     if method == "wspd-tiles":
         images = [render(scene, dev, make_method(method, shared_visibility=False),
-                         resolution=res, vpl_count=1500, max_bounces=2, seed=0, clamp=0.01,
+                         RenderSettings(vpl_count=1500, max_bounces=2, clamp=0.01, seed=0,
+                                        resolution=res),
                          vpls=vpls, bvh=bvh).image.reshape(-1, 3) for dev in (a, b)]
         rmse = np.linalg.norm(images[1][same] - images[0][same]) / np.linalg.norm(images[0][same])
         assert rmse <= 1e-3, (a.name, b.name, rmse)
@@ -72,8 +76,9 @@ def test_rendering_on_all_devices_at_once_equals_one_device(two_devices, method,
     bvh = build_bvh(scene.triangles)
     a = two_devices[0]
     vpls, _ = generate_vpls(a, DeviceScene.upload(a, scene, bvh), 800, 2, 0)
-    kw = dict(resolution=(48, 40), vpl_count=800, max_bounces=2, seed=0, clamp=0.01, vpls=vpls,
-              bvh=bvh, spp=spp)
+    kw = dict(settings=RenderSettings(vpl_count=800, max_bounces=2, clamp=0.01, seed=0,
+                                      resolution=(48, 40), spp=spp),
+              vpls=vpls, bvh=bvh)
     one = render(scene, a, make_method(method), **kw)
     both = render(scene, two_devices, make_method(method), **kw)
     rmse = np.linalg.norm(both.image - one.image) / np.linalg.norm(one.image)

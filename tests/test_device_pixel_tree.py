@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from test_wspd_lit import scene_vpls
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                        launch_tiles, tree_rows)
@@ -131,9 +132,10 @@ def test_renders_with_either_pixel_tree_are_bit_identical(dev, name):
         r = {}
         for where in ("numpy", "device"):
             method = WspdTiles(tile=tile, pixel_tree=where, record_pairs=4096)
-            r[where] = render(scene, dev, method, resolution=(40, 30), vpl_count=len(vpls),
-                              max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh,
-                              ray_budget=1 << 15)
+            r[where] = render(scene, dev, method,
+                              RenderSettings(vpl_count=len(vpls), max_bounces=2, clamp=0.01, seed=0,
+                                             resolution=(40, 30)),
+                              vpls=vpls, bvh=bvh, ray_budget=1 << 15)
         a, b = r["numpy"], r["device"]
         assert sum(d["batches"] for d in b.stats["devices"]) > 1
         for field in ("image", "rays", "clusters"):

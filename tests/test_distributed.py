@@ -1,6 +1,8 @@
 """`render --scheduler`: pixel batches on a Dask cluster give the one-process image bit for bit,
 survive a worker that dies holding tasks, and fail in one line without a scheduler or workers.
 Needs the `dask` extra (CI installs it)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -8,6 +10,7 @@ from conftest import SCENES, exit_code, messages
 
 distributed = pytest.importorskip("distributed", reason="needs Dask distributed: pip install '.[dask]'")
 
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.device.opencl import Device, select_device  # noqa: E402
 from wspd_cl.shading.distributed import KILL_HOOK, connect, render_distributed  # noqa: E402
 from wspd_cl.base.errors import UserError  # noqa: E402
@@ -17,7 +20,7 @@ from wspd_cl.shading.render import render  # noqa: E402
 from wspd_cl.scene.loader import load_scene  # noqa: E402
 
 RES = (24, 20)
-SETTINGS = dict(resolution=RES, vpl_count=1500, max_bounces=2, seed=0, clamp=0.01)
+SETTINGS = RenderSettings(vpl_count=1500, max_bounces=2, clamp=0.01, seed=0, resolution=RES)
 
 
 def _cluster(**kw):
@@ -54,10 +57,11 @@ def _same(a, b):
     ("slc", 9, 4)])
 def test_two_workers_give_the_one_process_image(cluster, client_device, scene, method, batch,
                                                 spp):
-    one = render(scene, client_device, make_method(method, seed=0), **SETTINGS, spp=spp)
+    one = render(scene, client_device, make_method(method, seed=0), replace(SETTINGS, spp=spp))
     with distributed.Client(cluster) as client:
         two = render_distributed(scene, client, client_device, make_method(method, seed=0),
-                                 **{**SETTINGS, "vpls": one.vpls}, batch=batch, spp=spp)
+                                 replace(SETTINGS, spp=spp), vpls=one.vpls,
+                                 batch=batch)
     _same(two, one)
     d = two.stats["distributed"]
     assert d["workers"] == 2 and d["tasks"] >= 2
@@ -75,10 +79,10 @@ def test_a_distributed_render_returns_the_one_process_diagnostics(cluster, clien
                                                                    method, params):
     """The methods' per-pixel and per-tile records come back from the workers, row for row the
     one-process ones (and the counts summed over the tasks, e.g. Lightcuts' truncated cuts)."""
-    one = render(scene, client_device, make_method(method, seed=0, **params), **SETTINGS)
+    one = render(scene, client_device, make_method(method, seed=0, **params), SETTINGS)
     with distributed.Client(cluster) as client:
         two = render_distributed(scene, client, client_device, make_method(method, seed=0, **params),
-                                 **{**SETTINGS, "vpls": one.vpls}, batch=3)
+                                 SETTINGS, vpls=one.vpls, batch=3)
     _same(two, one)
     assert two.stats["distributed"]["tasks"] > 2 and set(two.diagnostics) == set(one.diagnostics)
     assert len(one.diagnostics) >= 2
@@ -93,10 +97,10 @@ def test_a_worker_dying_on_its_first_task_changes_nothing(tmp_path, monkeypatch,
     again elsewhere and the image is complete and identical."""
     marker = tmp_path / "died"
     monkeypatch.setenv(KILL_HOOK, str(marker))
-    one = render(scene, client_device, make_method("lightcuts", seed=0), **SETTINGS)
+    one = render(scene, client_device, make_method("lightcuts", seed=0), SETTINGS)
     with _cluster() as cluster, distributed.Client(cluster) as client:
         two = render_distributed(scene, client, client_device, make_method("lightcuts", seed=0),
-                                 **{**SETTINGS, "vpls": one.vpls}, batch=40)
+                                 SETTINGS, vpls=one.vpls, batch=40)
     assert marker.exists()                                  # a worker did exit mid-render
     _same(two, one)
 

@@ -4,6 +4,7 @@ import pytest
 
 from conftest import SCENES
 from scenes_util import open_floor_with_vpls, random_shading_points
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import padded4
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.scene_buffers import DeviceScene
@@ -66,8 +67,10 @@ def test_bounds_are_upper_bounds(dev, vpl_set):
 
 
 def _render(dev, scene, bvh, vpls, method, res=(24, 24), clamp=0.01):
-    return render(scene, dev, method, resolution=res, vpl_count=len(vpls), max_bounces=2, seed=0,
-                  clamp=clamp, vpls=vpls, bvh=bvh)
+    return render(scene, dev, method,
+                  RenderSettings(vpl_count=len(vpls), max_bounces=2, clamp=clamp, seed=0,
+                                 resolution=res),
+                  vpls=vpls, bvh=bvh)
 
 
 def test_cuts_partition_the_vpls(dev):

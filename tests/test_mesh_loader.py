@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.errors import UserError
 from wspd_cl.scene.mesh_files import canonical_obj
 from wspd_cl.methods import make_method
@@ -311,8 +312,9 @@ def test_relative_cornell_box_renders_red_left_green_right(dev):
     """The bare file with its default camera (from +z): the left third of the image is red,
     the right third green."""
     scene = load_scene(FIXTURE)
-    image = render(scene, dev, make_method("brute"), resolution=(24, 24), vpl_count=64,
-                   max_bounces=1, seed=0, clamp=0.01).image
+    image = render(scene, dev, make_method("brute"),
+                   RenderSettings(vpl_count=64, max_bounces=1, clamp=0.01, seed=0,
+                                  resolution=(24, 24))).image
     left, right = (image[:, columns].reshape(-1, 3).mean(axis=0)
                    for columns in (slice(0, 8), slice(16, 24)))
     assert left[0] > 2 * left[1] and right[1] > 1.2 * right[0], (left, right)

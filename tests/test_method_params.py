@@ -146,3 +146,20 @@ def test_a_new_method_is_one_class_and_one_registry_entry(toy, tmp_path, capsys)
     assert exit_code(["render", str(SCENES / "cornell_box.toml"), "--method", "brute",
                       "--gain", "3", "-q", "-o", str(tmp_path / "b.exr")]) == 2
     assert "--gain applies to --method toy, not brute" in capsys.readouterr().err
+
+
+def test_the_readmes_python_example_runs(monkeypatch):
+    """README.md's "From Python" block, as a user would paste it (from the checkout's root)."""
+    import numpy as np
+    from conftest import pocl_under_test
+    readme = (ROOT / "README.md").read_text()
+    code = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    pocl = pocl_under_test()
+    code = code.replace('select_device("pocl")', f'select_device("{pocl.spec}")')
+    monkeypatch.chdir(ROOT)
+    names: dict = {}
+    exec(compile(code, "README.md", "exec"), names)
+    ref, fast = names["ref"], names["fast"]
+    assert fast.image.shape == (64, 64, 3) and fast.vpls is ref.vpls
+    rel = np.linalg.norm(fast.image - ref.image) / np.linalg.norm(ref.image)
+    assert 0 < rel < 0.01

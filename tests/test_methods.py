@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from scenes_util import occluder_scene
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import NamedKernel, kernel_signatures
 from wspd_cl.device.scene_buffers import DeviceScene
@@ -80,10 +81,12 @@ def _vpls(dev, occluders):
     return generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), 600, 2, 1)[0]
 
 
-def _render(dev, occluders, vpls, method, **kw):
+def _render(dev, occluders, vpls, method, spp=1, **kw):
     scene, bvh = occluders
-    return render(scene, dev, method, resolution=(24, 20), vpl_count=len(vpls), max_bounces=2,
-                  seed=1, clamp=0.01, vpls=vpls, bvh=bvh, **kw)
+    return render(scene, dev, method,
+                  RenderSettings(vpl_count=len(vpls), max_bounces=2, clamp=0.01, seed=1,
+                                 resolution=(24, 20), spp=spp),
+                  vpls=vpls, bvh=bvh, **kw)
 
 
 @pytest.mark.parametrize("spp", [1, 6])

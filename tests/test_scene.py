@@ -37,7 +37,7 @@ def obj_file(tmp_path):
 def test_cornell_box_loads_with_materials():
     scene = load_scene(SCENES / "cornell_box.toml")
     assert len(scene.triangles) == 32
-    assert scene.resolution == (256, 256) and scene.settings.vpls == 50000 and scene.spp == 1
+    assert scene.resolution == (256, 256) and scene.settings.vpl_count == 50000 and scene.spp == 1
     emitters = scene.emitter_mask
     np.testing.assert_allclose(scene.emission[emitters][0], [17, 12, 4])
     n = np.cross(*(scene.triangles[emitters][:, i] - scene.triangles[emitters][:, 0] for i in (1, 2)))
@@ -97,7 +97,7 @@ emission = [1, 1, 1]
     lo, hi = scene.bounds
     np.testing.assert_allclose(lo, [4, -1, -1])
     np.testing.assert_allclose(hi, [6, 1, 1])
-    assert scene.settings.vpls == 100 and scene.settings.clamp == 0.05 and scene.spp == 9
+    assert scene.settings.vpl_count == 100 and scene.settings.clamp == 0.05 and scene.spp == 9
     np.testing.assert_allclose(scene.albedo, np.tile([0.1, 0.2, 0.3], (12, 1)))
 
 

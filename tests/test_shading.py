@@ -4,6 +4,7 @@ import pytest
 
 from reference import closest_hits, shade_brute
 from scenes_util import occluder_scene
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.scene_buffers import DeviceScene
 from wspd_cl.methods import make_method
@@ -99,8 +100,10 @@ def test_brute_matches_numpy_sum(dev, scene, spp):
     dscene = DeviceScene.upload(dev, scene, bvh)
     vpls, _ = generate_vpls(dev, dscene, 64, 1, seed=3)
     clamp = 0.01
-    result = render(scene, dev, make_method("brute"), resolution=(w, h), vpl_count=64,
-                    max_bounces=1, seed=3, clamp=clamp, vpls=vpls, bvh=bvh, spp=spp)
+    result = render(scene, dev, make_method("brute"),
+                    RenderSettings(vpl_count=64, max_bounces=1, clamp=clamp, seed=3,
+                                   resolution=(w, h), spp=spp),
+                    vpls=vpls, bvh=bvh)
     g = primary_gbuffer(dev, dscene, scene, w, h, spp, seed=3)
     buf = [b.astype(np.float64) for b in (g.pos, g.normal, g.albedo, g.emission)]
     args = (buf[0][:, :3], buf[1][:, :3], buf[2][:, :3], buf[3][:, :3], buf[0][:, 3] > 0.5,
@@ -127,8 +130,10 @@ def test_brute_matches_numpy_sum(dev, scene, spp):
     assert 0.05 < shadowed.mean() < 0.95
     # the benchmark's no-shadow-ray build counts every light as visible: the unoccluded sum
     bare = dev.with_variant(skip_shadow_rays=True)
-    skipped = render(scene, bare, make_method("brute"), resolution=(w, h), vpl_count=64,
-                     max_bounces=1, seed=3, clamp=clamp, vpls=vpls, bvh=bvh, spp=spp)
+    skipped = render(scene, bare, make_method("brute"),
+                     RenderSettings(vpl_count=64, max_bounces=1, clamp=clamp, seed=3,
+                                    resolution=(w, h), spp=spp),
+                     vpls=vpls, bvh=bvh)
     rel_bare = (np.abs(skipped.image.reshape(-1, 3) - unoccluded).max(axis=1)
                 / np.maximum(unoccluded @ [0.2126, 0.7152, 0.0722], 1e-6 * unoccluded.max()))
     assert rel_bare.max() <= 1e-4

@@ -2,11 +2,13 @@
 VPLs over many seeds, on the bundled and the stress scenes; a cut of every VPL is brute force
 exactly; the cut sizes; its parameter's bad input."""
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from conftest import SCENES, exit_code
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.base.errors import UserError
 from wspd_cl.methods import make_method
@@ -27,8 +29,9 @@ def _load(path):
 def _inputs(dev, scene, n_vpls, resolution=(12, 12)):
     """Brute force of scene (its VPLs, reference image) and the render arguments every method of
     the check shares."""
-    kw = dict(resolution=resolution, vpl_count=n_vpls, max_bounces=scene.settings.max_bounces,
-              seed=0, clamp=scene.settings.clamp, bvh=build_bvh(scene.triangles), progress=False)
+    kw = dict(settings=RenderSettings(vpl_count=n_vpls, max_bounces=scene.settings.max_bounces,
+                                      clamp=scene.settings.clamp, seed=0, resolution=resolution),
+              bvh=build_bvh(scene.triangles), progress=False)
     ref = render(scene, dev, make_method("brute"), **kw)
     return ref, {**kw, "vpls": ref.vpls}
 
@@ -73,7 +76,7 @@ STRESS = ["slat_comb", "thin_occluder", "light_at_wall", "extreme_intensities", 
 @pytest.mark.parametrize("case", STRESS)
 def test_the_mean_converges_to_brute_force_on_the_stress_scenes(dev, case):
     scene = _load(SCENES / "stress" / f"{case}.toml")
-    n = min(1000, scene.settings.vpls)
+    n = min(1000, scene.settings.vpl_count)
     check_unbiased(dev, scene, n, min(16, n))
 
 
@@ -112,7 +115,7 @@ def test_one_vpl(dev):
     ref, kw = _inputs(dev, scene, 400, (8, 8))
     one = VPLs.from_arrays(ref.vpls.position[:1, :3], ref.vpls.intensity[:1, :3],
                            ref.vpls.normal[:1, :3])
-    kw["vpls"], kw["vpl_count"] = one, 1
+    kw["vpls"], kw["settings"] = one, replace(kw["settings"], vpl_count=1)
     brute = render(scene, dev, make_method("brute"), **kw)
     with pytest.warns(UserWarning, match="above the 1 VPLs"):
         r = render(scene, dev, make_method("slc", cut_size=4), **kw)

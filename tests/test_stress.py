@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import SCENES
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import Device, select_device
 from wspd_cl.methods import METHOD_NAMES, make_method
@@ -47,8 +48,9 @@ def test_the_stress_scenes_are_generated_and_complete():
 @pytest.mark.parametrize("method", METHOD_NAMES)
 def test_methods_stay_finite(dev, cases, case, method):
     scene = cases[case]
-    r = render(scene, dev, make_method(method), resolution=(20, 20), vpl_count=300,
-               max_bounces=scene.settings.max_bounces, seed=0, clamp=0.01)
+    r = render(scene, dev, make_method(method),
+               RenderSettings(vpl_count=300, max_bounces=scene.settings.max_bounces, clamp=0.01,
+                              seed=0, resolution=(20, 20)))
     assert np.isfinite(r.image).all() and (r.image >= 0).all()
     if case in BLACK:
         assert r.image.max() == 0          # nothing leaks through walls, nothing lit is seen
@@ -61,9 +63,10 @@ def test_limits_reproduce_brute_force(dev, cases, case):
     """eps -> 0 (every cluster a leaf), error -> 0 and a cut of every VPL (every cut the leaves)
     give brute force."""
     scene = cases[case]
-    n = min(300, scene.settings.vpls)
-    kw = dict(resolution=(16, 16), vpl_count=n, max_bounces=scene.settings.max_bounces, seed=0,
-              clamp=0.01, bvh=build_bvh(scene.triangles))
+    n = min(300, scene.settings.vpl_count)
+    kw = dict(settings=RenderSettings(vpl_count=n, max_bounces=scene.settings.max_bounces,
+                                      clamp=0.01, seed=0, resolution=(16, 16)),
+              bvh=build_bvh(scene.triangles))
     ref = render(scene, dev, make_method("brute"), **kw)
     kw["vpls"] = ref.vpls
     for method in (make_method("wspd", eps=1e-9), make_method("octree-cut", eps=1e-9),
@@ -83,7 +86,8 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     from wspd_cl.shading.vpls import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())
     dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dev, dscene, min(300, scene.settings.vpls), scene.settings.max_bounces, 0)
+    vpls, _ = generate_vpls(dev, dscene, min(300, scene.settings.vpl_count),
+                            scene.settings.max_bounces, 0)
     pos, inten = (a[:, :3].astype(np.float64) for a in (vpls.position, vpls.intensity))
     check_octree(pos, inten, build_octree(pos, inten))
     check_wspd(pos, 0.5, exhaustive_sets=False)
@@ -94,8 +98,10 @@ def test_a_million_triangles():
     assert len(scene.triangles) > 1_000_000
     dev, bvh = Device.open(select_device(None)), build_bvh(scene.triangles)
     for method in METHOD_NAMES:
-        r = render(scene, dev, make_method(method), resolution=(8, 8), vpl_count=300,
-                   max_bounces=2, seed=0, clamp=0.01, bvh=bvh)
+        r = render(scene, dev, make_method(method),
+                   RenderSettings(vpl_count=300, max_bounces=2, clamp=0.01, seed=0,
+                                  resolution=(8, 8)),
+                   bvh=bvh)
         assert np.isfinite(r.image).all() and (r.image >= 0).all() and r.image.max() > 0, method
 
 
@@ -103,7 +109,8 @@ def test_a_million_vpls_fit():
     """1M VPLs render with every method (within the memory checks), close to brute force."""
     scene = load_scene(STRESS / "million_vpls.toml")
     dev = Device.open(select_device(None))
-    kw = dict(resolution=(4, 4), vpl_count=scene.settings.vpls, max_bounces=2, seed=0, clamp=0.01)
+    kw = dict(settings=RenderSettings(vpl_count=scene.settings.vpl_count, max_bounces=2, clamp=0.01,
+                                      seed=0, resolution=(4, 4)))
     ref = render(scene, dev, make_method("brute"), **kw)
     assert len(ref.vpls) == 1_000_000
     kw["vpls"] = ref.vpls
@@ -125,7 +132,9 @@ def test_degenerate_vpl_sets_stay_finite(dev, method, vpl_set):
         pos[:, 0] = rng.uniform(100, 450, n)
     nrm = np.tile([[0, -1.0, 0]], (n, 1))
     vpls = VPLs.from_arrays(pos, rng.random((n, 3)) * 1e4 + 1, nrm)
-    kw = dict(resolution=(16, 16), vpl_count=n, max_bounces=0, seed=0, clamp=0.01, vpls=vpls)
+    kw = dict(settings=RenderSettings(vpl_count=n, max_bounces=0, clamp=0.01, seed=0,
+                                      resolution=(16, 16)),
+              vpls=vpls)
     ref = render(scene, dev, make_method("brute"), **kw)
     r = render(scene, dev, make_method(method), **kw)
     assert np.isfinite(r.image).all() and r.image.max() > 0
@@ -145,8 +154,10 @@ def test_images_do_not_depend_on_the_scale(dev, method):
     images = []
     for case in ("tiny_scale", "huge_scale"):
         scene = load_scene(STRESS / f"{case}.toml")
-        images.append(render(scene, dev, make_method(method), resolution=(24, 24), vpl_count=400,
-                             max_bounces=1, seed=0, clamp=0.01, bvh=build_bvh(scene.triangles)).image)
+        images.append(render(scene, dev, make_method(method),
+                             RenderSettings(vpl_count=400, max_bounces=1, clamp=0.01, seed=0,
+                                            resolution=(24, 24)),
+                             bvh=build_bvh(scene.triangles)).image)
     assert relative_rmse(images[1], images[0]) <= 1e-3
 
 
@@ -179,8 +190,9 @@ def test_random_small_scenes_keep_the_invariants(seed, boxes, bounces):
     from wspd_cl.scene.loader import Camera
     scene = make_scene(room(*parts), Camera((0, 1, -0.95), tuple(rng.uniform([-0.5, 0, 0], [0.5, 1, 1]))))
     dev = _default_device()
-    kw = dict(resolution=(8, 8), vpl_count=120, max_bounces=bounces, seed=int(seed % 1000),
-              clamp=0.01, bvh=build_bvh(scene.triangles))
+    kw = dict(settings=RenderSettings(vpl_count=120, max_bounces=bounces, clamp=0.01,
+                                      seed=int(seed % 1000), resolution=(8, 8)),
+              bvh=build_bvh(scene.triangles))
     ref = render(scene, dev, make_method("brute"), **kw)
     kw["vpls"] = ref.vpls
     for method in METHOD_NAMES[1:]:

@@ -10,6 +10,7 @@ from conftest import SCENES, exit_code, messages
 
 mi = pytest.importorskip("mitsuba", reason="the truth tests need Mitsuba 3: pip install '.[truth]'")
 
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh  # noqa: E402
 from wspd_cl.device.opencl import Device, select_devices  # noqa: E402
 from wspd_cl.device.scene_buffers import DeviceScene  # noqa: E402
@@ -181,8 +182,9 @@ def _two_truths(scene, bounces: int, spp: int):
 
 
 def _brute(scene, device, bounces: int, vpls: int):
-    return render(scene, device, make_method("brute", seed=0), resolution=RES, vpl_count=vpls,
-                  max_bounces=bounces, seed=0, clamp=1e-4).image
+    return render(scene, device, make_method("brute", seed=0),
+                  RenderSettings(vpl_count=vpls, max_bounces=bounces, clamp=1e-4, seed=0,
+                                 resolution=RES)).image
 
 
 def test_direct_light_agrees_with_mitsuba_within_its_noise(default_dev):

@@ -5,6 +5,7 @@ import pytest
 from conftest import SCENES
 from reference import octree_query
 from test_octree import point_set
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.structures.octree_arrays import list_clusters, octree_arrays, octree_structure_arrays
 from wspd_cl.device.scene_buffers import DeviceScene
@@ -66,7 +67,9 @@ def test_small_eps_reproduces_brute_force(dev, method):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
     vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), 500, 2, 0)
-    kw = dict(resolution=(24, 24), vpl_count=500, max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh)
+    kw = dict(settings=RenderSettings(vpl_count=500, max_bounces=2, clamp=0.01, seed=0,
+                                      resolution=(24, 24)),
+              vpls=vpls, bvh=bvh)
     ref = render(scene, dev, make_method("brute"), **kw)
     r = render(scene, dev, make_method(method, eps=1e-7), **kw)
     np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
@@ -83,7 +86,9 @@ def test_degenerate_vpl_sets_are_exact(dev, method, case):
         vpls = VPLs(vpls.position[:1], vpls.normal[:1], vpls.intensity[:1], 1, 0, 0)
     else:       # 200 VPLs at the position of the first, with their own normals and intensities
         vpls.position[:, :3] = vpls.position[0, :3]
-    kw = dict(resolution=(16, 16), vpl_count=1, max_bounces=0, seed=0, clamp=0.01, vpls=vpls, bvh=bvh)
+    kw = dict(settings=RenderSettings(vpl_count=1, max_bounces=0, clamp=0.01, seed=0,
+                                      resolution=(16, 16)),
+              vpls=vpls, bvh=bvh)
     ref = render(scene, dev, make_method("brute"), **kw)
     r = render(scene, dev, make_method(method, eps=DEFAULT_EPS), **kw)
     np.testing.assert_allclose(r.image, ref.image, rtol=1e-4, atol=1e-6 * ref.image.max())
@@ -94,7 +99,9 @@ def test_wspd_default_eps_error_on_cornell_box(dev):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
     vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), 3000, 2, 0)
-    kw = dict(resolution=(48, 48), vpl_count=3000, max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh)
+    kw = dict(settings=RenderSettings(vpl_count=3000, max_bounces=2, clamp=0.01, seed=0,
+                                      resolution=(48, 48)),
+              vpls=vpls, bvh=bvh)
     ref = render(scene, dev, make_method("brute"), **kw)
     r = render(scene, dev, make_method("wspd"), **kw)
     rmse = np.linalg.norm(r.image - ref.image) / np.linalg.norm(ref.image)

@@ -6,6 +6,7 @@ import pytest
 
 from scenes_util import make_scene, open_floor_with_vpls, quad
 from test_wspd_lit import _render, arrays64, scene_vpls
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE
 from wspd_cl.device.scene_buffers import DeviceScene
 from wspd_cl.shading.gbuffer import primary_gbuffer
@@ -157,8 +158,10 @@ def test_final_pairs_partition_the_vpls_for_every_pixel(dev, kind):
     scene, bvh, vpls = lit_and_pixel_trees(dev, kind)
     res = (24, 24)
     method = WspdTiles(error=0.02, record_pairs=20000)
-    r = render(scene, dev, method, resolution=res, vpl_count=len(vpls), max_bounces=2, seed=0,
-               clamp=0.01, vpls=vpls, bvh=bvh, ray_budget=5000)      # several launches
+    r = render(scene, dev, method,
+               RenderSettings(vpl_count=len(vpls), max_bounces=2, clamp=0.01, seed=0,
+                              resolution=res),
+               vpls=vpls, bvh=bvh, ray_budget=5000)      # several launches
     g = gbuffer(dev, scene, bvh, res)
     pt = build_pixel_tree(g.pos, g.normal, g.albedo, *res, method.tile)   # the whole image's
     lt, d = r.structure.tree, r.diagnostics
@@ -270,8 +273,10 @@ def test_several_devices_share_the_tiles(dev, shared):
 
 def render_on(scene, bvh, vpls, devices, method):
     from wspd_cl.shading.render import render
-    return render(scene, devices, method, resolution=(40, 24), vpl_count=len(vpls),
-                  max_bounces=2, seed=0, clamp=0.01, vpls=vpls, bvh=bvh, ray_budget=1 << 14)
+    return render(scene, devices, method,
+                  RenderSettings(vpl_count=len(vpls), max_bounces=2, clamp=0.01, seed=0,
+                                 resolution=(40, 24)),
+                  vpls=vpls, bvh=bvh, ray_budget=1 << 14)
 
 
 def test_a_pair_record_past_its_budget_reports_its_overflow_and_changes_nothing(dev):

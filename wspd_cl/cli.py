@@ -162,7 +162,7 @@ def cmd_render(args) -> int:
     from .images.files import atomic_outputs, check_output_path, write_heatmap, write_image
     from .methods import METHODS, cli_params, make_method
     from .shading.render import render
-    from .scene.loader import check_resolution, check_settings, load_scene
+    from .scene.loader import load_scene
     from .shading.vpls import VPLs
 
     out = check_output_path(args.output or f"{Path(args.scene).stem}.png")
@@ -188,12 +188,11 @@ def cmd_render(args) -> int:
     t0 = time.perf_counter()
     scene = load_scene(args.scene)
     load_s = time.perf_counter() - t0
-    overrides = {k: v for k, v in (("vpls", args.vpls), ("max_bounces", args.max_bounces),
-                                   ("seed", args.seed), ("clamp", args.clamp)) if v is not None}
-    settings = check_settings(replace(scene.settings, **overrides), "options")
-    resolution = (check_resolution(args.resolution, "--resolution") if args.resolution
-                  else scene.resolution)
-    spp = scene.spp if args.spp is None else args.spp
+    overrides = {k: v for k, v in (("vpl_count", args.vpls), ("max_bounces", args.max_bounces),
+                                   ("seed", args.seed), ("clamp", args.clamp),
+                                   ("resolution", args.resolution), ("spp", args.spp))
+                 if v is not None}
+    settings = replace(scene.settings, **overrides).checked("options", "--resolution", "--spp")
     vpls = None
     if args.load_vpls:
         vpls = VPLs.load(args.load_vpls)
@@ -210,16 +209,15 @@ def cmd_render(args) -> int:
     import pyopencl as cl
     try:
         devices = [Device.open(info) for info in infos]
-        params = dict(resolution=resolution, vpl_count=settings.vpls,
-                      max_bounces=settings.max_bounces, seed=settings.seed,
-                      clamp=settings.clamp, vpls=vpls, progress=not args.quiet, spp=spp)
+        method = method_with(seed=settings.seed)
         if args.scheduler is None:
-            result = render(scene, devices, method_with(seed=settings.seed), **params)
+            result = render(scene, devices, method, settings, vpls=vpls,
+                            progress=not args.quiet)
         else:
             from .shading.distributed import DEFAULT_TIMEOUT, connect, render_distributed
             with connect(args.scheduler, args.scheduler_timeout or DEFAULT_TIMEOUT) as client:
-                result = render_distributed(scene, client, devices[0],
-                                            method_with(seed=settings.seed), **params)
+                result = render_distributed(scene, client, devices[0], method, settings,
+                                            vpls=vpls, progress=not args.quiet)
     except cl.Error as exc:
         raise opencl_error(", ".join(i.name for i in infos), exc) from None
     if result.stats.get("cut_truncated_pixels"):
@@ -248,8 +246,8 @@ def cmd_render(args) -> int:
             d = stats["distributed"]
             where = (f"{d['workers']} Dask worker{'s' * (d['workers'] != 1)} ({d['tasks']} tiles, "
                      f"{d['bytes_to_each_worker'] / 2**20:.1f} MiB sent to each)")
-        samples = f" x {spp} spp" if spp > 1 else ""
-        print(f"{out}: {resolution[0]}x{resolution[1]}{samples}, {stats['vpls']} VPLs, "
+        samples = f" x {settings.spp} spp" if settings.spp > 1 else ""
+        print(f"{out}: {settings.width}x{settings.height}{samples}, {stats['vpls']} VPLs, "
               f"{stats['shadow_rays_per_pixel']:.0f} shadow rays/pixel, render "
               f"{stats['render_s']:.2f} s on {where}", file=sys.stderr)
     return 0
@@ -311,7 +309,8 @@ def cmd_truth(args) -> int:
     """`wspd-cl truth`: the outputs and options checked, the extra found, the truth rendered
     (or read from the cache) and written with its statistics."""
     from .images.files import atomic_outputs, check_output_path, write_image
-    from .scene.loader import check_resolution, load_scene
+    from .base.settings import check_resolution
+    from .scene.loader import load_scene
     from .images.cache import chosen_cache
     from .truth.mitsuba import FAST_VARIANT, choose_variant, render_truth
 

@@ -37,8 +37,8 @@ positive_int, nonneg_int, seed = int_range(1), int_range(0), int_range(0, 2**32)
 
 
 def spp(text: str) -> int:
-    """An argparse type: gather points per pixel, an integer in [1, scene.MAX_SPP]."""
-    from ..scene.loader import MAX_SPP
+    """An argparse type: gather points per pixel, an integer in [1, settings.MAX_SPP]."""
+    from .settings import MAX_SPP
     return int_range(1, MAX_SPP + 1)(text)
 
 

@@ -149,7 +149,7 @@ def device_tree_quality(scenes, device: Device, n_vpls: int, resolution, progres
     the error against brute force on one VPL set, for each build."""
     rows = []
     for scene in scenes:
-        n = min(n_vpls, scene.settings.vpls)
+        n = min(n_vpls, scene.settings.vpl_count)
         common, ref = _reference(scene, device, n, resolution)
         for name in methods:
             for build in TREE_BUILDS:

@@ -133,11 +133,12 @@ class DeviceBench(Timed):
             result.renders += self._renders(scene, bvh, sets)
             for d, label in zip(self.devices, self.labels) if self.plan.rays else ():
                 run = ray_throughput(scene, [d], self.plan.rays, repeats=self.plan.repeat,
-                                     vpl_count=self.plan.vpls or scene.settings.vpls,
+                                     vpl_count=self.plan.vpls or scene.settings.vpl_count,
                                      sets=("renderer",), bvh=bvh)
                 r = run["rows"][0]
                 result.rays.append({"label": label, "scene": scene.name, "device": d.name,
-                                    "rays": r["n_rays"], "vpls": self.plan.vpls or scene.settings.vpls,
+                                    "rays": r["n_rays"],
+                                    "vpls": self.plan.vpls or scene.settings.vpl_count,
                                     "seconds_median": statistics.median(r["seconds"]),
                                     "mrays_per_s": r["mrays_per_s"]})
                 self._log(f"{scene.name} on {label}: {r['mrays_per_s']:.2f} M shadow rays/s")
@@ -147,7 +148,8 @@ class DeviceBench(Timed):
 
     def _renders(self, scene: Scene, bvh, sets: list[list[int]]) -> list[dict]:
         s, plan = scene.settings, self.plan
-        common = shared_inputs(self.devices[0], scene, bvh, plan.vpls or s.vpls, plan.resolution)
+        common = shared_inputs(self.devices[0], scene, bvh, plan.vpls or s.vpl_count,
+                               plan.resolution)
         vpls = common["vpls"]
         pixels = plan.resolution[0] * plan.resolution[1]
         records, baseline = [], {}

@@ -201,7 +201,7 @@ def check_bench_options(args) -> None:
     """The rules between `bench`'s options: the modes and the cache options exclude each other,
     --devices takes one VPL count and none of the options it does not use, and the resolutions
     are within the renderer's limits. UserError naming the options otherwise."""
-    from ..scene.loader import check_resolution
+    from ..base.settings import check_resolution
     if args.cache and args.no_cache:
         raise UserError("--cache and --no-cache exclude each other")
     modes = [f"--{m}" for m in ("stress", "devices", "truth", "samples") if getattr(args, m)]

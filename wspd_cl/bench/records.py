@@ -77,11 +77,12 @@ def timing_record(sweep: str, scene: Scene, method: str, knob, common: dict, st:
     render inputs; st, its first render's statistics), its render seconds (each run and their
     median), build_s and total_s (as in setting_record) and its counts."""
     median = statistics.median(render_s)
-    w, h = common["resolution"]
+    settings = common["settings"]
+    w, h = settings.resolution
     return {"sweep": sweep, "scene": scene.name, "triangles": int(len(scene.triangles)),
             "method": method, "knob_name": knob_name(method), "knob": knob,
             "default": knob == default_knob(method), "vpls": len(common["vpls"]),
-            "resolution": f"{w}x{h}", "spp": common.get("spp", 1), "clamp": common["clamp"],
+            "resolution": f"{w}x{h}", "spp": settings.spp, "clamp": settings.clamp,
             "device": st["device"],
             "repeats": len(render_s), "render_s": median, "render_s_runs": render_s,
             "build_s": build_s, "total_s": median + build_s,

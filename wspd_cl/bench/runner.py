@@ -69,7 +69,8 @@ class Bench(Timed):
         result = BenchResult(meta=run_meta(self.device, scenes, self.plan))
         for scene in scenes:
             bvh = build_bvh(scene.triangles)
-            common = shared_inputs(self.device, scene, bvh, scene.settings.vpls, scene.resolution)
+            common = shared_inputs(self.device, scene, bvh, scene.settings.vpl_count,
+                                   scene.resolution)
             ref = self._reference(scene, common)
             result.records.append(brute_record("stress", scene, ref, common))
             result.references[scene.name] = ref.image
@@ -86,16 +87,16 @@ class Bench(Timed):
         return result
 
     def _reference(self, scene: Scene, common: dict) -> Reference:
-        vpls = common["vpls"]
-        key = self.cache.key(scene, vpls, common["resolution"], common["clamp"], self.device,
-                             common.get("spp", 1))
+        vpls, settings = common["vpls"], common["settings"]
+        key = self.cache.key(scene, vpls, settings.resolution, settings.clamp, self.device,
+                             settings.spp)
         hit = self.cache.load(key)
         if hit is not None:
             self._log(f"{scene.name} {len(vpls)} VPLs: brute-force reference from the cache")
             return Reference(hit[0], hit[1], True)
-        spp = common.get("spp", 1)
+        spp = settings.spp
         self._log(f"{scene.name} {len(vpls)} VPLs: rendering the brute-force reference "
-                  f"({common['resolution'][0]}x{common['resolution'][1]}"
+                  f"({settings.width}x{settings.height}"
                   f"{f' x {spp} spp' if spp > 1 else ''})")
         r = render(scene, self.device, make_method("brute"), progress=True, **common)
         stats = {**r.stats, "render_s_no_shadow_rays": render(scene, self.no_rays,

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..methods import make_method
 from ..images.metrics import compare_images
@@ -23,7 +24,7 @@ from .plan import default_knob
 from .records import CSV_COLUMNS, BenchResult, brute_record, timing_record
 from .report import (SAMPLES_END, SAMPLES_START, json_text, markdown_table, number, records_csv,
                      write_section)
-from .shared import run_meta, shared_inputs
+from .shared import run_meta, shared_inputs, with_spp
 
 SAMPLES_CSV, SAMPLES_JSON = "samples.csv", "samples.json"
 FRONT_CHART, EDGES = "samples-front-rmse.png", "samples-edges.png"
@@ -68,7 +69,7 @@ def samples_bench(bench, scenes, plan: SamplesPlan, truth_cache: Path | None) ->
         common = shared_inputs(bench.device, scene, bvh, plan.vpls, plan.resolution)
         refs = {}
         for spp in plan.spp:
-            c = {**common, "spp": spp}
+            c = with_spp(common, spp)
             refs[spp] = ref = bench._reference(scene, c)
             sweep = "knob" if spp == plan.front_spp else "spp"
             result.records.append(brute_record(sweep, scene, ref, c))
@@ -79,7 +80,7 @@ def samples_bench(bench, scenes, plan: SamplesPlan, truth_cache: Path | None) ->
                                        for knob in knobs]
         timing = shared_inputs(bench.device, scene, bvh, plan.vpls, plan.timing_resolution)
         result.records += [_timed(bench, scene, method, default_knob(method),
-                                  {**timing, "spp": spp})
+                                  with_spp(timing, spp))
                            for spp in plan.timing_spp for method in bench.plan.methods
                            if method != "brute"]
         if plan.truth_spp and plan.front_spp in refs:
@@ -98,7 +99,8 @@ def _timed(bench, scene, method_name: str, knob, common: dict) -> dict:
                       for _ in range(bench.plan.repeat - 1)]
     rec = timing_record("timing", scene, method_name, knob, common, first.stats,
                         [r.stats["render_s"] for r in runs], first.stats["structure_build_s"])
-    bench._log(f"{scene.name} {method_name} at {common['spp']} spp, {rec['resolution']}: render "
+    bench._log(f"{scene.name} {method_name} at {common['settings'].spp} spp, "
+               f"{rec['resolution']}: render "
                f"{rec['render_s']:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px (times only)")
     return {**rec, "rel_rmse": None, "rel_err_p99": None}
 
@@ -126,8 +128,8 @@ def _edges(bench, scene, plan: SamplesPlan) -> dict:
     out = {}
     for spp in (1, plan.front_spp):
         r = render(scene, bench.device, make_method(HEAD, seed=s.seed),
-                   resolution=plan.edge_resolution, vpl_count=plan.vpls,
-                   max_bounces=s.max_bounces, seed=s.seed, clamp=s.clamp, spp=spp)
+                   RenderSettings(vpl_count=plan.vpls, max_bounces=s.max_bounces, clamp=s.clamp,
+                                  seed=s.seed, resolution=plan.edge_resolution, spp=spp))
         out[spp] = {"image": r.image, "render_s": r.stats["render_s"]}
     return {"scene": scene.name, "images": out}
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 
+from ..base.settings import RenderSettings
 from ..device.opencl import Device
 from ..device.scene_buffers import DeviceScene
 from ..base.errors import UserError
@@ -16,14 +18,20 @@ from ..shading.vpls import generate_vpls
 
 def shared_inputs(device: Device, scene: Scene, bvh, n: int, resolution) -> dict:
     """The render arguments every method of a comparison shares: one VPL set of n VPLs drawn on
-    device with the scene's bounces and seed, the BVH, the scene's clamp, the resolution
-    (width, height in pixels)."""
+    device with the scene's bounces and seed, the BVH, and the settings (the scene's clamp and
+    seed, resolution: width, height in pixels), by render's keyword names."""
     s = scene.settings
     device = DeviceScene.device_for_scene(device, scene)
     vpls, _ = generate_vpls(device, DeviceScene.upload(device, scene, bvh), n, s.max_bounces,
                             s.seed)
-    return dict(resolution=tuple(resolution), vpl_count=n, max_bounces=s.max_bounces,
-                seed=s.seed, clamp=s.clamp, vpls=vpls, bvh=bvh)
+    settings = RenderSettings(vpl_count=n, max_bounces=s.max_bounces, clamp=s.clamp, seed=s.seed,
+                              resolution=tuple(resolution))
+    return dict(settings=settings, vpls=vpls, bvh=bvh)
+
+
+def with_spp(common: dict, spp: int) -> dict:
+    """shared_inputs' render arguments at spp gather points per pixel."""
+    return {**common, "settings": replace(common["settings"], spp=spp)}
 
 
 class Timed:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
 from ..device.scene_buffers import DeviceScene
@@ -132,8 +133,9 @@ class TruthBench(Timed):
         truth, _ = render_truth(scene, plan.resolution, plan.direct_spp, 0, 0, self.truth_cache)
         clamp = min(plan.clamps)
         r = render(scene, self.device, make_method("brute", seed=s.seed),
-                   resolution=plan.resolution, vpl_count=plan.direct_vpls, max_bounces=0,
-                   seed=s.seed, clamp=clamp, bvh=bvh)
+                   RenderSettings(vpl_count=plan.direct_vpls, max_bounces=0, clamp=clamp,
+                                  seed=s.seed, resolution=plan.resolution),
+                   bvh=bvh)
         rec = self._record(scene, "direct", "brute", plan.direct_vpls, clamp, None,
                            r.stats["render_s"], r.image, truth, render_s=r.stats["render_s"])
         self._log(f"{scene.name}: direct light, brute {plan.direct_vpls} VPLs: rel. RMSE "
@@ -161,8 +163,9 @@ class TruthBench(Timed):
                          if not (c == s.clamp and n in plan.vpls)]
             for method, clamp, sweep in runs:
                 r = render(scene, self.device, make_method(method, seed=s.seed),
-                           resolution=plan.resolution, vpl_count=n, max_bounces=s.max_bounces,
-                           seed=s.seed, clamp=clamp, vpls=vpls, bvh=bvh)
+                           RenderSettings(vpl_count=n, max_bounces=s.max_bounces, clamp=clamp,
+                                          seed=s.seed, resolution=plan.resolution),
+                           vpls=vpls, bvh=bvh)
                 st = r.stats
                 seconds = vpl_s + st["gbuffer_s"] + st["method_build_s"] + st["render_s"]
                 rec = self._record(scene, sweep, method, n, clamp, None, seconds, r.image, truth,

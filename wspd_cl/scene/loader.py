@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base.errors import UserError
+from ..base.settings import RenderSettings, check_spp
 from .materials import (DEFAULT_ALBEDO, Dropped, file_normals, gltf_json, gltf_surface, mtl_files,
                         mtl_surface, parse_mtl)
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
@@ -34,17 +35,6 @@ class Camera:
     fov: float = 45.0
 
 
-@dataclass(frozen=True)
-class RenderSettings:
-    """vpls: number of virtual point lights; max_bounces: diffuse bounces per light path
-    (0 = direct VPLs only); clamp: minimum VPL distance as a fraction of the scene's bounding-box
-    diagonal; seed: RNG seed of the light paths."""
-    vpls: int = 50000
-    max_bounces: int = 2
-    clamp: float = 0.01
-    seed: int = 0
-
-
 @dataclass
 class Scene:
     """A loaded scene.
@@ -52,8 +42,8 @@ class Scene:
     triangles: (n, 3, 3) float32, world-space vertices of each triangle
     albedo:    (n, 3) float32, Lambertian reflectance in [0, 1]
     emission:  (n, 3) float32, emitted radiance (>= 0) on the side of the winding normal
-    resolution: (width, height) in pixels
-    spp: gather points per pixel (wspd_cl/shading/gbuffer.py)
+    settings: the render settings the file gives (base/settings.py: VPLs, bounces, clamp,
+              seed, resolution, spp), checked
     surface: textures, shading normals, cut-outs, mirrors and glass per triangle
              (wspd_cl/scene/surface.py); None where every triangle is flat, plain and diffuse
     """
@@ -62,10 +52,18 @@ class Scene:
     albedo: np.ndarray
     emission: np.ndarray
     camera: Camera
-    resolution: tuple[int, int] = (256, 256)
     settings: RenderSettings = field(default_factory=RenderSettings)
-    spp: int = 1
     surface: Surface | None = None
+
+    @property
+    def resolution(self) -> tuple[int, int]:
+        """(width, height) in pixels: the settings'."""
+        return self.settings.resolution
+
+    @property
+    def spp(self) -> int:
+        """Gather points per pixel: the settings'."""
+        return self.settings.spp
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -303,38 +301,6 @@ def _check_table(table, name: str, source: str) -> dict:
     return table
 
 
-def check_settings(settings: RenderSettings, source: str) -> RenderSettings:
-    if settings.vpls <= 0:
-        raise UserError(f"{source}: vpls must be positive, got {settings.vpls}")
-    if settings.max_bounces < 0:
-        raise UserError(f"{source}: max_bounces must be >= 0, got {settings.max_bounces}")
-    if not (math.isfinite(settings.clamp) and settings.clamp >= 0):
-        raise UserError(f"{source}: clamp must be a finite number >= 0, got {settings.clamp}")
-    if not 0 <= settings.seed < 2**32:
-        raise UserError(f"{source}: seed must be in [0, 2^32), got {settings.seed}")
-    return settings
-
-
-def check_resolution(resolution, source: str) -> tuple[int, int]:
-    w, h = resolution
-    if w <= 0 or h <= 0:
-        raise UserError(f"{source}: resolution must be positive, got {w}x{h}")
-    if w * h > 8192 * 8192:
-        raise UserError(f"{source}: resolution {w}x{h} is larger than 8192x8192 pixels")
-    return int(w), int(h)
-
-
-MAX_SPP = 256                  # gather points per pixel, at most
-
-
-def check_spp(spp, source: str) -> int:
-    """spp (gather points per pixel) as an int in [1, MAX_SPP]; a UserError naming source
-    otherwise."""
-    if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or not 1 <= spp <= MAX_SPP:
-        raise UserError(f"{source} must be an integer from 1 to {MAX_SPP}, got {spp!r}")
-    return int(spp)
-
-
 def _check_camera(cam: Camera, source: str) -> Camera:
     pos, at, up = (np.asarray(v, dtype=float) for v in (cam.position, cam.look_at, cam.up))
     forward = at - pos
@@ -358,8 +324,7 @@ def default_camera(triangles: np.ndarray, fov: float = 45.0) -> Camera:
     return Camera(tuple(map(float, pos)), tuple(map(float, centre)), (0.0, 1.0, 0.0), fov)
 
 
-def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
-            spp: int = 1) -> Scene:
+def _finish(name, parts: list[_MeshPart], camera, settings: RenderSettings, source) -> Scene:
     kept = []
     for p in parts:
         where = f"{source}: {p.source}" if p.source != source else source
@@ -401,8 +366,7 @@ def _finish(name, parts: list[_MeshPart], camera, resolution, settings, source,
         camera = default_camera(tris)
     return Scene(name, tris.astype(np.float32), albedo.astype(np.float32),
                  emission.astype(np.float32), _check_camera(camera, source),
-                 check_resolution(resolution, source), check_settings(settings, source), spp,
-                 surface)
+                 settings.checked(source, spp_source=f"{source}: [image] spp"), surface)
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -414,7 +378,7 @@ def load_scene(path: str | Path) -> Scene:
         if path.suffix.lower() not in MESH_SUFFIXES:
             raise UserError(f"{path}: not a scene (.toml) or a known mesh file "
                             f"({', '.join(sorted(MESH_SUFFIXES))})")
-        return _finish(path.stem, load_mesh_file(path), None, (256, 256), RenderSettings(), str(path))
+        return _finish(path.stem, load_mesh_file(path), None, RenderSettings(), str(path))
 
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -434,7 +398,9 @@ def load_scene(path: str | Path) -> Scene:
     image = _check_table(doc.get("image", {}), "image", str(path))
     spp = check_spp(image.get("spp", 1), f"{path}: [image] spp")
     render = _check_table(doc.get("render", {}), "render", str(path))
-    settings = RenderSettings(**{k: (float(v) if k == "clamp" else v) for k, v in render.items()})
+    settings = RenderSettings(**{("vpl_count" if k == "vpls" else k):
+                                 (float(v) if k == "clamp" else v) for k, v in render.items()},
+                              resolution=tuple(image.get("resolution", (256, 256))), spp=spp)
     meshes = doc.get("mesh", [])
     if not isinstance(meshes, list) or not meshes:
         raise UserError(f"{path}: no [[mesh]] entries")
@@ -457,5 +423,4 @@ def load_scene(path: str | Path) -> Scene:
             if "emission" in entry:
                 part = replace(part, emission=np.tile(entry["emission"], (len(part.triangles), 1)))
             parts.append(part)
-    return _finish(path.stem, parts, camera, tuple(image.get("resolution", (256, 256))),
-                   settings, str(path), spp)
+    return _finish(path.stem, parts, camera, settings, str(path))

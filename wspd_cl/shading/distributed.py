@@ -166,11 +166,11 @@ def connect(spec: str, timeout: float = DEFAULT_TIMEOUT):
         yield client
 
 
-def render_distributed(scene, client, device, method, *, resolution, vpl_count: int,
-                       max_bounces: int, seed: int, clamp: float, vpls=None, bvh=None,
+def render_distributed(scene, client, device, method, settings, *, vpls=None, bvh=None,
                        structure=None, batch: int | None = None,
-                       progress: bool = False, spp: int = 1) -> RenderResult:
-    """Render scene with method on the workers of client: prepared on device (the client's),
+                       progress: bool = False) -> RenderResult:
+    """Render scene with method at settings (base/settings.py) on the workers of client:
+    prepared on device (the client's),
     the batches shaded as tasks. batch: groups per task (default: as a one-process render on
     as many devices as there are workers sizes them). The image and the diagnostics equal a
     one-process render of the same VPL set on the workers' device type. stats gain
@@ -179,9 +179,8 @@ def render_distributed(scene, client, device, method, *, resolution, vpl_count: 
     from tqdm import tqdm
 
     workers = len(client.scheduler_info()["workers"])
-    prep, _ = prepare_render(scene, [device], method, resolution=resolution, vpl_count=vpl_count,
-                             max_bounces=max_bounces, seed=seed, clamp=clamp, vpls=vpls, bvh=bvh,
-                             structure=structure, shading_devices=max(2, workers), spp=spp)
+    prep, _ = prepare_render(scene, [device], method, settings, vpls=vpls, bvh=bvh,
+                             structure=structure, shading_devices=max(2, workers))
     if batch is not None:
         prep.batch = max(1, int(batch))
     job = RenderJob(uuid.uuid4().hex, shipped(prep))

@@ -23,7 +23,8 @@ from ..base.errors import UserError
 from ..device.scene_buffers import DeviceScene
 from .gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
 from ..methods import ShadeInputs, ShadingMethod, Structure
-from ..scene.loader import Scene, check_spp
+from ..base.settings import RenderSettings
+from ..scene.loader import Scene
 from .vpls import VPLs, generate_vpls
 
 RAYS_PER_BATCH = 1 << 23     # shadow rays per kernel launch: keeps launches ~1 s on a CPU
@@ -52,10 +53,10 @@ class RenderResult:
 class PreparedRender:
     """What a render shades from: the scene, the method, the VPLs, the BVH, the G-buffer (None
     in what a distributed render sends: each worker traces its own), the squared clamp distance
-    dmin2 (scene units^2), the method's host structure, the image size in pixels, the batch size
-    in groups one launch shades, the statistics so far, the gather points per pixel (spp) and
-    the seed of their jitter. Groups: see ShadingMethod.groups, of the gather grid (made again
-    where needed, never sent)."""
+    dmin2 (scene units^2), the method's host structure, the render settings (checked: the image
+    size in pixels, the gather points per pixel and the seed of their jitter among them), the
+    batch size in groups one launch shades and the statistics so far. Groups: see
+    ShadingMethod.groups, of the gather grid (made again where needed, never sent)."""
     scene: Scene
     method: ShadingMethod
     vpls: VPLs
@@ -63,16 +64,29 @@ class PreparedRender:
     gbuf: GBuffer | None
     dmin2: float
     structure: Structure
-    width: int
-    height: int
+    settings: RenderSettings
     batch: int
     stats: dict
-    spp: int = 1
-    seed: int = 0
     _groups: tuple | None = field(default=None, repr=False)
 
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_groups": None}
+
+    @property
+    def width(self) -> int:
+        return self.settings.width
+
+    @property
+    def height(self) -> int:
+        return self.settings.height
+
+    @property
+    def spp(self) -> int:
+        return self.settings.spp
+
+    @property
+    def seed(self) -> int:
+        return self.settings.seed
 
     @property
     def grid(self) -> tuple[int, int]:
@@ -114,20 +128,19 @@ class PreparedRender:
         return order[bounds[offset]:bounds[offset + count]]
 
 
-def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
-                   resolution: tuple[int, int], vpl_count: int, max_bounces: int, seed: int,
-                   clamp: float, vpls: VPLs | None = None, bvh: BVH | None = None,
+def prepare_render(scene: Scene, devices: list, method: ShadingMethod,
+                   settings: RenderSettings, *, vpls: VPLs | None = None, bvh: BVH | None = None,
                    structure: Structure | None = None, ray_budget: int = RAYS_PER_BATCH,
-                   shading_devices: int | None = None,
-                   spp: int = 1) -> tuple[PreparedRender, DeviceScene]:
-    """The first half of every render: kernels built on every device, the BVH, the VPLs and the
-    G-buffer of spp gather points per pixel traced on the first device (their jitter seeded by
-    seed too), the method's host structure built (unless given: one of the same method and VPL
-    set) and the batches sized. Returns the PreparedRender and the first device's DeviceScene.
-    shading_devices: how many devices will share the batches (default len(devices)), which
-    sizes them."""
-    width, height = resolution
-    spp = check_spp(spp, "--spp")
+                   shading_devices: int | None = None) -> tuple[PreparedRender, DeviceScene]:
+    """The first half of every render: kernels built on every device, the BVH, the VPLs (of
+    settings' count, bounces and seed, unless given) and the G-buffer of settings' gather points
+    traced on the first device (their jitter seeded by the settings' seed too), the method's
+    host structure built (unless given: one of the same method and VPL set) and the batches
+    sized. Returns the PreparedRender and the first device's DeviceScene. shading_devices: how
+    many devices will share the batches (default len(devices)), which sizes them."""
+    settings = settings.checked("settings", "--resolution", "--spp")
+    (width, height), spp, seed = settings.resolution, settings.spp, settings.seed
+    resolution, clamp = settings.resolution, settings.clamp
     devices = [DeviceScene.device_for_scene(d, scene) for d in devices]   # their kernel builds
     stats: dict = {"scene": scene.name, "method": method.name,
                    "device": " + ".join(d.name for d in devices),
@@ -155,7 +168,8 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
     t0 = time.perf_counter()
     vpl_kernel_s = 0.0
     if vpls is None:
-        vpls, vpl_kernel_s = generate_vpls(devices[0], dscene, vpl_count, max_bounces, seed)
+        vpls, vpl_kernel_s = generate_vpls(devices[0], dscene, settings.vpl_count,
+                                           settings.max_bounces, seed)
         vpls.scene = scene.fingerprint()
     stats["vpl_generation_s"] = time.perf_counter() - t0
     stats["vpl_generation_kernel_s"] = vpl_kernel_s
@@ -182,8 +196,7 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod, *,
     elif (structure.method, structure.n_vpls) != (method.name, len(vpls)):
         raise ValueError(f"a structure of {structure.method} over {structure.n_vpls} VPLs given "
                          f"to a render of {method.name} over {len(vpls)}")
-    prep = PreparedRender(scene, method, vpls, bvh, gbuf, dmin2, structure, width, height, 1,
-                          stats, spp, seed)
+    prep = PreparedRender(scene, method, vpls, bvh, gbuf, dmin2, structure, settings, 1, stats)
     k = prep.n_groups
     per_pixel = max(1.0, method.rays_per_pixel(len(vpls), ray_budget))
     batch = int(min(n, max(256, ray_budget // per_pixel)))
@@ -345,26 +358,23 @@ def assemble(prep: PreparedRender, parts: list[ShadedPixels],
     return RenderResult(image, rays, clusters, prep.vpls, stats, diagnostics, prep.structure)
 
 
-def render(scene: Scene, devices, method: ShadingMethod, *, resolution: tuple[int, int],
-           vpl_count: int, max_bounces: int, seed: int, clamp: float,
+def render(scene: Scene, devices, method: ShadingMethod, settings: RenderSettings, *,
            vpls: VPLs | None = None, bvh: BVH | None = None, structure: Structure | None = None,
-           progress: bool = False, ray_budget: int = RAYS_PER_BATCH,
-           spp: int = 1) -> RenderResult:
-    """Render scene with method on one Device or a list of them, spp gather points per pixel
-    (gbuffer.py; their jitter seeded by seed). Pass vpls to reuse a VPL set
-    (then vpl_count and max_bounces are not used), bvh to reuse a BVH and structure to
-    reuse the method's structure of that VPL set (a RenderResult's); ray_budget: the shadow
-    rays one kernel launch aims at (the batch size of pixels follows from it).
+           progress: bool = False, ray_budget: int = RAYS_PER_BATCH) -> RenderResult:
+    """Render scene with method on one Device or a list of them, at settings (base/settings.py:
+    the VPL count, bounces, clamp, seed, resolution and gather points per pixel; gbuffer.py).
+    Pass vpls to reuse a VPL set (then the settings' VPL count and bounces are not used), bvh to
+    reuse a BVH and structure to reuse the method's structure of that VPL set (a
+    RenderResult's); ray_budget: the shadow rays one kernel launch aims at (the batch size of
+    pixels follows from it).
 
     With several devices the VPLs and the G-buffer are traced on the first one and every device
     shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
     shaded by exactly one device, from the same shading point, VPLs, BVH and clamp."""
     devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
     devices = [DeviceScene.device_for_scene(d, scene) for d in devices]
-    prep, dscene = prepare_render(scene, devices, method, resolution=resolution,
-                                  vpl_count=vpl_count, max_bounces=max_bounces, seed=seed,
-                                  clamp=clamp, vpls=vpls, bvh=bvh, structure=structure,
-                                  ray_budget=ray_budget, spp=spp)
+    prep, dscene = prepare_render(scene, devices, method, settings, vpls=vpls, bvh=bvh,
+                                  structure=structure, ray_budget=ray_budget)
     t0 = time.perf_counter()
     shaders = [DeviceShading(d, prep, dscene if k == 0 else None)
                for k, d in enumerate(devices)]

@@ -21,7 +21,6 @@ VPLs at --gather gather points per pixel (against the box-filtered truths), FLIP
 RMSE against each, and the share of the truth's energy that a VPL
 renderer misses by construction. About 10 minutes.
 """
-from wspd_cl.base.settings import RenderSettings
 from __future__ import annotations
 
 import argparse
@@ -55,6 +54,7 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int], gather: i
     import mitsuba as mi
 
     from wspd_cl.device.opencl import Device, select_device
+    from wspd_cl.base.settings import RenderSettings
     from wspd_cl.methods import DEFAULT_METHOD, make_method
     from wspd_cl.images.metrics import compare_images
     from wspd_cl.shading.render import render

@@ -16,9 +16,9 @@ import numpy as np
 
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.device.opencl import Device, select_device
-from wspd_cl.shading.distributed import RenderJob, render_distributed, shipped
+from wspd_cl.pipeline.distributed import RenderJob, render_distributed, shipped
 from wspd_cl.methods import make_method
-from wspd_cl.shading.render import prepare_render, render
+from wspd_cl.pipeline.render import prepare_render, render
 from wspd_cl.scene.loader import load_scene
 
 METHODS = ("brute", "lightcuts", "wspd", "wspd-lit", "wspd-tiles")

@@ -32,7 +32,7 @@ from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
 from wspd_cl.methods import make_method
 from wspd_cl.images.metrics import relative_rmse
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 from wspd_tiles_measure import reference      # beside this script: the cached reference
 

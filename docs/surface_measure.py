@@ -57,7 +57,7 @@ def truth_comparison(spp: int, vpls: int, resolution: tuple[int, int], gather: i
     from wspd_cl.base.settings import RenderSettings
     from wspd_cl.methods import DEFAULT_METHOD, make_method
     from wspd_cl.images.metrics import compare_images
-    from wspd_cl.shading.render import render
+    from wspd_cl.pipeline.render import render
     from wspd_cl.scene.loader import load_scene
     from wspd_cl.truth.mitsuba import MitsubaTruth
 

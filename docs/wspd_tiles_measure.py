@@ -19,7 +19,7 @@ from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import Device, select_device
 from wspd_cl.methods import make_method
 from wspd_cl.images.metrics import relative_error_map, relative_rmse
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 
 RES = int(next((a for a in sys.argv[1:] if a.isdigit()), 128))

@@ -18,7 +18,7 @@ from wspd_cl.bench.report import DISCUSSION_END, DISCUSSION_START
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.cli import main
 from wspd_cl.device.opencl import Device, select_device
-from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.shading.scene_buffers import DeviceScene
 from wspd_cl.images.files import read_image
 from wspd_cl.methods import METHOD_NAMES
 from wspd_cl.shading.vpls import generate_vpls

@@ -13,7 +13,7 @@ from wspd_cl.bench.seeds import over_seeds_lines, seed_sweep, summarize
 from wspd_cl.bench.shared import shared_inputs
 from wspd_cl.methods import make_method
 from wspd_cl.images.metrics import relative_rmse
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 
 

@@ -12,11 +12,11 @@ distributed = pytest.importorskip("distributed", reason="needs Dask distributed:
 
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.device.opencl import Device, select_device  # noqa: E402
-from wspd_cl.shading.distributed import KILL_HOOK, connect, render_distributed  # noqa: E402
+from wspd_cl.pipeline.distributed import KILL_HOOK, connect, render_distributed  # noqa: E402
 from wspd_cl.base.errors import UserError  # noqa: E402
 from wspd_cl.images.files import read_image  # noqa: E402
 from wspd_cl.methods import make_method  # noqa: E402
-from wspd_cl.shading.render import render  # noqa: E402
+from wspd_cl.pipeline.render import render  # noqa: E402
 from wspd_cl.scene.loader import load_scene  # noqa: E402
 
 RES = (24, 20)

@@ -90,6 +90,38 @@ def test_no_import_cycle_among_the_modules():
     assert cycles(import_graph()) == []
 
 
+# The layers, in order (CONTRIBUTING.md's table): a module imports only modules of its own layer
+# and of the layers before it; the entry points (ENTRY_POINTS) may import any.
+LAYERS = ("base", "device", "scene", "structures", "shading", "methods", "pipeline", "images",
+          "truth", "bench")
+ENTRY_POINTS = ("__init__.py", "__main__.py", "cli.py")
+
+
+def layer_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in LAYERS else None
+
+
+def test_every_module_is_in_a_layer_folder_but_the_entry_points():
+    loose = sorted(p.name for p in PACKAGE.glob("*.py") if p.name not in ENTRY_POINTS)
+    assert loose == []
+    folders = sorted(p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__")
+    assert set(folders) <= set(LAYERS), set(folders) - set(LAYERS)
+
+
+def test_a_layer_imports_only_the_layers_before_it():
+    wrong = []
+    for module, targets in import_graph().items():
+        here = layer_of(module)
+        if here is None:
+            continue
+        for t in targets:
+            there = layer_of(t)
+            if there is not None and LAYERS.index(there) > LAYERS.index(here):
+                wrong.append(f"{module} imports {t}")
+    assert wrong == []
+
+
 def test_the_renderer_never_imports_the_bench():
     """Only the command line (cli.py) and the bench itself reach into wspd_cl.bench."""
     graph = import_graph()

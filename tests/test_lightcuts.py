@@ -7,12 +7,12 @@ from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import padded4
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.shading.scene_buffers import DeviceScene
 from wspd_cl.structures.light_tree import build_light_tree
 from wspd_cl.methods import make_method
 from wspd_cl.structures.light_tree import light_tree_arrays
 from wspd_cl.methods.lightcuts import Lightcuts
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 from wspd_cl.shading.vpls import VPLs, generate_vpls
 

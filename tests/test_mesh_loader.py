@@ -20,7 +20,7 @@ from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.errors import UserError
 from wspd_cl.scene.mesh_files import canonical_obj
 from wspd_cl.methods import make_method
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import DEFAULT_ALBEDO, load_mesh_file, load_scene
 
 DATA = Path(__file__).parent / "data"

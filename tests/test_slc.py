@@ -12,7 +12,7 @@ from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.base.errors import UserError
 from wspd_cl.methods import make_method
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 from wspd_cl.shading.vpls import VPLs
 

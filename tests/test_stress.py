@@ -16,7 +16,7 @@ from wspd_cl.device.opencl import Device, select_device
 from wspd_cl.methods import METHOD_NAMES, make_method
 from wspd_cl.images.metrics import relative_rmse
 from wspd_cl.structures.octree import build_octree
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 from wspd_cl.shading.vpls import VPLs
 
@@ -82,7 +82,7 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     """Octree partition and WSPD separation / coverage on each case's own VPL set."""
     from test_octree import check_octree
     from test_wspd import check_wspd
-    from wspd_cl.device.scene_buffers import DeviceScene
+    from wspd_cl.shading.scene_buffers import DeviceScene
     from wspd_cl.shading.vpls import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())
     dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))

@@ -8,12 +8,12 @@ from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE, padded4
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.shading.scene_buffers import DeviceScene
 from wspd_cl.structures.lit_tree import TOP_CUT, build_lit_tree, normal_buckets
 from wspd_cl.methods import make_method
 from wspd_cl.structures.lit_tree import lit_tree_arrays
 from wspd_cl.methods.wspd_lit import WspdLit
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
 from wspd_cl.shading.vpls import VPLs, generate_vpls
 

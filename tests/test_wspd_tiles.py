@@ -8,14 +8,14 @@ from scenes_util import make_scene, open_floor_with_vpls, quad
 from test_wspd_lit import _render, arrays64, scene_vpls
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE
-from wspd_cl.device.scene_buffers import DeviceScene
+from wspd_cl.shading.scene_buffers import DeviceScene
 from wspd_cl.shading.gbuffer import primary_gbuffer
 from wspd_cl.structures.lit_tree import lit_tree_arrays, normal_buckets
 from wspd_cl.methods import make_method
 from wspd_cl.methods.wspd_tiles import WspdTiles
 from wspd_cl.structures.pixel_tree import (build_pixel_tree, pixel_tree_arrays, tile_groups,
                                 tile_node_counts)
-from wspd_cl.shading.render import render
+from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import Camera
 from wspd_cl.shading.vpls import VPLs
 
@@ -272,7 +272,7 @@ def test_several_devices_share_the_tiles(dev, shared):
 
 
 def render_on(scene, bvh, vpls, devices, method):
-    from wspd_cl.shading.render import render
+    from wspd_cl.pipeline.render import render
     return render(scene, devices, method,
                   RenderSettings(vpl_count=len(vpls), max_bounces=2, clamp=0.01, seed=0,
                                  resolution=(40, 24)),

@@ -161,7 +161,7 @@ def cmd_render(args) -> int:
     from .device.opencl import Device, opencl_error, select_devices
     from .images.files import atomic_outputs, check_output_path, write_heatmap, write_image
     from .methods import METHODS, cli_params, make_method
-    from .shading.render import render
+    from .pipeline.render import render
     from .scene.loader import load_scene
     from .shading.vpls import VPLs
 
@@ -179,7 +179,7 @@ def cmd_render(args) -> int:
     if args.scheduler is None and args.scheduler_timeout is not None:
         raise UserError("--scheduler-timeout applies to --scheduler only")
     if args.scheduler is not None:
-        from .shading.distributed import require_distributed
+        from .pipeline.distributed import require_distributed
         require_distributed()
         if len(infos) > 1:
             raise UserError("--scheduler: --device names one device, the client's (VPLs, "
@@ -214,7 +214,7 @@ def cmd_render(args) -> int:
             result = render(scene, devices, method, settings, vpls=vpls,
                             progress=not args.quiet)
         else:
-            from .shading.distributed import DEFAULT_TIMEOUT, connect, render_distributed
+            from .pipeline.distributed import DEFAULT_TIMEOUT, connect, render_distributed
             with connect(args.scheduler, args.scheduler_timeout or DEFAULT_TIMEOUT) as client:
                 result = render_distributed(scene, client, devices[0], method, settings,
                                             vpls=vpls, progress=not args.quiet)

@@ -15,14 +15,14 @@ from ..structures.bvh import build_bvh
 from ..device.opencl import Device
 from ..structures.light_tree_kernels import (build_light_tree_on_device, build_lit_tree_on_device,
                                              prepare_tree_build)
-from ..device.scene_buffers import DeviceScene
+from ..shading.scene_buffers import DeviceScene
 from ..structures.light_tree import build_light_tree
 from ..structures.lit_tree import build_lit_tree
 from ..methods import make_method
 from ..methods.base import TREE_BUILDS
 from ..images.metrics import relative_error_map, relative_rmse
 from ..structures.octree import build_octree
-from ..shading.render import render
+from ..pipeline.render import render
 from ..scene.loader import Scene
 from ..shading.vpls import generate_vpls
 from ..structures.wspd_pairs import wspd_pairs

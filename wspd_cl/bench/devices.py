@@ -22,7 +22,7 @@ from ..device.opencl import KERNEL_DIR, Device, DeviceInfo, Programs
 from ..base.errors import UserError
 from ..methods import make_method
 from ..images.metrics import relative_rmse
-from ..shading.render import render
+from ..pipeline.render import render
 from ..scene.loader import Scene
 from .plan import default_knob
 from .rays import ray_throughput

@@ -30,9 +30,9 @@ import numpy as np
 
 from ..structures.bvh import build_bvh, sah_cost
 from ..device.opencl import Device
-from ..device.scene_buffers import DeviceScene
+from ..shading.scene_buffers import DeviceScene
 from ..base.errors import UserError
-from ..device.ray_queries import RayQueries
+from ..shading.ray_queries import RayQueries
 from ..shading.gbuffer import camera_rays, primary_gbuffer
 from ..scene.loader import Scene
 from ..shading.vpls import generate_vpls

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..images.metrics import compare_images, relative_error_map
-from ..shading.render import RenderResult
+from ..pipeline.render import RenderResult
 from ..scene.loader import Scene
 from .plan import default_knob, knob_name
 

@@ -15,7 +15,7 @@ import time
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
 from ..methods import DEFAULT_METHOD, make_method
-from ..shading.render import RenderResult, render
+from ..pipeline.render import RenderResult, render
 from ..scene.loader import Scene
 from ..images.cache import ReferenceCache
 from .plan import BenchPlan, default_knob, knob_name

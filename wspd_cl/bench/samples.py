@@ -18,7 +18,7 @@ from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..methods import make_method
 from ..images.metrics import compare_images
-from ..shading.render import render
+from ..pipeline.render import render
 from .analysis import equal_error_ratios
 from .plan import default_knob
 from .records import CSV_COLUMNS, BenchResult, brute_record, timing_record

@@ -13,7 +13,7 @@ import numpy as np
 from ..structures.bvh import build_bvh
 from ..methods import make_method
 from ..images.metrics import relative_error_map, relative_rmse
-from ..shading.render import render
+from ..pipeline.render import render
 from .plan import default_knob
 from .report import markdown_table, number
 from .shared import shared_inputs

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..base.settings import RenderSettings
 from ..device.opencl import Device
-from ..device.scene_buffers import DeviceScene
+from ..shading.scene_buffers import DeviceScene
 from ..base.errors import UserError
 from ..scene.loader import Scene
 from ..shading.vpls import generate_vpls

@@ -22,11 +22,11 @@ import numpy as np
 from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
-from ..device.scene_buffers import DeviceScene
+from ..shading.scene_buffers import DeviceScene
 from ..base.errors import UserError
 from ..methods import METHOD_NAMES, make_method
 from ..images.metrics import compare_images
-from ..shading.render import render
+from ..pipeline.render import render
 from ..scene.loader import Scene
 from ..shading.vpls import generate_vpls
 from .plan import default_knob

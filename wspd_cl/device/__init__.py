@@ -1,3 +1,3 @@
-"""The OpenCL base: finding and probing devices, building the kernels once per context
-(kernels/*.cl, headers in kernels/include/), the constants shared with them, the scene's buffers
-on a device and batch ray queries against them."""
+"""The OpenCL base: finding and probing devices, building the kernels once per context and build
+variant (kernels/*.cl, headers in kernels/include/), the constants shared with them, the
+kernels' include closure, and pyopencl's scans and sorts."""

@@ -41,7 +41,7 @@ RNG_STREAM_CAMERA = 0x43414D52      # 'CAMR'
 SLC_ENTRY_BYTES = 8
 RNG_STREAM_SLC = 0x534C4331         # 'SLC1'
 
-# kernels/include/surface.h: float4 rows of a triangle's surface record (wspd_cl/device/scene_buffers.py), the
+# kernels/include/surface.h: float4 rows of a triangle's surface record (wspd_cl/shading/scene_buffers.py), the
 # specular bounces a camera ray or light path follows at most, and the stream of glass's
 # Fresnel choices.
 SURFACE_ROWS = 6

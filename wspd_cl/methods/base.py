@@ -8,7 +8,7 @@ import numpy as np
 import pyopencl as cl
 
 from ..device.opencl import Device, DeviceArray, array_bytes
-from ..device.scene_buffers import DeviceScene
+from ..shading.scene_buffers import DeviceScene
 from ..base.errors import UserError
 from ..shading.gbuffer import GBuffer
 from ..base.option_types import nonneg_float

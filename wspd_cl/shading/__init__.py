@@ -1,2 +1,3 @@
-"""The render pipeline: VPLs from light paths, the G-buffer of gather points, the method's
-shading in batches on one or several devices (or Dask workers), and the image assembled."""
+"""What the methods shade from: the scene's buffers on a device (and the build variant they
+need), batch ray queries against them, the VPLs from light paths and the G-buffer of gather
+points."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..base.arrays import padded4
 from ..structures.bvh import BVH
-from .opencl import Device
+from ..device.opencl import Device
 from .scene_buffers import DeviceScene
 
 

@@ -20,12 +20,12 @@ import pyopencl as cl
 from ..structures.bvh import BVH, build_bvh
 from ..device.opencl import Device, event_seconds, opencl_error
 from ..base.errors import UserError
-from ..device.scene_buffers import DeviceScene
-from .gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
+from ..shading.scene_buffers import DeviceScene
+from ..shading.gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
 from ..methods import ShadeInputs, ShadingMethod, Structure
 from ..base.settings import RenderSettings
 from ..scene.loader import Scene
-from .vpls import VPLs, generate_vpls
+from ..shading.vpls import VPLs, generate_vpls
 
 RAYS_PER_BATCH = 1 << 23     # shadow rays per kernel launch: keeps launches ~1 s on a CPU
 

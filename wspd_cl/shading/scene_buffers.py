@@ -9,8 +9,8 @@ import numpy as np
 
 from ..base.arrays import LUMINANCE, int_bits, padded4
 from ..structures.bvh import BVH, device_nodes, device_triangles
-from .opencl import Device, DeviceArray
-from .kernel_constants import SURFACE_ROWS
+from ..device.opencl import Device, DeviceArray
+from ..device.kernel_constants import SURFACE_ROWS
 from ..scene.loader import Scene, triangle_areas
 from ..scene.surface import SRGB_TABLE, Surface
 

@@ -33,7 +33,7 @@ inline float unit_angle(float3 a, float3 b)
     return 2.0f * asin(fmin(1.0f, 0.5f * length(a - b)));
 }
 
-/* The smallest cone holding cones c1 and c2 (xyz unit axis, w half-angle), as lighttree.py's
+/* The smallest cone holding cones c1 and c2 (xyz unit axis, w half-angle), as light_tree.py's
  * merge_cones, widened by a float32 rounding margin. */
 inline float4 merge_cone(float4 c1, float4 c2)
 {

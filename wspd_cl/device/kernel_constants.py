@@ -28,7 +28,7 @@ MAX_TILE = 16
 VSTACK = 32
 
 # kernels/ploc.cl: the neighbours on each side a cluster of the device-built light tree looks
-# at for its cheapest partner (lighttree.build_light_tree's window; its costs array holds
+# at for its cheapest partner (light_tree.build_light_tree's window; its costs array holds
 # PLOC_WINDOW floats per cluster).
 PLOC_WINDOW = 8
 

@@ -21,7 +21,7 @@ DEFAULT_ERROR = 0.02
 
 
 # Where the light and lit trees are built: by OpenCL kernels on the render's first device
-# (device_lighttree), or by the numpy reference (lighttree, lit_tree).
+# (structures/light_tree_kernels.py), or by the numpy reference (light_tree.py, lit_tree.py).
 TREE_BUILDS = ("device", "numpy")
 
 
@@ -71,7 +71,7 @@ class Structure:
     "structure_build_s", the wall-clock seconds of its build, and "structure_build", where it was
     built: "device" or "numpy"); tree, the host tree whose node ids the
     method's diagnostics name (None where there is none); label, what it is, for messages;
-    method and n_vpls: what it was built for (set by render.prepare_render, which refuses a
+    method and n_vpls: what it was built for (set by pipeline.render.prepare_render, which refuses a
     structure reused for another method or VPL set)."""
     arrays: dict[str, np.ndarray]
     params: dict = field(default_factory=dict)

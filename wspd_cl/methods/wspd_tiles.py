@@ -102,7 +102,7 @@ class WspdTiles(ShadingMethod):
 
     def batch(self, structure: Structure, gbuf, offset: int, count: int) -> Batch:
         """The launch of tiles [offset, offset + count). pixel_tree "device": the table of their
-        first slots and root nodes (device_pixel_tree.launch_tiles, from the hit mask), from
+        first slots and root nodes (pixel_tree_kernels.launch_tiles, from the hit mask), from
         which enqueue builds their pixel trees on the shading device; "numpy": their pixel trees
         built here and their shading points in slot order, which enqueue uploads. The counts it
         adds to the render's statistics: the pixel trees' nodes, tiles and bytes, and their

@@ -1,6 +1,6 @@
 """Rendering past one machine: pixel batches as tasks on a Dask distributed cluster.
 
-The client makes what every worker shares once, on its own device (render.prepare_render: the
+The client makes what every worker shares once, on its own device (pipeline.render.prepare_render: the
 VPLs, the G-buffer, the method's host structure) and broadcasts it to the workers once
 (`Client.scatter(..., broadcast=True)`), less the G-buffer, which each worker traces again (one
 camera ray per pixel, the same rays); each task shades one batch of pixel groups (the

@@ -1,6 +1,6 @@
 """The agglomerative light tree built by OpenCL kernels on the render device (kernels/ploc.cl).
 
-The same parallel locally-ordered clustering as lighttree.build_light_tree (the numpy
+The same parallel locally-ordered clustering as light_tree.build_light_tree (the numpy
 reference), in float32 on the device: the leaves sorted by (group, Morton code at MORTON_BITS
 per axis) with pyopencl's radix sort, then rounds of nearest neighbours in a window of PLOC_WINDOW clusters on
 either side, mutual pairs merged at once (Morton neighbours pairwise where mutual pairs are too
@@ -190,7 +190,7 @@ def _agglomerate(device: Device, positions, intensity, normals, seed: int,
 def build_light_tree_on_device(device: Device, positions, intensity, normals, seed: int = 0,
                                buckets: bool = False) -> tuple[LightTree, DeviceBuildTimes]:
     """The light tree of n VPLs ((n, 3) or (n, 4) float32 positions, RGB intensities and unit
-    normals) built on device: lighttree.build_light_tree's algorithm and tree layout. buckets:
+    normals) built on device: light_tree.build_light_tree's algorithm and tree layout. buckets:
     group the VPLs by lit_tree.normal_buckets (merged across buckets only once each bucket is
     one cluster), as build_light_tree's groups."""
     g = _agglomerate(device, positions, intensity, normals, seed, buckets)

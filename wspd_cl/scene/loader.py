@@ -112,11 +112,29 @@ class _MeshPart:
     surface: Surface | None = None
 
     def transformed(self, m: np.ndarray) -> "_MeshPart":
-        """The part under the affine 4x4 m (normals by its inverse transpose)."""
+        """The part under the affine 4x4 m (normals by its inverse transpose); a mirroring m
+        (negative determinant) flips the winding, so that the front faces stay the ones the
+        file's winding made front faces (glTF 2.0, "Transformations"; pbrt's
+        SwapsHandedness): emitters keep emitting to the side they did."""
         surface = self.surface
         if surface is not None:
             surface = replace(surface, normals=_transformed_normals(surface.normals, m))
-        return replace(self, triangles=self.triangles @ m[:3, :3].T + m[:3, 3], surface=surface)
+        part = replace(self, triangles=self.triangles @ m[:3, :3].T + m[:3, 3], surface=surface)
+        return part.flipped() if mirrors(m) else part
+
+    def flipped(self) -> "_MeshPart":
+        """The part with every triangle's winding reversed (corners 1 and 2 swapped, with their
+        shading normals and texture coordinates)."""
+        swap = [0, 2, 1]
+        surface = self.surface
+        if surface is not None:
+            surface = replace(surface, normals=surface.normals[:, swap], uv=surface.uv[:, swap])
+        return replace(self, triangles=self.triangles[:, swap], surface=surface)
+
+
+def mirrors(m: np.ndarray) -> bool:
+    """Whether the affine 4x4 (or 3x3) m reverses handedness: a negative determinant."""
+    return bool(np.linalg.det(np.asarray(m, dtype=np.float64)[:3, :3]) < 0)
 
 
 def _transformed_normals(normals: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -212,31 +230,31 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
             raise UserError(f"{path}: mesh has NaN or infinite vertex coordinates")
         if faces.min() < 0 or faces.max() >= len(vertices):
             raise UserError(f"{path}: face index out of range (mesh has {len(vertices)} vertices)")
-        vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
         albedo, emission = _material_colors(geom, str(path))
-        surface, factor = _file_surface(geom, faces, fmt, mtls, doc, str(path), dropped)
+        surface, factor, emitted = _file_surface(geom, faces, fmt, mtls, doc, str(path), dropped)
         if factor is not None:
             albedo[:] = factor
-        if surface is not None:
-            surface = replace(surface, normals=_transformed_normals(surface.normals, transform))
-        parts.append(_MeshPart(vertices[faces], albedo, emission, str(path), surface))
+        if emitted is not None:
+            emission[:] = emitted
+        parts.append(_MeshPart(vertices[faces], albedo, emission, str(path), surface)
+                     .transformed(np.asarray(transform, dtype=np.float64)))
     if not parts:
         raise UserError(f"{path}: mesh file holds no triangles")
     dropped.say()
     return parts
 
 
-def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str,
-                  dropped: Dropped) -> tuple[Surface | None, np.ndarray | None]:
-    """The surface of a trimesh geometry's triangles (None when plain) and the albedo factor its
-    material implies (None: the one _material_colors read)."""
+def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str, dropped: Dropped
+                  ) -> tuple[Surface | None, np.ndarray | None, np.ndarray | None]:
+    """The surface of a trimesh geometry's triangles (None when plain), the albedo factor its
+    material implies and its emitted radiance (None: the ones _material_colors read)."""
     n = len(faces)
     visual = getattr(geom, "visual", None)
     material = getattr(visual, "material", None)
     uv = getattr(visual, "uv", None)
     uv = None if uv is None or len(uv) != len(geom.vertices) else \
         np.asarray(uv, dtype=np.float64)[faces]
-    surface, factor = Surface.plain(n), None
+    surface, factor, emission = Surface.plain(n), None, None
     if fmt == "obj" and material is not None and getattr(material, "name", None) in mtls:
         props, mtl = mtls[material.name]
         surface, factor = mtl_surface(props, material.name, mtl, n,
@@ -249,11 +267,11 @@ def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str,
             "kd" not in {k.lower() for k in (getattr(material, "kwargs", None) or {})}:
         factor = np.asarray(DEFAULT_ALBEDO)   # no MTL material: trimesh's default is 0.4 grey
     elif fmt in ("glb", "gltf") and material is not None and hasattr(material, "baseColorTexture"):
-        surface, factor = gltf_surface(material, doc, source, n, uv, dropped)
+        surface, factor, emission = gltf_surface(material, doc, source, n, uv, dropped)
     normals = file_normals(geom)
     if normals is not None:
         surface.normals[:] = normals[faces]
-    return (None if surface.is_plain else surface), factor
+    return (None if surface.is_plain else surface), factor, emission
 
 
 # --------------------------------------------------------------------------- TOML

@@ -28,7 +28,8 @@ MIRROR_MAX_KD = 0.05
 SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= this
 DEFAULT_IOR = 1.5
 GLTF_REPEAT, GLTF_CLAMP, GLTF_MIRRORED = 10497, 33071, 33648
-KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior"}
+KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior",
+                         "KHR_materials_emissive_strength"}
 
 
 @dataclass
@@ -255,17 +256,47 @@ def _json_material(doc: dict, material) -> dict | None:
     return found[0] if found and all(f == found[0] for f in found) else None
 
 
+PIL_WIDE_GREY = {"I;16": 65535, "I;16B": 65535, "I;16L": 65535, "I": 65535, "F": 1.0}
+
+
 def _pil_texture(image, source: str, material: str, wrap: int) -> Texture:
-    """A texture from the image trimesh decoded (with Pillow) out of a glTF file."""
-    pixels = np.asarray(image.convert("RGBA") if image.mode not in ("RGBA",) else image)
+    """A texture from the image trimesh decoded (with Pillow) out of a glTF file. Pillow's
+    16-bit and 32-bit grey modes (a 16-bit greyscale PNG opens as "I;16" or "I") are scaled to
+    8 bits here: its own conversion to RGBA clips them to white."""
+    if image.mode in PIL_WIDE_GREY:
+        grey = np.asarray(image, dtype=np.float64) / PIL_WIDE_GREY[image.mode]
+        pixels = np.round(np.clip(grey, 0, 1) * 255).astype(np.uint8)[..., None]
+    else:
+        pixels = np.asarray(image.convert("RGBA") if image.mode not in ("RGBA",) else image)
     check_texture_size(pixels.shape[1], pixels.shape[0], f"{source} (material '{material}')")
     return Texture(rgba8(pixels.astype(np.uint8)), source, wrap)
 
 
+def gltf_factors(material, entry: dict) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """(base colour rgb, base colour alpha, emitted radiance rgb or None) of a glTF material:
+    the JSON's exact factors where its entry is known (trimesh rounds baseColorFactor to 8
+    bits), else trimesh's; the emission times KHR_materials_emissive_strength."""
+    pbr = entry.get("pbrMetallicRoughness", {})
+    if "baseColorFactor" in pbr:
+        rgba = np.asarray(pbr["baseColorFactor"], dtype=np.float64)
+    elif material.baseColorFactor is not None:
+        rgba = np.asarray(material.baseColorFactor, dtype=np.float64) / 255.0
+    else:
+        rgba = np.ones(4)
+    emission = None
+    if entry:
+        strength = float(entry.get("extensions", {}).get("KHR_materials_emissive_strength", {})
+                         .get("emissiveStrength", 1.0))
+        emission = np.asarray(entry.get("emissiveFactor", [0, 0, 0]), dtype=np.float64) * strength
+    return rgba[:3], float(rgba[3]) if len(rgba) > 3 else 1.0, emission
+
+
 def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None,
-                 dropped: Dropped) -> tuple[Surface, np.ndarray | None]:
+                 dropped: Dropped) -> tuple[Surface, np.ndarray | None, np.ndarray | None]:
     """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial, doc the file's
-    JSON) and the albedo it implies for specular kinds (None: the base colour)."""
+    JSON), the albedo it implies (black for specular kinds; None: the one trimesh read) and
+    its emitted radiance (None: the one trimesh read), both from the JSON's exact factors
+    (gltf_factors) where the material's entry is found."""
     name = material.name or "(unnamed)"
     surface = Surface.plain(n)
     entry = _json_material(doc, material) or {}
@@ -273,8 +304,7 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
     for key in ext:
         if key not in KNOWN_GLTF_EXTENSIONS:
             dropped.add(name, f"extension {key}")
-    base = (np.asarray(material.baseColorFactor, dtype=np.float64)[:3] / 255.0
-            if material.baseColorFactor is not None else np.ones(3))
+    base, base_alpha, emission = gltf_factors(material, entry)
     metallic = 1.0 if material.metallicFactor is None else float(material.metallicFactor)
     rough = 1.0 if material.roughnessFactor is None else float(material.roughnessFactor)
     transmission = float(ext.get("KHR_materials_transmission", {}).get("transmissionFactor", 0))
@@ -284,13 +314,13 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         surface.tint[:] = base
         if transmission < 1:
             dropped.add(name, f"partial transmission ({transmission:g}, rendered as clear glass)")
-        return surface, np.zeros(3)
+        return surface, np.zeros(3), emission
     if metallic > 0 and rough <= SMOOTH_ROUGHNESS and metallic >= 0.5:
         surface.kind[:] = MIRROR
         surface.tint[:] = base
         if metallic < 1:
             dropped.add(name, f"metallic {metallic:g} (rendered as a mirror)")
-        return surface, np.zeros(3)
+        return surface, np.zeros(3), emission
     if metallic > 0:
         dropped.add(name, f"metallic lobe (metallic {metallic:g}, roughness {rough:g})")
     if transmission > 0:
@@ -321,8 +351,7 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         surface.texture[:] = 0
         surface.uv[:] = uv
         if material.alphaMode == "MASK":      # alpha = texel alpha x factor alpha >= cutoff
-            alpha = (material.baseColorFactor[3] / 255.0
-                     if material.baseColorFactor is not None else 1.0)
+            alpha = base_alpha
             cutoff = 0.5 if material.alphaCutoff is None else float(material.alphaCutoff)
             surface.alpha_cutoff[:] = min(cutoff / max(alpha, 1e-6), 2.0)
     elif image is not None:
@@ -331,7 +360,7 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         dropped.add(name, "alpha blending (rendered opaque)")
     if material.alphaMode == "MASK" and surface.texture[0] < 0:
         dropped.add(name, "alpha mask without a base colour texture (rendered opaque)")
-    return surface, None
+    return surface, (base if entry else None), emission
 
 
 # --------------------------------------------------------------------------- normals

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,10 +77,22 @@ class Texture:
                 ).astype(np.float32)
 
 
+def linear_to_srgb8(c: np.ndarray) -> np.ndarray:
+    """uint8 sRGB codes of linear values in [0, 1]: for each, the code whose decoded value
+    (SRGB_TABLE) is nearest it."""
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    hi = np.clip(np.searchsorted(SRGB_TABLE, c), 1, 255)
+    lo = hi - 1
+    return np.where(c - SRGB_TABLE[lo] <= SRGB_TABLE[hi] - c, lo, hi).astype(np.uint8)
+
+
 def read_texture(path, material: str, wrap: int = WRAP_REPEAT) -> Texture:
     """A texture file read with OpenImageIO, converted to 8 bits per channel (rgb from grey or
-    rgb, alpha from a 2nd or 4th channel, else opaque). A UserError naming the file and the
-    material when it cannot be read or is of an absurd size."""
+    rgb, alpha from a 2nd or 4th channel, else opaque). An image of floating-point pixels
+    (EXR, HDR, float TIFF) holds linear values: its rgb is encoded to the sRGB codes nearest
+    them (values above 1, which no albedo may exceed, clipped with a warning) and its alpha
+    scaled to 8 bits. A UserError naming the file and the material when it cannot be read or is
+    of an absurd size."""
     import OpenImageIO as oiio
 
     where = f"{path} (material '{material}')"
@@ -91,13 +104,32 @@ def read_texture(path, material: str, wrap: int = WRAP_REPEAT) -> Texture:
         try:
             spec = inp.spec()
             check_texture_size(spec.width, spec.height, where)
-            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT8)
+            floating = spec.format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT if floating else oiio.UINT8)
         finally:
             inp.close()
     if pixels is None or getattr(pixels, "size", 0) == 0:
         raise UserError(f"{where}: cannot read texture ({oiio.geterror() or 'no pixels'})")
-    return Texture(rgba8(np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)),
-                   str(path), wrap)
+    pixels = np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
+    if floating:
+        pixels = _linear_pixels8(pixels, where)
+    return Texture(rgba8(pixels), str(path), wrap)
+
+
+def _linear_pixels8(pixels: np.ndarray, where: str) -> np.ndarray:
+    """(h, w, c) uint8 of linear floating-point pixels: colour channels (all but a 2nd or 4th,
+    alpha) to sRGB codes, alpha to 8 bits; NaN counts as 0, values above 1 are clipped (said)."""
+    pixels = np.nan_to_num(pixels.astype(np.float64), nan=0.0)
+    c = pixels.shape[2]
+    colour = [0] if c < 3 else [0, 1, 2]
+    alpha = [1] if c == 2 else [3] if c >= 4 else []
+    if (pixels[..., colour] > 1).any():
+        warnings.warn(f"{where}: texture values above 1 clipped to 1 (an albedo is at most 1)",
+                      stacklevel=4)
+    out = np.zeros(pixels.shape[:2] + (c,), np.uint8)
+    out[..., colour] = linear_to_srgb8(pixels[..., colour])
+    out[..., alpha] = np.round(np.clip(pixels[..., alpha], 0, 1) * 255).astype(np.uint8)
+    return out
 
 
 @contextlib.contextmanager

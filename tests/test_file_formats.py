@@ -1,0 +1,166 @@
+"""Files render as their formats specify (issue 39's loader items): a mirroring transform keeps
+the front faces, glTF's factors are exact and its emissive strength applies, a 16-bit grey PNG
+and a floating-point texture keep their values. Each test fails on the loader before the fix."""
+import json
+
+import numpy as np
+import PIL.Image
+
+from test_materials import IMAGE, _glb, caught, corner_map, write_image, write_obj
+from wspd_cl.scene.loader import load_mesh_file, load_scene
+from wspd_cl.scene.materials import _pil_texture
+from wspd_cl.scene.surface import SRGB_TABLE
+
+
+def winding_normals(triangles) -> np.ndarray:
+    t = np.asarray(triangles, dtype=np.float64)
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def emitter_normals(scene) -> np.ndarray:
+    return winding_normals(scene.triangles[scene.emitter_mask])
+
+
+def toml_with_transform(tmp_path, m: np.ndarray) -> object:
+    rows = ", ".join("[" + ", ".join(f"{x:g}" for x in r) + "]" for r in m)
+    (tmp_path / "s.toml").write_text(f'[[mesh]]\nfile = "m.obj"\ntransform = [{rows}]\n')
+    return load_scene(tmp_path / "s.toml")
+
+
+SMOOTH_TRI = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 1\nvn 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\n" \
+             "usemtl m\nf 1/1/1 2/2/2 3/3/3\n"
+
+
+def test_a_mirroring_toml_transform_keeps_the_emitters_side(tmp_path):
+    """The OBJ's light faces -y (it lights what is below it). Mirrored in x it must still face
+    -y: a mirror image of a downlight is a downlight. Its normals and uvs follow the corners."""
+    write_image(tmp_path / "c.png", IMAGE)
+    write_obj(tmp_path, SMOOTH_TRI, "newmtl m\nKd 1 1 1\nmap_Kd c.png\n")
+    plain = toml_with_transform(tmp_path, np.eye(4))
+    assert np.allclose(emitter_normals(plain), [0, -1, 0])
+    for m in (np.diag([-1.0, 1, 1, 1]), np.diag([1.0, 1, -2, 1]), np.diag([-1.0, -1, -1, 1])):
+        assert np.linalg.det(m) < 0
+        scene = toml_with_transform(tmp_path, m)
+        want = winding_normals(plain.triangles[plain.emitter_mask] @ m[:3, :3].T)
+        assert np.allclose(emitter_normals(scene), -want), m   # the winding flipped with m
+        assert np.allclose(emitter_normals(scene) @ [0, -np.sign(m[1, 1]), 0], 1)
+        # shading normals and uvs stay with their corners
+        normals, uv = corner_map(scene, "normals"), corner_map(scene, "uv")
+        for p, t in {(0, 0, 0): (0, 0), (1, 0, 0): (1, 0), (0, 1, 0): (0, 1)}.items():
+            q = tuple(round(float(x), 5) + 0.0 for x in m[:3, :3] @ np.asarray(p, float))
+            assert np.allclose(uv[q], t), (p, q)
+            assert np.allclose(normals[q], [0, 0, np.sign(m[2, 2])])
+
+
+def test_mirrors_is_a_negative_determinant():
+    from wspd_cl.scene.loader import mirrors
+    assert mirrors(np.diag([-1.0, 1, 1, 1])) and mirrors(np.diag([-1.0, -1, -1]))
+    assert not mirrors(np.diag([-1.0, -1, 1, 1])) and not mirrors(np.eye(4))   # a rotation
+
+
+def test_a_mirroring_gltf_node_keeps_the_front_faces(tmp_path):
+    """A glTF node with scale (-1, 1, 1) over a quad facing +z: the instance still faces +z."""
+    def patch(doc):
+        doc["nodes"][0]["scale"] = [-1, 1, 1]
+    (part,) = load_mesh_file(_glb(tmp_path, texture=False, patch=patch))
+    assert np.allclose(winding_normals(part.triangles), [0, 0, 1])
+    (plain,) = load_mesh_file(_glb(tmp_path, name="p.glb", texture=False))
+    assert np.allclose(winding_normals(plain.triangles), [0, 0, 1])
+
+
+def exact_factor(factor):
+    """A patch that writes baseColorFactor into the file's JSON as given (trimesh's own export
+    writes it rounded to 8 bits)."""
+    def patch(doc):
+        doc["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = factor
+    return patch
+
+
+def test_gltf_base_colour_factor_is_exact(tmp_path):
+    """trimesh rounds baseColorFactor to 8 bits ([0.01, 0.5, 0.001] becomes [3, 128, 0] / 255,
+    18 % off and one channel zeroed): the loader takes the JSON's value."""
+    factor = [0.01, 0.5, 0.001, 1.0]
+    (part,) = load_mesh_file(_glb(tmp_path, texture=False, patch=exact_factor(factor)))
+    np.testing.assert_allclose(part.albedo, np.tile(factor[:3], (2, 1)), rtol=1e-12)
+    (textured,) = load_mesh_file(_glb(tmp_path, name="t2.glb", patch=exact_factor(factor)))
+    np.testing.assert_allclose(textured.albedo[:, :3], np.tile(factor[:3], (2, 1)), rtol=1e-12)
+
+
+def test_gltf_mirror_tint_and_mask_alpha_are_exact(tmp_path):
+    tint = [0.9, 0.013, 0.5, 1.0]
+    (mirror,) = load_mesh_file(_glb(tmp_path, texture=False, metallicFactor=1.0,
+                                    roughnessFactor=0.0, patch=exact_factor(tint)))
+    np.testing.assert_allclose(mirror.surface.tint, np.tile(tint[:3], (2, 1)), rtol=1e-6)
+    masked = [0.5, 0.5, 0.5, 0.3]
+    (part,) = load_mesh_file(_glb(tmp_path, name="m.glb", alphaMode="MASK", alphaCutoff=0.25,
+                                  patch=exact_factor(masked)))
+    np.testing.assert_allclose(part.surface.alpha_cutoff, 0.25 / 0.3, rtol=1e-6)
+
+
+def test_gltf_emissive_strength_multiplies_the_emission(tmp_path):
+    def patch(doc):
+        m = doc["materials"][0]
+        m["emissiveFactor"] = [1.0, 0.5, 0.25]
+        m.setdefault("extensions", {})["KHR_materials_emissive_strength"] = {
+            "emissiveStrength": 40.0}
+        doc.setdefault("extensionsUsed", []).append("KHR_materials_emissive_strength")
+    parts, said = caught(lambda: load_mesh_file(_glb(tmp_path, texture=False, patch=patch)))
+    (part,) = parts
+    np.testing.assert_allclose(part.emission, np.tile([40.0, 20.0, 10.0], (2, 1)))
+    assert not any("emissive_strength" in s for s in said)
+
+
+def test_a_16_bit_grey_png_keeps_its_values(tmp_path):
+    """Pillow opens a 16-bit greyscale PNG as "I;16" (or "I"); its conversion to RGBA clipped
+    every texel to white."""
+    grey = np.array([[0, 1000, 30000], [65535, 12850, 257]], np.uint16)
+    path = tmp_path / "g.png"
+    PIL.Image.fromarray(grey).save(path)
+    image = PIL.Image.open(path)
+    assert image.mode.startswith("I")
+    texture = _pil_texture(image, "g.png", "m", 0)
+    want = np.round(grey / 257.0).astype(np.uint8)
+    assert np.array_equal(texture.texels[..., 0], want)
+    assert np.array_equal(texture.texels[..., 1], want) and (texture.texels[..., 3] == 255).all()
+
+
+def test_a_float_texture_is_linear(tmp_path):
+    """An EXR map_Kd holds linear values: 0.5 is an albedo of 0.5 (it was 0.216, decoded as
+    sRGB), and values above 1 are clipped with a warning."""
+    values = np.array([[[0.5, 0.25, 0.0], [1.0, 0.04, 0.75]],
+                       [[0.001, 0.9, 0.3], [2.0, 0.5, 0.5]]], np.float32)
+    import OpenImageIO as oiio
+    path = tmp_path / "lin.exr"
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(2, 2, 3, oiio.FLOAT))
+    out.write_image(values)
+    out.close()
+    body = "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nusemtl m\nf 1/1 2/2 3/3\n"
+    write_obj(tmp_path, body, "newmtl m\nKd 1 1 1\nmap_Kd lin.exr\n")
+    (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "m.obj"\n')
+    scene, said = caught(lambda: load_scene(tmp_path / "s.toml"))
+    (texture,) = scene.surface.textures
+    decoded = texture.linear_rgb()
+    step = np.diff(SRGB_TABLE).max()
+    assert np.abs(decoded - np.clip(values, 0, 1)).max() <= step / 2 + 1e-7
+    assert abs(decoded[0, 0, 0] - 0.5) < 0.005
+    assert any("above 1 clipped" in s and "lin.exr" in s for s in said)
+    # an 8-bit texture still reads as sRGB codes
+    write_image(tmp_path / "c.png", IMAGE)
+    write_obj(tmp_path, body, "newmtl m\nKd 1 1 1\nmap_Kd c.png\n", name="c")
+    (tmp_path / "c.toml").write_text('[[mesh]]\nfile = "c.obj"\n')
+    assert np.array_equal(load_scene(tmp_path / "c.toml").surface.textures[0].texels[..., :3],
+                          IMAGE)
+
+
+def test_linear_to_srgb8_picks_the_nearest_code():
+    from wspd_cl.scene.surface import linear_to_srgb8
+    rng = np.random.default_rng(0)
+    c = rng.uniform(0, 1, 5000)
+    codes = linear_to_srgb8(c)
+    err = np.abs(SRGB_TABLE[codes] - c)
+    for k in (-1, 1):
+        other = np.clip(codes.astype(int) + k, 0, 255)
+        assert (err <= np.abs(SRGB_TABLE[other] - c) + 1e-12).all()
+    assert np.array_equal(linear_to_srgb8(SRGB_TABLE), np.arange(256))

@@ -1,10 +1,10 @@
 """Files render as their formats specify (issue 39's loader items): a mirroring transform keeps
 the front faces, glTF's factors are exact and its emissive strength applies, a 16-bit grey PNG
 and a floating-point texture keep their values. Each test fails on the loader before the fix."""
-import json
 
 import numpy as np
 import PIL.Image
+import pytest
 
 from test_materials import IMAGE, _glb, caught, corner_map, write_image, write_obj
 from wspd_cl.scene.loader import load_mesh_file, load_scene
@@ -164,3 +164,67 @@ def test_linear_to_srgb8_picks_the_nearest_code():
         other = np.clip(codes.astype(int) + k, 0, 255)
         assert (err <= np.abs(SRGB_TABLE[other] - c) + 1e-12).all()
     assert np.array_equal(linear_to_srgb8(SRGB_TABLE), np.arange(256))
+
+
+# --------------------------------------------------------------------------- wrap modes per axis
+
+def test_texture_lookup_wraps_each_axis_its_own_way():
+    """Mirrored repeat reverses every other period; u and v each take their own mode. RGBA is
+    2 x 2: at u = -0.25 repeat reads column 1 and mirrored repeat column 0; at u = 1.25 the
+    other way round; clamp reads the edge column."""
+    from test_materials import RGBA, _weighted
+    from wspd_cl.scene.surface import CLAMP, MIRRORED, REPEAT, Texture, wrap_code
+    top_left, top_right = [[1, 0], [0, 0]], [[0, 1], [0, 0]]
+    cases = [((-0.25, 0.75), wrap_code(REPEAT, REPEAT), top_right),
+             ((-0.25, 0.75), wrap_code(MIRRORED, REPEAT), top_left),
+             ((1.25, 0.75), wrap_code(MIRRORED, REPEAT), top_right),
+             ((1.25, 0.75), wrap_code(REPEAT, REPEAT), top_left),
+             ((-0.25, 0.75), wrap_code(CLAMP, REPEAT), top_left),
+             ((0.25, 1.25), wrap_code(REPEAT, MIRRORED), top_left),     # v past the top: row 0
+             ((0.25, 1.25), wrap_code(REPEAT, REPEAT), [[0, 0], [1, 0]]),
+             ((0.25, -0.25), wrap_code(CLAMP, MIRRORED), [[0, 0], [1, 0]]),
+             ((2.25 + 4, 0.75), wrap_code(MIRRORED, CLAMP), top_left)]  # whole periods (2n)
+    for uv, wrap, weights in cases:
+        got = Texture(RGBA, "test", wrap).lookup(np.array([uv]))[0]
+        assert np.allclose(got, _weighted(weights), atol=1e-6), (uv, wrap)
+
+
+def test_gltf_samplers_set_each_axis_and_mirrored_repeat(tmp_path):
+    from wspd_cl.scene.surface import CLAMP, MIRRORED, REPEAT, wrap_code
+    for s, t in ((33648, 33071), (10497, 33648), (33648, 33648)):
+        def patch(doc, s=s, t=t):
+            doc["samplers"] = [{"wrapS": s, "wrapT": t}]
+            doc["textures"][0]["sampler"] = 0
+        parts, said = caught(lambda: load_mesh_file(_glb(tmp_path, patch=patch)))
+        modes = {10497: REPEAT, 33071: CLAMP, 33648: MIRRORED}
+        assert parts[0].surface.textures[0].wrap == wrap_code(modes[s], modes[t])
+        assert said == []
+
+
+@pytest.mark.parametrize("modes", [("mirrored", "mirrored"), ("clamp", "mirrored"),
+                                   ("mirrored", "repeat")])
+def test_the_kernels_wrap_each_axis_as_the_lookup(dev, modes):
+    """The G-buffer's albedo of a textured wall whose uvs run to 2.7: the kernel's lookup is
+    Texture.lookup's in every mode (kernels/include/common.h: texel_offset)."""
+    from test_surface_kernels import _gbuffer, _plane_hits, _textured_wall
+    from wspd_cl.scene.surface import CLAMP, MIRRORED, REPEAT, wrap_code
+    code = {"repeat": REPEAT, "clamp": CLAMP, "mirrored": MIRRORED}
+    scene, texture = _textured_wall(wrap_code(code[modes[0]], code[modes[1]]), 2.7)
+    g = _gbuffer(dev, scene)
+    hits, _ = _plane_hits(scene, [0, 0, 0], np.array([0, 0, 1.0]))
+    on_wall = (np.abs(hits[:, :2]) < 1.95).all(axis=1)
+    uv = (hits[on_wall, :2] + 2) / 4 * 2.7
+    expected = texture.lookup(uv)[:, :3] * np.float32([0.9, 0.6, 0.3])
+    np.testing.assert_allclose(g.albedo[on_wall, :3], expected, rtol=2e-3, atol=2e-4)
+
+
+def test_the_truth_takes_one_wrap_mode_for_both_axes():
+    pytest.importorskip("mitsuba")
+    from wspd_cl.base.errors import UserError
+    from wspd_cl.scene.surface import CLAMP, MIRRORED, REPEAT, Texture, wrap_code
+    from wspd_cl.truth.mitsuba import mitsuba_wrap
+    texels = np.zeros((2, 2, 4), np.uint8)
+    assert [mitsuba_wrap(Texture(texels, "t", wrap_code(m, m))) for m in (REPEAT, CLAMP, MIRRORED)] \
+        == ["repeat", "clamp", "mirror"]
+    with pytest.raises(UserError, match="t: the texture wraps mirror in u and clamp in v"):
+        mitsuba_wrap(Texture(texels, "t", wrap_code(MIRRORED, CLAMP)))

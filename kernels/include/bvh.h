@@ -57,7 +57,7 @@ inline float4 intersect_packet(const ShearedRay *r, __global const float4 *p, fl
  * order, (u0, v0, u1, v1), (u2, v2, mask as int bits, cutoff; cutoff 0: opaque). Masks: a row
  * each (first row of its alpha bytes, width, height, wrap: int bits), the bytes 16 to a row,
  * row-major from the image's top. A hit where the alpha, bilinear between texel centres with
- * repeat (wrap 0) or clamp, is below the cutoff is no hit, for every ray. */
+ * its texture's wrap modes (common.h: texel_offset), is below the cutoff is no hit, for every ray. */
 #ifdef WSPD_CL_CUTOUTS
 #define BVH_ROOT 1
 

@@ -53,19 +53,23 @@ inline float3 cosine_direction(float3 n, float u1, float u2)
     return normalize(r * cos(phi) * t + r * sin(phi) * b + z * n);
 }
 
-/* The texel (x, y) of a texture of info.y x info.z texels (info.w: 0 repeat, 1 clamp to the
- * edge), as y * width + x after wrapping: the textures' lookup (surface.h) and the cut-outs'
- * (bvh.h) share it. */
+/* Texel index i of an axis of n texels under mode: 0 repeat, 1 clamp to the edge, 2 mirrored
+ * repeat (period 2n, its second half reversed; wspd_cl/scene/surface.py: wrapped_index). */
+inline int wrapped_index(int i, int n, int mode)
+{
+    if (mode == 1)
+        return clamp(i, 0, n - 1);
+    int p = mode == 0 ? n : 2 * n;
+    i %= p; i += i < 0 ? p : 0;
+    return i < n ? i : p - 1 - i;
+}
+
+/* The texel (x, y) of a texture of info.y x info.z texels (info.w: u's mode + 3 x v's mode,
+ * surface.py's wrap_code), as y * width + x after wrapping: the textures' lookup (surface.h)
+ * and the cut-outs' (bvh.h) share it. */
 inline int texel_offset(int4 info, int x, int y)
 {
-    if (info.w == 0) {
-        x %= info.y; x += x < 0 ? info.y : 0;
-        y %= info.z; y += y < 0 ? info.z : 0;
-    } else {
-        x = clamp(x, 0, info.y - 1);
-        y = clamp(y, 0, info.z - 1);
-    }
-    return y * info.y + x;
+    return wrapped_index(y, info.z, info.w / 3) * info.y + wrapped_index(x, info.y, info.w % 3);
 }
 
 /* Barycentric coordinates (b1, b2) of the point v0 + w on the triangle of edges e1, e2 from

@@ -6,7 +6,7 @@
  *   surface  : SURFACE_ROWS float4 per triangle: the shading normals at its corners n0, n1, n2
  *              (xyz; all zero: flat), (u0, v0, u1, v1), (u2, v2, texture, kind) with texture and
  *              kind as int bits (texture -1: none), (tint.xyz, ior)
- *   tex_info : int4 per texture: first texel in texels, width, height, wrap (0 repeat, 1 clamp)
+ *   tex_info : int4 per texture: first texel in texels, width, height, wrap (u's mode + 3 x v's: common.h's texel_offset)
  *   texels   : uchar4, rgb sRGB-encoded, row 0 the image's top; v = 0 is its bottom row
  *   srgb     : 256 floats, the linear value of each 8-bit sRGB code
  * A scene without any of this passes has_surface = 0 (and one-element buffers): no lookup is made.

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from ..base.errors import UserError
-from .surface import (DIFFUSE, GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture,
-                      check_texture_size, read_texture, rgba8)
+from .surface import (CLAMP, DIFFUSE, GLASS, MIRROR, MIRRORED, REPEAT, WRAP_CLAMP, WRAP_REPEAT,
+                      Surface, Texture, check_texture_size, read_texture, rgba8, wrap_code)
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)   # of a material without Kd (wspd_cl/scene/loader.py's default)
 MTL_ALPHA_CUTOFF = 0.5       # an MTL map_d's texels below this are holes
@@ -28,6 +28,7 @@ MIRROR_MAX_KD = 0.05
 SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= this
 DEFAULT_IOR = 1.5
 GLTF_REPEAT, GLTF_CLAMP, GLTF_MIRRORED = 10497, 33071, 33648
+GLTF_WRAPS = {GLTF_REPEAT: REPEAT, GLTF_CLAMP: CLAMP, GLTF_MIRRORED: MIRRORED}   # per axis
 KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior",
                          "KHR_materials_emissive_strength"}
 
@@ -335,16 +336,17 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
     if image is not None and uv is not None:
         if info.get("texCoord", 0) != 0:
             dropped.add(name, f"texture coordinate set {info['texCoord']} (set 0 used)")
-        wrap = WRAP_REPEAT
         tex = doc.get("textures", [])[info["index"]] if "index" in info and \
             info["index"] < len(doc.get("textures", [])) else {}
         sampler = doc.get("samplers", [])[tex["sampler"]] if "sampler" in tex and \
             tex["sampler"] < len(doc.get("samplers", [])) else {}
-        modes = {sampler.get("wrapS", GLTF_REPEAT), sampler.get("wrapT", GLTF_REPEAT)}
-        if modes == {GLTF_CLAMP}:
-            wrap = WRAP_CLAMP
-        elif modes != {GLTF_REPEAT}:
-            dropped.add(name, "mirrored or mixed texture wrap modes (repeat used)")
+        modes = []
+        for axis in ("wrapS", "wrapT"):
+            value = sampler.get(axis, GLTF_REPEAT)
+            if value not in GLTF_WRAPS:
+                dropped.add(name, f"sampler {axis} {value!r} (repeat used)")
+            modes.append(GLTF_WRAPS.get(value, REPEAT))
+        wrap = wrap_code(*modes)
         surface.textures.append(dropped.texture(
             ("gltf", id(image), wrap),
             lambda: _pil_texture(image, f"{source}: baseColorTexture", name, wrap)))

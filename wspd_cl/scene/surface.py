@@ -21,7 +21,28 @@ DIFFUSE, MIRROR, GLASS = 0, 1, 2          # Surface.kind (kernels/include/surfac
 KIND_NAMES = {DIFFUSE: "diffuse", MIRROR: "mirror", GLASS: "glass"}
 MAX_TEXTURE_SIDE = 16384                  # texels, either side
 MAX_TEXTURE_TEXELS = 1 << 27              # all textures of a scene together (512 MiB as uchar4)
-WRAP_REPEAT, WRAP_CLAMP = 0, 1            # Texture.wrap (kernels/include/surface.h)
+REPEAT, CLAMP, MIRRORED = 0, 1, 2         # how one axis of a texture wraps (glTF's samplers)
+WRAP_NAMES = {REPEAT: "repeat", CLAMP: "clamp", MIRRORED: "mirror"}
+
+
+def wrap_code(u_mode: int, v_mode: int) -> int:
+    """Texture.wrap of the modes of its u and v axes (kernels/include/common.h: texel_offset)."""
+    return int(u_mode) + 3 * int(v_mode)
+
+
+WRAP_REPEAT, WRAP_CLAMP = wrap_code(REPEAT, REPEAT), wrap_code(CLAMP, CLAMP)
+WRAP_MIRRORED = wrap_code(MIRRORED, MIRRORED)
+
+
+def wrapped_index(i: np.ndarray, n: int, mode: int) -> np.ndarray:
+    """Texel indices i of an axis of n texels under mode: repeat (periodic), clamp to the edge,
+    or mirrored repeat (period 2n, the second half reversed)."""
+    if mode == REPEAT:
+        return np.mod(i, n)
+    if mode == CLAMP:
+        return np.clip(i, 0, n - 1)
+    m = np.mod(i, 2 * n)
+    return np.where(m < n, m, 2 * n - 1 - m)
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -37,8 +58,9 @@ SRGB_TABLE = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)   # 8-bit
 class Texture:
     """An image for a diffuse texture: texels (h, w, 4) uint8, rgb sRGB-encoded and alpha
     linear (OpenGL's and glTF's convention), row 0 at the top of the image; texture coordinate
-    v = 0 is the image's bottom row (OBJ's and trimesh's convention). wrap: WRAP_REPEAT or
-    WRAP_CLAMP, in u and v. source: the file (or 'file.glb: image k') for messages."""
+    v = 0 is the image's bottom row (OBJ's and trimesh's convention). wrap: wrap_code of the
+    modes of u and v (REPEAT, CLAMP, MIRRORED; WRAP_REPEAT and WRAP_CLAMP: the same in both).
+    source: the file (or 'file.glb: image k') for messages."""
     texels: np.ndarray
     source: str
     wrap: int = WRAP_REPEAT
@@ -46,6 +68,14 @@ class Texture:
     @property
     def width(self) -> int:
         return self.texels.shape[1]
+
+    @property
+    def wrap_u(self) -> int:
+        return self.wrap % 3
+
+    @property
+    def wrap_v(self) -> int:
+        return self.wrap // 3
 
     @property
     def height(self) -> int:
@@ -66,11 +96,9 @@ class Texture:
         fx, fy = (x - x0)[:, None], (y - y0)[:, None]
 
         def texel(ix, iy):
-            if self.wrap == WRAP_REPEAT:
-                ix, iy = np.mod(ix, self.width), np.mod(iy, self.height)
-            else:
-                ix, iy = np.clip(ix, 0, self.width - 1), np.clip(iy, 0, self.height - 1)
-            return lin[iy.astype(np.int64), ix.astype(np.int64)]
+            ix = wrapped_index(ix.astype(np.int64), self.width, self.wrap_u)
+            iy = wrapped_index(iy.astype(np.int64), self.height, self.wrap_v)
+            return lin[iy, ix]
 
         return ((1 - fy) * ((1 - fx) * texel(x0, y0) + fx * texel(x0 + 1, y0))
                 + fy * ((1 - fx) * texel(x0, y0 + 1) + fx * texel(x0 + 1, y0 + 1))

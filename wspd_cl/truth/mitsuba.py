@@ -63,7 +63,7 @@ import numpy as np
 from ..device import kernel_constants
 from ..base.errors import UserError
 from ..scene.loader import Scene
-from ..scene.surface import DIFFUSE, GLASS, MIRROR, WRAP_CLAMP
+from ..scene.surface import DIFFUSE, GLASS, MIRROR, WRAP_NAMES
 
 # the specular bounces our kernels follow at most (kernels/include/surface.h)
 MAX_SPECULAR_DEPTH = kernel_constants.MAX_SPECULAR_DEPTH
@@ -245,8 +245,7 @@ def _surface_shape(scene: Scene, g: int, tris: np.ndarray, folder: Path) -> dict
             # upside down: Mitsuba's v = 0 is row 0 (the top), ours the bottom row
             write_image(image_path, tex.linear_rgb()[::-1] * albedo)
             reflectance = {"type": "bitmap", "filename": str(image_path), "raw": True,
-                           "filter_type": "bilinear",
-                           "wrap_mode": "clamp" if tex.wrap == WRAP_CLAMP else "repeat"}
+                           "filter_type": "bilinear", "wrap_mode": mitsuba_wrap(tex)}
         bsdf = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
         if textured and surface.alpha_cutoff[t0] > 0:
             bsdf = {"type": "mask", "bsdf": bsdf,
@@ -272,7 +271,16 @@ def _cutout_opacity(tex, cutoff: float, path: Path) -> dict:
     solid = (tex.lookup(uv)[:, 3] >= cutoff).astype(np.float32).reshape(h, w)  # as Mitsuba's
     write_image(path, np.repeat(solid[..., None], 3, axis=2))
     return {"type": "bitmap", "filename": str(path), "raw": True, "filter_type": "nearest",
-            "wrap_mode": "clamp" if tex.wrap == WRAP_CLAMP else "repeat"}
+            "wrap_mode": mitsuba_wrap(tex)}
+
+
+def mitsuba_wrap(tex) -> str:
+    """Mitsuba's bitmap wrap_mode of a texture ("repeat", "clamp", "mirror"): one mode for both
+    axes, so a texture whose axes wrap differently is a UserError naming it."""
+    if tex.wrap_u != tex.wrap_v:
+        raise UserError(f"{tex.source}: the texture wraps {WRAP_NAMES[tex.wrap_u]} in u and "
+                        f"{WRAP_NAMES[tex.wrap_v]} in v; Mitsuba's bitmap takes one mode for both")
+    return WRAP_NAMES[tex.wrap_u]
 
 
 def mitsuba_scene_dict(scene: Scene, max_bounces: int, resolution: tuple[int, int],

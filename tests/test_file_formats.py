@@ -228,3 +228,48 @@ def test_the_truth_takes_one_wrap_mode_for_both_axes():
         == ["repeat", "clamp", "mirror"]
     with pytest.raises(UserError, match="t: the texture wraps mirror in u and clamp in v"):
         mitsuba_wrap(Texture(texels, "t", wrap_code(MIRRORED, CLAMP)))
+
+
+# --------------------------------------------------------------------------- glTF extensions
+
+def with_texture_extension(ext: dict, required=()):
+    def patch(doc):
+        info = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
+        info["extensions"] = ext
+        doc["extensionsUsed"] = sorted(set(doc.get("extensionsUsed", [])) | set(ext))
+        if required:
+            doc["extensionsRequired"] = list(required)
+    return patch
+
+
+def test_khr_texture_transform_moves_the_texture_coordinates(tmp_path):
+    """offset, rotation and scale act on glTF's coordinates (v down): uv' = offset + R (s uv)."""
+    from test_materials import GLB_UV
+    t = {"offset": [0.5, -0.25], "rotation": np.pi / 2, "scale": [2.0, 3.0]}
+    parts, said = caught(lambda: load_mesh_file(_glb(
+        tmp_path, patch=with_texture_extension({"KHR_texture_transform": t},
+                                               ["KHR_texture_transform"]))))
+    assert said == []
+    uv = corner_map(parts, "uv")
+    for p, (u, v) in zip([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], GLB_UV):
+        gu, gv = 2.0 * u, 3.0 * (1.0 - v)                  # scaled, in glTF's coordinates
+        ru, rv = gv + 0.5, -gu - 0.25                      # rotated by 90 degrees, offset
+        assert np.allclose(uv[p], [ru, 1.0 - rv], atol=1e-6), (p, uv[p])
+
+
+def test_texture_extensions_and_texcoord_of_the_transform_are_said(tmp_path):
+    ext = {"KHR_texture_transform": {"texCoord": 1}, "EXT_unknown_thing": {}}
+    _, said = caught(lambda: load_mesh_file(_glb(tmp_path, patch=with_texture_extension(ext))))
+    assert len(said) == 1
+    assert "baseColorTexture extension EXT_unknown_thing" in said[0]
+    assert "texture coordinate set 1" in said[0]
+
+
+def test_a_required_extension_the_loader_lacks_is_a_one_line_error(tmp_path):
+    import pytest as _pytest
+    from wspd_cl.base.errors import UserError
+    patch = with_texture_extension({}, ["KHR_draco_mesh_compression", "EXT_meshopt_compression"])
+    path = _glb(tmp_path, patch=patch)
+    with _pytest.raises(UserError, match="t.glb: requires the glTF extensions "
+                        "KHR_draco_mesh_compression, EXT_meshopt_compression"):
+        load_mesh_file(path)

@@ -18,8 +18,8 @@ import numpy as np
 
 from ..base.errors import UserError
 from ..base.settings import RenderSettings, check_spp
-from .materials import (DEFAULT_ALBEDO, Dropped, file_normals, gltf_json, gltf_surface, mtl_files,
-                        mtl_surface, parse_mtl)
+from .materials import (DEFAULT_ALBEDO, Dropped, check_required_extensions, file_normals,
+                        gltf_json, gltf_surface, mtl_files, mtl_surface, parse_mtl)
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
 from .surface import Surface
 
@@ -197,6 +197,8 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
         head = f.read(SNIFF_BYTES)
     fmt = check_contents(head, path.stat().st_size, path.suffix, str(path))
     obj = canonical_obj(path.read_bytes(), str(path)) if fmt == "obj" else None
+    if fmt in ("glb", "gltf"):
+        check_required_extensions(gltf_json(path), str(path))
     try:
         if obj is None:
             scene = trimesh.load_scene(str(path), process=False)

@@ -30,7 +30,9 @@ DEFAULT_IOR = 1.5
 GLTF_REPEAT, GLTF_CLAMP, GLTF_MIRRORED = 10497, 33071, 33648
 GLTF_WRAPS = {GLTF_REPEAT: REPEAT, GLTF_CLAMP: CLAMP, GLTF_MIRRORED: MIRRORED}   # per axis
 KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior",
-                         "KHR_materials_emissive_strength"}
+                         "KHR_materials_emissive_strength"}     # of a material
+TEXTURE_TRANSFORM = "KHR_texture_transform"                      # of a textureInfo
+SUPPORTED_GLTF_EXTENSIONS = KNOWN_GLTF_EXTENSIONS | {TEXTURE_TRANSFORM}
 
 
 @dataclass
@@ -242,6 +244,28 @@ def gltf_json(path: Path) -> dict:
         return {}
 
 
+def check_required_extensions(doc: dict, source: str) -> None:
+    """A UserError naming the file when it requires (extensionsRequired) a glTF extension the
+    loader does not implement: glTF 2.0 forbids loading such a file."""
+    missing = [e for e in doc.get("extensionsRequired", []) if e not in SUPPORTED_GLTF_EXTENSIONS]
+    if missing:
+        raise UserError(f"{source}: requires the glTF extension{'s' * (len(missing) > 1)} "
+                        f"{', '.join(missing)}, which wspd-cl does not implement")
+
+
+def texture_transform(uv: np.ndarray, transform: dict) -> np.ndarray:
+    """(..., 2) texture coordinates (ours: v = 0 at the image's bottom) under a
+    KHR_texture_transform (offset, rotation in radians, scale), which acts on glTF's
+    coordinates (v = 0 at the top): uv' = offset + R(rotation) (scale * uv)."""
+    ox, oy = (float(x) for x in transform.get("offset", (0.0, 0.0)))
+    sx, sy = (float(x) for x in transform.get("scale", (1.0, 1.0)))
+    r = float(transform.get("rotation", 0.0))
+    u, v = uv[..., 0] * sx, (1.0 - uv[..., 1]) * sy
+    c, s = np.cos(r), np.sin(r)
+    u2, v2 = c * u + s * v + ox, -s * u + c * v + oy
+    return np.stack([u2, 1.0 - v2], axis=-1)
+
+
 def _json_material(doc: dict, material) -> dict | None:
     """The JSON material that trimesh's PBRMaterial was read from: the one of the same name,
     base colour, metallic and roughness factors (None when none or several differ)."""
@@ -334,8 +358,16 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
     image = material.baseColorTexture
     info = entry.get("pbrMetallicRoughness", {}).get("baseColorTexture", {})
     if image is not None and uv is not None:
-        if info.get("texCoord", 0) != 0:
-            dropped.add(name, f"texture coordinate set {info['texCoord']} (set 0 used)")
+        info_ext = info.get("extensions", {})
+        for key in info_ext:
+            if key != TEXTURE_TRANSFORM:
+                dropped.add(name, f"baseColorTexture extension {key}")
+        transform = info_ext.get(TEXTURE_TRANSFORM)
+        tex_coord = (transform or {}).get("texCoord", info.get("texCoord", 0))
+        if tex_coord != 0:
+            dropped.add(name, f"texture coordinate set {tex_coord} (set 0 used)")
+        if transform:
+            uv = texture_transform(uv, transform)
         tex = doc.get("textures", [])[info["index"]] if "index" in info and \
             info["index"] < len(doc.get("textures", [])) else {}
         sampler = doc.get("samplers", [])[tex["sampler"]] if "sampler" in tex and \

@@ -273,3 +273,30 @@ def test_a_required_extension_the_loader_lacks_is_a_one_line_error(tmp_path):
     with _pytest.raises(UserError, match="t.glb: requires the glTF extensions "
                         "KHR_draco_mesh_compression, EXT_meshopt_compression"):
         load_mesh_file(path)
+
+
+def test_no_glass_of_the_stress_scenes_is_coplanar_with_another_surface():
+    """A glass face in the plane of another surface overlapping it makes which one a ray meets
+    a tie (issue 39, item 14: the specular_cutout box stood on the floor)."""
+    from conftest import SCENES
+    from wspd_cl.scene.surface import GLASS
+    for path in sorted((SCENES / "stress").glob("*.toml")):
+        if path.stem.startswith("million"):
+            continue
+        scene = load_scene(path)
+        if scene.surface is None or not (scene.surface.kind == GLASS).any():
+            continue
+        glass = scene.surface.kind == GLASS
+        t = scene.triangles.astype(np.float64)
+        n = winding_normals(t)
+        for g in np.flatnonzero(glass):
+            d = (t[~glass] - t[g, 0]) @ n[g]                    # other corners' plane distances
+            coplanar = (np.abs(d) < 1e-6 * scene.diagonal).all(axis=1)
+            if not coplanar.any():
+                continue
+            plane = [k for k in range(3) if k != np.argmax(np.abs(n[g]))]   # in-plane axes
+            lo, hi = t[g].min(axis=0)[plane], t[g].max(axis=0)[plane]
+            others = t[~glass][coplanar][:, :, plane]
+            overlap = ((others.max(axis=1) > lo + 1e-9)
+                       & (others.min(axis=1) < hi - 1e-9)).all(axis=1)
+            assert not overlap.any(), f"{path.name}: glass triangle {g} lies on another surface"

@@ -138,8 +138,9 @@ def write_pgm(path: Path, grey: np.ndarray) -> None:
 
 def specular_cutout():
     """The room with mirrors on two facing walls (camera rays and light paths reach the
-    specular depth limit between them), a closed glass box on the floor (refraction and total
-    internal reflection), and a screen cut out in an 8 x 8 checker (MTL map_d) between the
+    specular depth limit between them), a closed glass box standing 1e-3 above the floor
+    (refraction and total internal reflection; not on it, where which surface a ray meets would
+    be a tie), and a screen cut out in an 8 x 8 checker (MTL map_d) between the
     ceiling light and the floor: a shadow of 32 holes whose visibility changes inside every
     cluster."""
     MESHES.mkdir(exist_ok=True)
@@ -156,7 +157,7 @@ def specular_cutout():
          {"mtl": mirror}),
         (quad([1 - 1e-3, 1.0, 0.2], [0, 0.6, 0], [0, 0, 0.6], flip=True), (0, 0, 0), (0, 0, 0),
          {"mtl": mirror}),
-        (box([-0.45, 0.0, 0.1], [-0.05, 0.4, 0.5]), (0, 0, 0), (0, 0, 0),
+        (box([-0.45, 1e-3, 0.1], [-0.05, 0.4, 0.5]), (0, 0, 0), (0, 0, 0),   # off the floor
          {"mtl": ["Ni 1.5", "illum 7"]})], ((0, 0.8, -0.95), (0, 0.9, 0.5)))
 
 

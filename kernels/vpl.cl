@@ -61,7 +61,8 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
     float3 d = cosine_direction(n, r1.x, r1.y);
     float3 offset = n;                           /* lifts the next ray's origin off the surface */
     SurfaceData sd = {has_surface, surface, tex_info, texels, srgb};
-    int specular = 0;
+    int specular = 0;            /* specular bounces in the path: their Fresnel draws' index */
+    int chain = 0;               /* specular bounces since the last diffuse one: the depth limit */
     for (int bounce = 1; bounce <= max_bounces;) {
         float t;
         int hit = closest_hit(x + eps * offset, d, 0.0f, INFINITY, nodes, &t);
@@ -70,7 +71,7 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
         x = x + eps * offset + t * d;
         SurfaceHit h = surface_at(&sd, hit, x, tris, albedo);
         if (h.kind != SURFACE_DIFFUSE) {
-            if (specular == MAX_SPECULAR_DEPTH)
+            if (chain == MAX_SPECULAR_DEPTH)      /* per chain, as camera paths and the truth */
                 break;
             float3 weight;
             float side;
@@ -79,6 +80,7 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
             offset = side * h.ng;
             flux *= weight;
             ++specular;
+            ++chain;
             if (luminance(flux) <= 0.0f)
                 break;
             continue;
@@ -96,6 +98,11 @@ __kernel void light_paths(uint first_path, int n_paths, uint seed, int max_bounc
         ++written;
         float4 r = uniform4(seed, 1u, path, (uint)bounce, 0u);
         d = cosine_direction(n, r.x, r.y);
+        /* drawn about the shading normal: a direction below the geometric surface has f = 0
+         * (it would leave from above the surface and hit it again at once) */
+        if (dot(d, offset) <= 0.0f)
+            break;
+        chain = 0;
         ++bounce;
     }
     count[gid] = written;

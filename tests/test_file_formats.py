@@ -300,3 +300,73 @@ def test_no_glass_of_the_stress_scenes_is_coplanar_with_another_surface():
             overlap = ((others.max(axis=1) > lo + 1e-9)
                        & (others.min(axis=1) < hi - 1e-9)).all(axis=1)
             assert not overlap.any(), f"{path.name}: glass triangle {g} lies on another surface"
+
+
+# --------------------------------------------------------------------------- light transport
+
+def tilted_floor(tmp_path, degrees: float):
+    """A 20 x 20 floor at y = 0 whose shading normals lean `degrees` from its geometric normal
+    (+y), under the small downward light of test_materials (black itself): nothing but the
+    floor to hit, so no light path can bounce twice."""
+    s, c = np.sin(np.radians(degrees)), np.cos(np.radians(degrees))
+    body = ("v -10 0 -10\nv 10 0 -10\nv 10 0 10\nv -10 0 10\n"
+            + f"vn {s:.9f} {c:.9f} 0\n" * 4
+            + "usemtl floor\nf 1//1 4//4 3//3 2//2\n")
+    write_obj(tmp_path, body, "newmtl floor\nKd 0.8 0.8 0.8\n")
+    (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "m.obj"\n')
+    return load_scene(tmp_path / "s.toml")
+
+
+@pytest.mark.parametrize("degrees", [10.0, 30.0])
+def test_no_light_path_leaves_a_smooth_surface_below_its_geometric_side(dev, tmp_path, degrees):
+    """A direction drawn about the shading normal that points below the geometric surface has
+    f = 0 (pbrt): the path ends. Drawn anyway, it left from just above the floor, hit the same
+    floor at once and left a second VPL almost where the first was, the albedo applied twice
+    (issue 39, item 10: 0.8 % of the directions at 10 degrees, 6.7 % at 30)."""
+    from wspd_cl.shading.scene_buffers import DeviceScene
+    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.structures.bvh import build_bvh
+    scene = tilted_floor(tmp_path, degrees)
+    assert winding_normals(scene.triangles[~scene.emitter_mask])[:, 1].min() > 0.999
+    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dev, dscene, 20000, 3, 0)
+    bounce = vpls.position[:, 3]
+    assert (bounce == 1).sum() > 5000          # the floor is lit
+    assert (bounce >= 2).sum() == 0
+
+
+def quad_obj(y: float, half: float, up: bool, first: int) -> str:
+    """A horizontal square at height y facing +y (up) or -y, as OBJ lines whose vertices are
+    numbered from first."""
+    corners = [(-half, -half), (half, -half), (half, half), (-half, half)]
+    v = "".join(f"v {x:g} {y:g} {z:g}\n" for x, z in corners)
+    idx = [first, first + 3, first + 2, first + 1] if up else [first, first + 1, first + 2, first + 3]
+    return v, "f " + " ".join(map(str, idx)) + "\n"
+
+
+def test_light_paths_count_the_specular_depth_per_chain(dev, tmp_path):
+    """Four glass slabs span the room between its floor and the ceiling, the light between the
+    top slab and the ceiling: every light path crosses 8 glass surfaces down to the floor and 8
+    again up to the ceiling. The limit of 8 specular bounces holds per chain (between diffuse
+    bounces), as for camera paths and the truth; counted per path, no path reached the ceiling
+    (issue 39, item 12)."""
+    from wspd_cl.shading.scene_buffers import DeviceScene
+    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.structures.bvh import build_bvh
+    verts, faces, n = "", {"room": "", "glass": ""}, 1
+    for y, up, kind in [(0.0, True, "room"), (6.0, False, "room")] + [
+            (y0 + dy, dy > 0, "glass") for y0 in (1.0, 1.8, 2.6, 3.4) for dy in (0.0, 0.2)]:
+        v, f = quad_obj(y, 30.0, up, n)
+        verts, n = verts + v, n + 4
+        faces[kind] += f
+    body = verts + "usemtl room\n" + faces["room"] + "usemtl glass\n" + faces["glass"]
+    write_obj(tmp_path, body, "newmtl room\nKd 0.8 0.8 0.8\nnewmtl glass\nNi 1.5\nillum 7\n")
+    (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "m.obj"\n')
+    scene = load_scene(tmp_path / "s.toml")
+    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dev, dscene, 20000, 2, 0)
+    pos = vpls.position
+    floor = (pos[:, 3] == 1) & (np.abs(pos[:, 1]) < 0.01)
+    ceiling = (pos[:, 3] == 2) & (np.abs(pos[:, 1] - 6.0) < 0.01)
+    assert floor.sum() > 2000
+    assert ceiling.sum() > 0.3 * floor.sum()      # 0.96^8 of the floor's paths go through

@@ -370,3 +370,29 @@ def test_light_paths_count_the_specular_depth_per_chain(dev, tmp_path):
     ceiling = (pos[:, 3] == 2) & (np.abs(pos[:, 1] - 6.0) < 0.01)
     assert floor.sum() > 2000
     assert ceiling.sum() > 0.3 * floor.sum()      # 0.96^8 of the floor's paths go through
+
+
+def test_glass_decides_entering_by_the_geometric_side(dev):
+    """A ray from outside a glass pane (the geometric normal's side) enters it, even where the
+    pane's shading normal leans so far that the ray meets it from behind (near a smooth
+    silhouette). Judged by the shading normal it was inside, took eta 1.5 and reflected
+    totally, back out to the camera's side (issue 39, item 13)."""
+    from scenes_util import make_scene, quad
+    from test_surface_kernels import _gbuffer
+    from wspd_cl.scene.loader import Camera
+    from wspd_cl.scene.surface import GLASS, Surface
+    pane = quad([0, 0, 0], [2, 0, 0], [0, 2, 0])                       # normal +z
+    wall = quad([0, 0, -2], [8, 0, 0], [0, 8, 0])
+    scene = make_scene([(pane, (0, 0, 0), (0, 0, 0)), (wall, (0.5, 0.5, 0.5), (0, 0, 0))],
+                       Camera((4.0, 0.0, 2.0), (0, 0, 0), fov=2.0), resolution=(16, 16))
+    scene.emission[2:] = 1.0                                           # the wall glows
+    s = Surface.plain(len(scene.triangles))
+    a = np.radians(60.0)
+    s.normals[:2] = [-np.sin(a), 0.0, np.cos(a)]                       # leans toward -x
+    s.kind[:2], s.ior[:2] = GLASS, 1.5
+    scene.surface = s
+    d = np.array([-4.0, 0, -2]) / np.linalg.norm([-4.0, 0, -2])
+    assert d @ [0, 0, 1] < 0 < d @ s.normals[0, 0]      # outside by ng, "behind" by ns
+    g = _gbuffer(dev, scene, spp=4, seed=1)
+    assert g.hit.mean() > 0.5                          # through the pane to the glowing wall
+    assert (g.pos[g.hit, 2] < -1.9).all()

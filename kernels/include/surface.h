@@ -143,17 +143,23 @@ inline float fresnel_dielectric(float cos_i, float eta, float *cos_t)
  * +1 when the new direction leaves on ng's side, -1 when it goes through. */
 inline float3 specular_bounce(const SurfaceHit *h, float3 d, float u, float3 *weight, float *side)
 {
-    float3 n = dot(d, h->ns) < 0.0f ? h->ns : -h->ns;       /* faces the incoming ray */
+    /* The geometric normal alone says which side the ray comes from (glass: outside is ng's
+     * side), so that entering and the side the ray leaves to agree; the shading normal on that
+     * side bends the bounce, unless near a silhouette it faces away from the ray, where the
+     * geometric one does. */
+    float out = dot(d, h->ng) < 0.0f ? 1.0f : -1.0f;        /* ng's side the ray comes from */
+    float3 n = out * h->ns;
+    if (dot(d, n) >= 0.0f)
+        n = out * h->ng;
     float cos_i = -dot(d, n);
     float3 reflected = d + 2.0f * cos_i * n;
-    float out = dot(d, h->ng) < 0.0f ? 1.0f : -1.0f;        /* ng's side the ray comes from */
     float3 next;
     if (h->kind == SURFACE_MIRROR) {
         *weight = h->tint;
         *side = out;
         next = reflected;
     } else {
-        float entering = dot(d, h->ns) < 0.0f ? 1.0f : 0.0f;    /* from outside (the ns side) */
+        float entering = out > 0.0f ? 1.0f : 0.0f;              /* from outside (ng's side) */
         float eta = entering > 0.0f ? 1.0f / h->ior : h->ior;
         float cos_t = 0.0f;
         float f = fresnel_dielectric(cos_i, eta, &cos_t);

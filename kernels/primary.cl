@@ -38,6 +38,7 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
     float3 d = normalize(forward.xyz + sx * right.xyz + sy * up.xyz);
     float3 o = origin.xyz, throughput = (float3)(1.0f), emitted = (float3)(0.0f);
     SurfaceData sd = {has_surface, surface, tex_info, texels, srgb};
+    float inside_ior = 1.0f;     /* of the glass the ray is in (1: outside), for the 1/eta^2 */
     for (int depth = 0; depth <= MAX_SPECULAR_DEPTH; ++depth) {
         float t;
         int tri = closest_hit(o, d, 0.0f, INFINITY, nodes, &t);
@@ -51,9 +52,14 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
             g_pos[i] = (float4)(geometric_lift(&h, p, ns, facing > 0.0f ? 1.0f : -1.0f, eps),
                                 1.0f);
             g_normal[i] = (float4)(ns, 0.0f);
-            g_albedo[i] = (float4)(throughput * h.albedo, 0.0f);
+            /* radiance leaving glass toward the camera is divided by eta^2 on the way out; a
+             * path that enters and leaves glass has the factor and its inverse, and none is
+             * applied, so only a path that ends inside glass takes it (Veach 1997, 5.2) */
+            float3 through = inside_ior == 1.0f ? throughput
+                                                : throughput / (inside_ior * inside_ior);
+            g_albedo[i] = (float4)(through * h.albedo, 0.0f);
             g_emission[i] = (float4)(emitted, 0.0f)
-                            + facing * (float4)(throughput * emission[tri].xyz, 0.0f);
+                            + facing * (float4)(through * emission[tri].xyz, 0.0f);
             return;
         }
         if (dot(h.ng, d) < 0.0f)                        /* an emitting mirror or glass */
@@ -61,7 +67,10 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
         float3 weight;
         float side;
         float u = uniform4(seed, RNG_STREAM_SPECULAR, (uint)i, (uint)depth, 0u).x;
+        float out = dot(d, h.ng) < 0.0f ? 1.0f : -1.0f;
         d = specular_bounce(&h, d, u, &weight, &side);
+        if (h.kind == SURFACE_GLASS && side != out)     /* refracted: in, or out again */
+            inside_ior = out > 0.0f ? h.ior : 1.0f;
         o = p + (side * eps) * h.ng;
         throughput *= weight;
     }

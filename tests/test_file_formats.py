@@ -396,3 +396,29 @@ def test_glass_decides_entering_by_the_geometric_side(dev):
     g = _gbuffer(dev, scene, spp=4, seed=1)
     assert g.hit.mean() > 0.5                          # through the pane to the glowing wall
     assert (g.pos[g.hit, 2] < -1.9).all()
+
+
+def test_a_camera_path_that_ends_inside_glass_takes_one_over_eta_squared(dev):
+    """A glowing card inside a closed glass box (ior 1.5), seen at normal incidence: radiance
+    leaving the glass is divided by eta^2 = 2.25 (Mitsuba does so). A path that enters and
+    leaves the glass has the factor and its inverse (issue 39, item 11)."""
+    from scenes_util import box, make_scene, quad
+    from test_surface_kernels import _gbuffer
+    from wspd_cl.scene.loader import Camera
+    from wspd_cl.scene.surface import GLASS, Surface
+    glass = box([-1, -1, -1], [1, 1, 1])                                 # 12 triangles
+    card = quad([0, 0, 0], [0.5, 0, 0], [0, 0.5, 0])                     # inside, faces +z
+    wall = quad([0, 0, -3], [4, 0, 0], [0, 4, 0])                        # behind the box
+    scene = make_scene([(glass, (0, 0, 0), (0, 0, 0)), (card, (0.5, 0.5, 0.5), (1, 1, 1)),
+                        (wall, (0.5, 0.5, 0.5), (1, 1, 1))],
+                       Camera((0, 0, 10.0), (0, 0, 0), fov=8.0), resolution=(24, 24))
+    s = Surface.plain(len(scene.triangles))
+    s.kind[:12], s.ior[:12] = GLASS, 1.5
+    scene.surface = s
+    g = _gbuffer(dev, scene, spp=4, seed=3)
+    on_card = g.hit & (np.abs(g.pos[:, 2]) < 0.01)
+    on_wall = g.hit & (g.pos[:, 2] < -2.9)
+    assert on_card.sum() > 100 and on_wall.sum() > 100
+    np.testing.assert_allclose(g.emission[on_card, :3], 1 / 2.25, rtol=1e-5)
+    np.testing.assert_allclose(g.albedo[on_card, :3], 0.5 / 2.25, rtol=1e-5)
+    np.testing.assert_allclose(g.emission[on_wall, :3], 1.0, rtol=1e-5)   # in and out again

@@ -176,14 +176,9 @@ __kernel void shade_slc(int offset, int n_pixels,
                     if (!(wl + wr > 0.0f) || !isfinite(wl + wr))
                         wl = wr = 1.0f;
                 }
-                float total = wl + wr;
-                if (ui * total < wl) {
-                    p *= wl / total;
-                    c = l;
-                } else {
-                    p *= wr / total;
-                    c = r;
-                }
+                float pk;
+                c = choose_left(wl, wr, ui, &pk) ? l : r;   /* rng.h: pk is the draw's own */
+                p *= pk;
             }
             float3 x, nx;
             float3 contribution = slc_exact_light(&s, c, lt_lo, lt_power, vpl_pos, vpl_normal,

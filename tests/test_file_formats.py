@@ -422,3 +422,40 @@ def test_a_camera_path_that_ends_inside_glass_takes_one_over_eta_squared(dev):
     np.testing.assert_allclose(g.emission[on_card, :3], 1 / 2.25, rtol=1e-5)
     np.testing.assert_allclose(g.albedo[on_card, :3], 0.5 / 2.25, rtol=1e-5)
     np.testing.assert_allclose(g.emission[on_wall, :3], 1.0, rtol=1e-5)   # in and out again
+
+
+# --------------------------------------------------------------------------- tests that can fail
+
+@pytest.mark.parametrize("inside, degrees", [(False, 60.0), (True, 30.0), (True, 60.0)])
+def test_glass_refracts_by_fresnel_and_snell_at_oblique_incidence(dev, inside, degrees):
+    """One glass surface (ior 1.5) hit at an angle, from outside (its normal faces the camera)
+    or from inside: a gather point goes through with probability 1 - F(cos, eta) and bends by
+    Snell's law; from inside beyond the critical angle (41.8 degrees) none does. At normal
+    incidence only, swapped eta or a swapped inside passed (the old test's blind spot)."""
+    from scenes_util import make_scene, quad
+    from test_surface_kernels import _fresnel, _gbuffer
+    from wspd_cl.scene.loader import Camera
+    from wspd_cl.scene.surface import GLASS, Surface
+    pane = quad([0, 0, 0], [20, 0, 0], [0, 20, 0], flip=inside)        # +z, or -z from inside
+    wall = quad([0, 0, -2], [40, 0, 0], [0, 40, 0])
+    a = np.radians(degrees)
+    eye = 10.0 * np.array([np.sin(a), 0.0, np.cos(a)])
+    scene = make_scene([(pane, (0, 0, 0), (0, 0, 0)), (wall, (0.5, 0.5, 0.5), (0, 0, 0))],
+                       Camera(tuple(eye), (0, 0, 0), fov=0.5), resolution=(32, 32))
+    scene.emission[2:] = 1.0
+    s = Surface.plain(len(scene.triangles))
+    s.kind[:2], s.ior[:2] = GLASS, 1.5
+    scene.surface = s
+    g = _gbuffer(dev, scene, spp=4, seed=5)
+    eta = 1.5 if inside else 1 / 1.5
+    sin_t = eta * np.sin(a)
+    if sin_t >= 1:
+        assert not g.hit.any()                                         # total reflection
+        return
+    p = 1 - _fresnel(np.cos(a), eta)
+    n = len(g.hit)
+    assert abs(g.hit.mean() - p) < 4 * np.sqrt(p * (1 - p) / n), (g.hit.mean(), p)
+    # through the surface at the origin's neighbourhood, bent by Snell: x at the wall
+    x_wall = -2.0 * np.tan(np.arcsin(sin_t))
+    centre = g.pos[g.hit, 0].mean()
+    assert abs(centre - x_wall) < 0.05, (centre, x_wall)

@@ -459,3 +459,38 @@ def test_glass_refracts_by_fresnel_and_snell_at_oblique_incidence(dev, inside, d
     x_wall = -2.0 * np.tan(np.arcsin(sin_t))
     centre = g.pos[g.hit, 0].mean()
     assert abs(centre - x_wall) < 0.05, (centre, x_wall)
+
+
+def test_camera_paths_stop_at_the_specular_depth_limit_and_not_before(dev):
+    """A camera between two facing mirrors looks along the corridor they make toward a glowing
+    wall past its end; a ray reaches the wall after k mirror bounces, k set by its angle (about
+    5 to 14 over the image). It shows the wall exactly when k <= MAX_SPECULAR_DEPTH. (The old
+    test's rays bounced forever at normal incidence: it passed for any limit.)"""
+    from scenes_util import make_scene, quad
+    from test_surface_kernels import _gbuffer
+    from wspd_cl.device.kernel_constants import MAX_SPECULAR_DEPTH
+    from wspd_cl.scene.loader import Camera
+    from wspd_cl.scene.surface import MIRROR, Surface
+    from wspd_cl.shading.gbuffer import camera_rays
+    low = quad([2.5, 0, -1], [2.5, 0, 0], [0, 5, 0])                   # z = -1, x in [0, 5]
+    high = quad([2.5, 0, 1], [2.5, 0, 0], [0, 5, 0], flip=True)       # z = +1
+    wall = quad([5.5, 0, 0], [0, 0, 5], [0, 5, 0])                     # x = 5.5, faces -x
+    look = np.radians(72.0)
+    scene = make_scene([(low, (0, 0, 0), (0, 0, 0)), (high, (0, 0, 0), (0, 0, 0)),
+                        (wall, (0.5, 0.5, 0.5), (1, 1, 1))],
+                       Camera((0.0, 0.0, 0.0), (np.cos(look), 0.0, np.sin(look)), up=(0, 1, 0),
+                              fov=4.0), resolution=(64, 8))   # wide in the xz-plane
+    s = Surface.plain(len(scene.triangles))
+    s.kind[:4] = MIRROR
+    scene.surface = s
+    g = _gbuffer(dev, scene)
+    o, d = camera_rays(scene, *scene.resolution, 1, 0)
+    # in numpy: the crossings of z = +-1 before x = 5, for rays climbing in z
+    t_first = 1.0 / np.abs(d[:, 2])
+    x_first = o[:, 0] + t_first * d[:, 0]
+    dx = 2.0 * d[:, 0] / np.abs(d[:, 2])
+    k = np.where(x_first < 5, np.floor((5 - x_first) / dx) + 1, 0)
+    edge = np.abs((5 - x_first) / dx - np.round((5 - x_first) / dx)) < 1e-3   # a corner hit
+    ok = (d[:, 0] > 0) & (np.abs(o[:, 1] + d[:, 1] * 5.5 / d[:, 0]) < 4) & ~edge
+    assert (k[ok] <= MAX_SPECULAR_DEPTH).sum() > 20 and (k[ok] > MAX_SPECULAR_DEPTH).sum() > 20
+    assert np.array_equal(g.hit[ok], k[ok] <= MAX_SPECULAR_DEPTH)

@@ -9,7 +9,6 @@ from scenes_util import make_scene, quad
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.shading.scene_buffers import DeviceScene
 from wspd_cl.shading.gbuffer import camera_rays, primary_gbuffer
-from wspd_cl.device.kernel_constants import MAX_SPECULAR_DEPTH
 from wspd_cl.scene.loader import Camera
 from wspd_cl.scene.surface import GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture
 from wspd_cl.shading.vpls import generate_vpls
@@ -136,20 +135,6 @@ def test_mirror_reflects_by_the_law_of_reflection(dev):
                                        (on_wall.sum(), 1)), rtol=1e-6)
     np.testing.assert_allclose(g.normal[on_wall, :3], np.tile([0, 0, 1.0], (on_wall.sum(), 1)),
                                atol=1e-6)
-
-
-def test_facing_mirrors_stop_at_the_depth_limit(dev):
-    """Two parallel mirrors and a camera ray between them at normal incidence: more than
-    MAX_SPECULAR_DEPTH bounces, so the gather points are black (no hit)."""
-    a = quad([0, 0, -1], [5, 0, 0], [0, 5, 0])
-    b = quad([0, 0, 1], [5, 0, 0], [0, 5, 0])
-    scene = make_scene([(a, (0, 0, 0), (0, 0, 0)), (b, (0, 0, 0), (0, 0, 0)), LIGHT],
-                       Camera((0, 0, 0.5), (0, 0, -1.0), fov=10.0), resolution=(8, 8))
-    s = Surface.plain(len(scene.triangles))
-    s.kind[:4] = MIRROR
-    scene.surface = s
-    g = _gbuffer(dev, scene)
-    assert MAX_SPECULAR_DEPTH < 100 and not g.hit.any()
 
 
 def _fresnel(cos_i, eta):

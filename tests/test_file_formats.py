@@ -494,3 +494,39 @@ def test_camera_paths_stop_at_the_specular_depth_limit_and_not_before(dev):
     ok = (d[:, 0] > 0) & (np.abs(o[:, 1] + d[:, 1] * 5.5 / d[:, 0]) < 4) & ~edge
     assert (k[ok] <= MAX_SPECULAR_DEPTH).sum() > 20 and (k[ok] > MAX_SPECULAR_DEPTH).sum() > 20
     assert np.array_equal(g.hit[ok], k[ok] <= MAX_SPECULAR_DEPTH)
+
+
+def glb_accessor(path, index: int) -> np.ndarray:
+    """The float32 VEC2/VEC3 data of accessor index of a GLB file, read from its binary chunk
+    without trimesh."""
+    import json
+    import struct
+    data = path.read_bytes()
+    n_json = struct.unpack("<I", data[12:16])[0]
+    doc = json.loads(data[20:20 + n_json])
+    binary = data[20 + n_json + 8:]
+    acc = doc["accessors"][index]
+    view = doc["bufferViews"][acc["bufferView"]]
+    width = {"VEC2": 2, "VEC3": 3}[acc["type"]]
+    assert acc["componentType"] == 5126 and view.get("byteStride", 4 * width) == 4 * width
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    return np.frombuffer(binary, np.float32, acc["count"] * width, start).reshape(-1, width), doc
+
+
+def test_gltf_texture_coordinates_follow_the_file_not_a_round_trip(tmp_path):
+    """glTF's TEXCOORD_0 has v = 0 at the image's top; ours at its bottom. The loaded uv are
+    (u, 1 - v) of the values in the file's own buffer, read here without trimesh (a round trip
+    through trimesh's export and import would hide a flip made twice)."""
+    path = _glb(tmp_path)
+    import json
+    import struct
+    data = path.read_bytes()
+    doc = json.loads(data[20:20 + struct.unpack("<I", data[12:16])[0]])
+    prim = doc["meshes"][0]["primitives"][0]["attributes"]
+    raw_uv, _ = glb_accessor(path, prim["TEXCOORD_0"])
+    raw_pos, _ = glb_accessor(path, prim["POSITION"])
+    (part,) = load_mesh_file(path)
+    uv = corner_map([part], "uv")
+    for p, (u, v) in zip(raw_pos, raw_uv):
+        key = tuple(round(float(x), 5) + 0.0 for x in p)
+        assert np.allclose(uv[key], [u, 1 - v], atol=1e-6), (key, uv[key], (u, v))

@@ -647,8 +647,8 @@ def test_cli_refuses_an_unreadable_texture_in_one_line(tmp_path, case):
 
 
 def test_cli_renders_a_textured_glb_as_its_texture(tmp_path):
-    """A GLB of a quad textured left red, right green, lit by an emissive quad: the rendered
-    image is red on the left and green on the right."""
+    """A GLB of a quad textured red, green over blue, yellow, lit by an emissive quad: the
+    rendered image shows each colour in its own corner (a flip of either axis shows)."""
     import PIL.Image
     import trimesh
     from trimesh.visual.material import PBRMaterial
@@ -656,8 +656,9 @@ def test_cli_renders_a_textured_glb_as_its_texture(tmp_path):
     v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
     f = np.array([[0, 1, 2], [0, 2, 3]])
     quad = trimesh.Trimesh(v, f, process=False)
-    image = np.zeros((1, 2, 3), np.uint8)
-    image[0, 0], image[0, 1] = (230, 20, 20), (20, 230, 20)
+    image = np.zeros((2, 2, 3), np.uint8)            # rows and columns distinct: a flip shows
+    image[0, 0], image[0, 1] = (230, 20, 20), (20, 230, 20)        # top: red, green
+    image[1, 0], image[1, 1] = (20, 20, 230), (230, 230, 20)       # bottom: blue, yellow
     quad.visual = trimesh.visual.TextureVisuals(
         uv=[[0, 0], [1, 0], [1, 1], [0, 1]],
         material=PBRMaterial(baseColorTexture=PIL.Image.fromarray(image), metallicFactor=0.0,
@@ -674,9 +675,14 @@ def test_cli_renders_a_textured_glb_as_its_texture(tmp_path):
     out = tmp_path / "o.exr"
     r = _cli("render", str(toml), "-o", str(out), "--resolution", "24x24", "--vpls", "500", "-q")
     assert r.returncode == 0, r.stderr
-    img = read_image(out)[8:16]                       # the rows through the middle
-    left, right = img[:, 4:10].mean(axis=(0, 1)), img[:, 14:20].mean(axis=(0, 1))
-    assert left[0] > 5 * left[1] and right[1] > 5 * right[0], (left, right)
+    img = read_image(out)                             # row 0: the top of the image (+y)
+    quadrants = {"top left": img[5:10, 5:10], "top right": img[5:10, 14:19],
+                 "bottom left": img[14:19, 5:10], "bottom right": img[14:19, 14:19]}
+    colour = {k: q.mean(axis=(0, 1)) / q.mean(axis=(0, 1)).max() for k, q in quadrants.items()}
+    want = {"top left": (1, 0, 0), "top right": (0, 1, 0), "bottom left": (0, 0, 1),
+            "bottom right": (1, 1, 0)}
+    for k, w in want.items():            # the texture's top row is at the quad's top (v = 1)
+        assert np.all((colour[k] > 0.5) == np.array(w, bool)), (k, colour[k])
 
 
 def test_cli_renders_what_the_mirror_reflects(tmp_path):

@@ -89,8 +89,21 @@ def test_bare_mesh_renders(tmp_path):
     scene.export(tmp_path / "m.glb")
     out = tmp_path / "m.exr"
     assert main(["render", str(tmp_path / "m.glb"), "-o", str(out), "--resolution", "16x16",
-                 "--vpls", "64", "-q"]) == 0
-    assert np.isfinite(read_image(out)).all() and read_image(out).max() > 0
+                 "--vpls", "64", "--method", "brute", "-q"]) == 0
+    image = read_image(out)
+    # the camera the loader places sees the floor the lamp lights (the lamp's faces are thinner
+    # than a pixel), and the file is the image a Python render of the same scene gives
+    from wspd_cl.base.settings import RenderSettings
+    from wspd_cl.device.opencl import Device, select_device
+    from wspd_cl.methods import make_method
+    from wspd_cl.pipeline.render import render
+    from wspd_cl.scene.loader import load_scene
+    loaded = load_scene(tmp_path / "m.glb")
+    assert loaded.emission.max() == 5.0
+    assert (image.max(axis=2) > 0).sum() >= 10
+    ref = render(loaded, Device.open(select_device(None)), make_method("brute"),
+                 RenderSettings(vpl_count=64, resolution=(16, 16)))
+    np.testing.assert_array_equal(image, ref.image)
 
 
 BAD_ARGS = {

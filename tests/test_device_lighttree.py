@@ -113,12 +113,15 @@ def test_the_same_seed_builds_the_same_tree(dev):
 
 
 def test_every_device_builds_one_tree():
-    """On every test device (conftest: one PoCL, every other usable runtime): the same nodes, order and representatives (the draws are
-    keyed by node id), boxes equal, cones equal up to float rounding."""
+    """On every test device (conftest: one PoCL, every other usable runtime), and twice on the
+    first (so that something is compared where only one device is usable): the same nodes,
+    order and representatives (the draws are keyed by node id), boxes equal, cones equal up to
+    float rounding."""
     devices = [Device.open(d) for d in devices_under_test()]
     _, _, vpls = vpl_set(devices[0], "cornell")
     trees = [build_lit_tree_on_device(d, vpls.position, vpls.intensity, vpls.normal)[0]
-             for d in devices]
+             for d in devices + [Device.open(devices_under_test()[0])]]
+    assert len(trees) >= 2
     for t in trees[1:]:
         for key in ("vpl_order", "start", "end", "skip", "rep", "exact", "bucket", "lo", "hi"):
             np.testing.assert_array_equal(getattr(t, key), getattr(trees[0], key))

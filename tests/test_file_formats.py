@@ -530,3 +530,36 @@ def test_gltf_texture_coordinates_follow_the_file_not_a_round_trip(tmp_path):
     for p, (u, v) in zip(raw_pos, raw_uv):
         key = tuple(round(float(x), 5) + 0.0 for x in p)
         assert np.allclose(uv[key], [u, 1 - v], atol=1e-6), (key, uv[key], (u, v))
+
+
+def glb_with_colours(tmp_path, colours, name="c.glb", **pbr):
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    mesh = trimesh.Trimesh(v, np.array([[0, 1, 2], [0, 2, 3]]), process=False)
+    mesh.visual = trimesh.visual.TextureVisuals(
+        uv=np.zeros((4, 2)), material=PBRMaterial(name="mat", **{"metallicFactor": 0.0, **pbr}))
+    mesh.visual.vertex_attributes["color"] = np.asarray(colours, np.uint8)
+    path = tmp_path / name
+    mesh.export(path)
+    return path
+
+
+def test_gltf_color_0_multiplies_the_base_colour(tmp_path):
+    """glTF 2.0: base colour = baseColorFactor x texture x COLOR_0. Kept per triangle (the mean
+    of its corners; varying colours inside a triangle said), it was dropped without a word
+    (issue 39, item 2)."""
+    red, white = [255, 51, 51, 255], [255, 255, 255, 255]
+    path = glb_with_colours(tmp_path, [red, red, red, red], baseColorFactor=[0.6, 1.0, 1.0, 1.0])
+    (part,), said = caught(lambda: load_mesh_file(path))
+    np.testing.assert_allclose(part.albedo, np.tile([0.6, 0.2, 0.2], (2, 1)), atol=1e-6)
+    assert not any("COLOR_0" in s for s in said)
+    mixed = glb_with_colours(tmp_path, [red, white, white, red], name="m.glb")
+    (part,), said = caught(lambda: load_mesh_file(mixed))
+    want = np.array([[1, (0.2 + 2) / 3, (0.2 + 2) / 3], [1, (0.4 + 1) / 3, (0.4 + 1) / 3]])
+    np.testing.assert_allclose(part.albedo, want, atol=1e-6)          # faces (0,1,2), (0,2,3)
+    assert any("COLOR_0 varying inside triangles" in s for s in said)
+    mirror = glb_with_colours(tmp_path, [red] * 4, name="r.glb", metallicFactor=1.0,
+                              roughnessFactor=0.0)
+    (part,) = load_mesh_file(mirror)
+    np.testing.assert_allclose(part.surface.tint, np.tile([1.0, 0.2, 0.2], (2, 1)), atol=1e-6)

@@ -21,7 +21,7 @@ from ..base.settings import RenderSettings, check_spp
 from .materials import (DEFAULT_ALBEDO, Dropped, check_required_extensions, file_normals,
                         gltf_json, gltf_surface, mtl_files, mtl_surface, parse_mtl)
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
-from .surface import Surface
+from .surface import DIFFUSE, Surface
 
 MESH_SUFFIXES = set(SUFFIX_FORMATS)
 
@@ -238,12 +238,38 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
             albedo[:] = factor
         if emitted is not None:
             emission[:] = emitted
+        colours = _gltf_vertex_colours(geom, faces, fmt, dropped)
+        if colours is not None:          # base colour = factor x texture x COLOR_0 (glTF 2.0)
+            albedo = albedo * colours
+            if surface is not None:
+                specular = surface.kind != DIFFUSE
+                surface.tint[specular] *= colours[specular].astype(np.float32)
         parts.append(_MeshPart(vertices[faces], albedo, emission, str(path), surface)
                      .transformed(np.asarray(transform, dtype=np.float64)))
     if not parts:
         raise UserError(f"{path}: mesh file holds no triangles")
     dropped.say()
     return parts
+
+
+def _gltf_vertex_colours(geom, faces, fmt: str, dropped: Dropped) -> np.ndarray | None:
+    """(n, 3) float64 per triangle: the mean of its corners' glTF COLOR_0 (linear rgb; trimesh
+    keeps it beside the material as 8-bit codes), or None without one. Colours that vary inside
+    a triangle are averaged (the kernels hold one albedo per triangle), and that is said, as is
+    a COLOR_0 alpha, which the alpha mask does not read."""
+    if fmt not in ("glb", "gltf"):
+        return None
+    visual = getattr(geom, "visual", None)
+    colour = getattr(visual, "vertex_attributes", {}).get("color")
+    if colour is None or len(colour) != len(geom.vertices):
+        return None
+    name = getattr(getattr(visual, "material", None), "name", None) or "(unnamed)"
+    corners = np.asarray(colour, dtype=np.float64)[faces] / 255.0          # (n, 3, 4 or 3)
+    if np.ptp(corners[..., :3], axis=1).max(initial=0) > 0:
+        dropped.add(name, "COLOR_0 varying inside triangles (averaged per triangle)")
+    if corners.shape[-1] > 3 and (corners[..., 3] < 1).any():
+        dropped.add(name, "COLOR_0 alpha")
+    return corners[..., :3].mean(axis=1)
 
 
 def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str, dropped: Dropped

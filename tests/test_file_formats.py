@@ -563,3 +563,16 @@ def test_gltf_color_0_multiplies_the_base_colour(tmp_path):
                               roughnessFactor=0.0)
     (part,) = load_mesh_file(mirror)
     np.testing.assert_allclose(part.surface.tint, np.tile([1.0, 0.2, 0.2], (2, 1)), atol=1e-6)
+
+
+def test_a_nearest_sampler_filter_is_said(tmp_path):
+    def patch(doc):
+        doc["samplers"] = [{"magFilter": 9728, "minFilter": 9986}]
+        doc["textures"][0]["sampler"] = 0
+    _, said = caught(lambda: load_mesh_file(_glb(tmp_path, patch=patch)))
+    assert len(said) == 1 and "magFilter nearest" in said[0] and "minFilter nearest" in said[0]
+    def linear(doc):
+        doc["samplers"] = [{"magFilter": 9729, "minFilter": 9987}]
+        doc["textures"][0]["sampler"] = 0
+    _, said = caught(lambda: load_mesh_file(_glb(tmp_path, name="l.glb", patch=linear)))
+    assert said == []

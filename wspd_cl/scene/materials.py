@@ -29,6 +29,8 @@ SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= 
 DEFAULT_IOR = 1.5
 GLTF_REPEAT, GLTF_CLAMP, GLTF_MIRRORED = 10497, 33071, 33648
 GLTF_WRAPS = {GLTF_REPEAT: REPEAT, GLTF_CLAMP: CLAMP, GLTF_MIRRORED: MIRRORED}   # per axis
+GLTF_NEAREST = 9728                                   # magFilter / minFilter NEAREST ...
+GLTF_NEAREST_MIN = {9728, 9984, 9986}                 # ... and the minFilters that sample so
 KNOWN_GLTF_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior",
                          "KHR_materials_emissive_strength"}     # of a material
 TEXTURE_TRANSFORM = "KHR_texture_transform"                      # of a textureInfo
@@ -357,6 +359,7 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
             dropped.add(name, what)
     image = material.baseColorTexture
     info = entry.get("pbrMetallicRoughness", {}).get("baseColorTexture", {})
+    sampler = {}
     if image is not None and uv is not None:
         info_ext = info.get("extensions", {})
         for key in info_ext:
@@ -392,6 +395,10 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         dropped.add(name, "baseColorTexture without texture coordinates")
     if material.alphaMode == "BLEND":
         dropped.add(name, "alpha blending (rendered opaque)")
+    if image is not None and uv is not None:
+        for key, nearest in (("magFilter", {GLTF_NEAREST}), ("minFilter", GLTF_NEAREST_MIN)):
+            if sampler.get(key) in nearest:
+                dropped.add(name, f"sampler {key} nearest (bilinear used)")
     if material.alphaMode == "MASK" and surface.texture[0] < 0:
         dropped.add(name, "alpha mask without a base colour texture (rendered opaque)")
     return surface, (base if entry else None), emission

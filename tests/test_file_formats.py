@@ -219,7 +219,7 @@ def test_the_kernels_wrap_each_axis_as_the_lookup(dev, modes):
 
 
 def test_the_truth_takes_one_wrap_mode_for_both_axes():
-    pytest.importorskip("mitsuba")
+    pytest.importorskip("mitsuba", reason="needs Mitsuba 3: pip install '.[truth]'")
     from wspd_cl.base.errors import UserError
     from wspd_cl.scene.surface import CLAMP, MIRRORED, REPEAT, Texture, wrap_code
     from wspd_cl.truth.mitsuba import mitsuba_wrap

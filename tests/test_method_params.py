@@ -5,7 +5,6 @@ import argparse
 import dataclasses
 import inspect
 from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..base.option_types import nonneg_float, nonneg_int, positive_float, positive_int, resolution
+from ..base.option_types import nonneg_int, positive_float, positive_int, resolution
 from ..base.errors import UserError
 
 

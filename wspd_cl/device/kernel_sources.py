@@ -8,7 +8,7 @@ import hashlib
 import re
 from pathlib import Path
 
-from .opencl import INCLUDE_DIR, KERNEL_DIR, PYOPENCL_CL_DIR
+from .opencl import KERNEL_DIR, PYOPENCL_CL_DIR
 
 INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]', re.MULTILINE)
 
@@ -19,8 +19,7 @@ def include_closure(filenames, kernel_dir: Path = KERNEL_DIR) -> list[Path]:
     ours (a file in kernel_dir) includes only what is there: anything else is a
     FileNotFoundError naming the two files; pyopencl's headers also name system headers inside
     `#ifdef __cplusplus`, which an OpenCL build never reads, and those are passed over."""
-    include_dirs = (kernel_dir / "include" if kernel_dir != KERNEL_DIR else INCLUDE_DIR,
-                    PYOPENCL_CL_DIR)
+    include_dirs = (kernel_dir / "include", PYOPENCL_CL_DIR)
     todo = [kernel_dir / name for name in filenames]
     seen: list[Path] = []
     while todo:

@@ -28,7 +28,7 @@ from typing import Callable
 
 from ..base.errors import UserError
 from .base import DEFAULT_ERROR, Batch, Output, ShadeInputs, ShadingMethod, Structure
-from .params import Param, english_list
+from .params import Param
 
 __all__ = ["DEFAULT_ERROR", "Batch", "Output", "ShadeInputs", "ShadingMethod", "Structure",
            "Param", "METHODS", "METHOD_NAMES", "DEFAULT_METHOD", "MethodSpec", "method_spec",

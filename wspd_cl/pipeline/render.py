@@ -372,7 +372,6 @@ def render(scene: Scene, devices, method: ShadingMethod, settings: RenderSetting
     shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
     shaded by exactly one device, from the same shading point, VPLs, BVH and clamp."""
     devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
-    devices = [DeviceScene.device_for_scene(d, scene) for d in devices]
     prep, dscene = prepare_render(scene, devices, method, settings, vpls=vpls, bvh=bvh,
                                   structure=structure, ray_budget=ray_budget)
     t0 = time.perf_counter()

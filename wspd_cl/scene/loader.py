@@ -197,8 +197,8 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
         head = f.read(SNIFF_BYTES)
     fmt = check_contents(head, path.stat().st_size, path.suffix, str(path))
     obj = canonical_obj(path.read_bytes(), str(path)) if fmt == "obj" else None
-    if fmt in ("glb", "gltf"):
-        check_required_extensions(gltf_json(path), str(path))
+    doc = gltf_json(path) if fmt in ("glb", "gltf") else {}
+    check_required_extensions(doc, str(path))
     try:
         if obj is None:
             scene = trimesh.load_scene(str(path), process=False)
@@ -215,7 +215,6 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
     if fmt == "obj":
         for mtl in mtl_files(obj, path):
             mtls.update({name: (props, mtl) for name, props in parse_mtl(mtl).items()})
-    doc = gltf_json(path) if fmt in ("glb", "gltf") else {}
     parts = []
     for node in scene.graph.nodes_geometry:           # every instance, with its transform
         transform, name = scene.graph[node]

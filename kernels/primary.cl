@@ -12,6 +12,7 @@
  * The ray follows mirrors and glass (surface.h: specular_bounce, the glass's Fresnel choice drawn
  * from (seed, RNG_STREAM_SPECULAR, gather point id, depth, 0)) to the first diffuse surface, at
  * most MAX_SPECULAR_DEPTH bounces (beyond: black, as a miss); eps offsets the bounces' origins.
+ * A single-sided triangle met from behind is no hit: the ray goes on past it.
  * Outputs (float4 per gather point), of that diffuse hit: position (w = 1 on a hit; on a smooth
  * surface moved by surface.h's geometric_lift), shading normal facing the ray, albedo times the
  * specular path's throughput, emitted radiance towards the camera times that throughput, plus
@@ -40,8 +41,11 @@ __kernel void primary_rays(int width, int height, uint seed, int jittered, float
     SurfaceData sd = {has_surface, surface, tex_info, texels, srgb};
     float inside_ior = 1.0f;     /* of the glass the ray is in (1: outside), for the 1/eta^2 */
     for (int depth = 0; depth <= MAX_SPECULAR_DEPTH; ++depth) {
-        float t;
-        int tri = closest_hit(o, d, 0.0f, INFINITY, nodes, &t);
+        float t = 0.0f;
+        int tri;
+        do                                  /* single-sided triangles seen from behind: through */
+            tri = closest_hit(o, d, t, INFINITY, nodes, &t);
+        while (tri >= 0 && behind_single_sided(&sd, tri, d, tris));
         if (tri < 0)
             break;
         float3 p = o + t * d;

@@ -9,7 +9,7 @@ import pytest
 from test_materials import IMAGE, _glb, caught, corner_map, write_image, write_obj
 from wspd_cl.scene.loader import load_mesh_file, load_scene
 from wspd_cl.scene.materials import _pil_texture
-from wspd_cl.scene.surface import SRGB_TABLE
+from wspd_cl.scene.surface import SRGB_TABLE, Surface
 
 
 def winding_normals(triangles) -> np.ndarray:
@@ -576,3 +576,83 @@ def test_a_nearest_sampler_filter_is_said(tmp_path):
         doc["textures"][0]["sampler"] = 0
     _, said = caught(lambda: load_mesh_file(_glb(tmp_path, name="l.glb", patch=linear)))
     assert said == []
+
+
+# --------------------------------------------------------------------------- single-sided
+
+def test_gltf_double_sided_false_makes_single_sided_triangles(tmp_path):
+    """glTF 2.0: doubleSided false (the default) culls back faces. The loader marks such
+    triangles single-sided; doubleSided true leaves a plain surface; OBJ has no such notion
+    (issue 39, item 8: the flag was ignored without a word)."""
+    def sided(value):
+        def patch(doc):
+            if value is None:
+                doc["materials"][0].pop("doubleSided", None)
+            else:
+                doc["materials"][0]["doubleSided"] = value
+        return patch
+    for value, single in ((None, True), (False, True), (True, False)):
+        (part,) = load_mesh_file(_glb(tmp_path, name=f"{value}.glb", texture=False,
+                                      patch=sided(value)))
+        if single:
+            assert part.surface.single_sided.all(), value
+        else:
+            assert part.surface is None, value            # nothing else to model
+    def glowing(doc):
+        doc["materials"][0].update(doubleSided=True, emissiveFactor=[1.0, 1.0, 1.0])
+    _, said = caught(lambda: load_mesh_file(_glb(tmp_path, name="e.glb", texture=False,
+                                                 patch=glowing)))
+    assert any("back of a double-sided material" in s for s in said)
+    write_obj(tmp_path, SMOOTH_TRI, "newmtl m\nKd 1 1 1\n")
+    parts = load_mesh_file(tmp_path / "m.obj")
+    assert any(p.surface is not None for p in parts)                  # smooth: a surface
+    assert not any(p.surface.single_sided.any() for p in parts if p.surface is not None)
+
+
+def single_sided_scene(single: bool, with_card: bool = True):
+    """A wall at z = -1 (emitting (0.2, 0.3, 0.4) toward the camera) and a grey card at z = 0
+    whose front (winding) faces the wall, away from the camera at z = 4, single-sided or not;
+    a lamp at the camera's side lights the card's back."""
+    from scenes_util import make_scene, quad
+    from wspd_cl.scene.loader import Camera
+    wall = quad([0, 0, -1], [3, 0, 0], [0, 3, 0])                     # normal +z
+    card = quad([0, 0, 0], [0, 0.6, 0], [0.6, 0, 0])                  # normal -z
+    lamp = quad([2.5, 0, 2.5], [0, 0.3, 0], [0.3, 0, -0.3])           # faces (-1, 0, -1)
+    assert winding_normals(card)[0, 2] < -0.99 and winding_normals(lamp)[0, 0] < -0.7
+    parts = [(wall, (0.5, 0.5, 0.5), (0.2, 0.3, 0.4)), (lamp, (0, 0, 0), (20, 20, 20))]
+    if with_card:
+        parts.append((card, (0.5, 0.5, 0.5), (0, 0, 0)))
+    scene = make_scene(parts, Camera((0, 0, 4.0), (0, 0, 0), fov=40.0), resolution=(24, 24))
+    if with_card:
+        s = Surface.plain(len(scene.triangles))
+        s.single_sided[4:] = single
+        scene.surface = s
+    return scene
+
+
+def test_camera_paths_pass_single_sided_triangles_from_behind(dev):
+    """The camera sees the wall through the back of a single-sided card (its G-buffer is the
+    one without the card), the card itself where it is double-sided; light paths meet both of
+    its sides alike (the same VPLs, some on the card's back)."""
+    from test_surface_kernels import _gbuffer
+    from wspd_cl.shading.scene_buffers import DeviceScene
+    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.structures.bvh import build_bvh
+    single, double = single_sided_scene(True), single_sided_scene(False)
+    bare = single_sided_scene(True, with_card=False)
+    g1, g2, g0 = (_gbuffer(dev, s) for s in (single, double, bare))
+    on_card = g2.hit & (np.abs(g2.pos[:, 2]) < 1e-3)
+    assert on_card.sum() > 30 and (~on_card & g2.hit).sum() > 100
+    np.testing.assert_allclose(g1.pos, g0.pos, atol=1e-6)
+    np.testing.assert_array_equal(g1.emission, g0.emission)
+    np.testing.assert_array_equal(g1.albedo, g0.albedo)
+    assert (g2.emission[on_card, :3] == 0).all() and (g2.albedo[on_card, :3] == 0.5).all()
+    vpls = []
+    for s in (single, double):
+        dscene = DeviceScene.upload(dev, s, build_bvh(s.triangles))
+        vpls.append(generate_vpls(dev, dscene, 4000, 2, 0)[0])
+    np.testing.assert_array_equal(vpls[0].position, vpls[1].position)
+    np.testing.assert_array_equal(vpls[0].intensity, vpls[1].intensity)
+    on_card = (np.abs(vpls[0].position[:, 2]) < 1e-3) & (vpls[0].position[:, 3] >= 1)
+    assert (on_card & (vpls[0].normal[:, 2] > 0)).sum() > 20         # lit from behind
+    assert (on_card & (vpls[0].normal[:, 2] < 0)).sum() > 20         # lit by the wall

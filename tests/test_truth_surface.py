@@ -486,3 +486,29 @@ def test_diffuse_depth_integrator_is_path_without_delta_surfaces(tmp_path):
         z = (a - b) / np.sqrt(va + vb + 1e-20)
         assert np.abs(z).max() < 4.5, (bounces, np.abs(z).max())
         assert abs(a.sum() - b.sum()) < 3 * np.sqrt((va + vb).sum()), bounces
+
+
+def test_single_sided_card_is_passed_from_behind_by_camera_paths_only():
+    """An emitting wall (albedo 0) behind a grey card whose front faces the wall: single-sided,
+    the camera sees the wall's radiance through the card in every pixel (deterministic); double-
+    sided, the card's unlit back is black. The truth's tracer passes the back of a
+    single-sided shape on camera paths as our primary rays do (issue 39, item 8)."""
+    le = np.array([0.2, 0.3, 0.4])
+    wall = quad([0, 0, -1], [3, 0, 0], [0, 3, 0])                     # normal +z
+    card = quad([0, 0, 0], [0, 0.6, 0], [0.6, 0, 0])                  # normal -z
+    scene = make_scene([(wall, (0, 0, 0), le), (card, (0.5, 0.5, 0.5), (0, 0, 0))],
+                       Camera((0, 0, 4.0), (0, 0, 0), fov=30.0), resolution=(16, 16))
+    surface = Surface.plain(4)
+    surface.single_sided[2:] = True
+    scene.surface = surface
+    mt = MitsubaTruth(scene, (16, 16), 1)
+    hits = mt.primary_hits()
+    assert ((hits == 2) | (hits == 3)).sum() > 20                     # the card is in view
+    image = mt(4, seed=0).image.reshape(-1, 3)
+    np.testing.assert_allclose(image, np.tile(le, (256, 1)), rtol=1e-5)
+    scene.surface.single_sided[:] = False
+    image = MitsubaTruth(scene, (16, 16), 1)(4, seed=0).image.reshape(-1, 3)
+    card_pixels = (hits == 2) | (hits == 3)
+    assert np.abs(image[card_pixels]).max() < 1e-6
+    np.testing.assert_allclose(image[~card_pixels], np.tile(le, ((~card_pixels).sum(), 1)),
+                               rtol=1e-5)

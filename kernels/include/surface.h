@@ -4,8 +4,9 @@
  *
  * Buffers (built by wspd_cl/shading/scene_buffers.py; all in BVH order):
  *   surface  : SURFACE_ROWS float4 per triangle: the shading normals at its corners n0, n1, n2
- *              (xyz; all zero: flat), (u0, v0, u1, v1), (u2, v2, texture, kind) with texture and
- *              kind as int bits (texture -1: none), (tint.xyz, ior)
+ *              (xyz; all zero: flat; n0's w: 1 for a triangle that camera paths see from its
+ *              front only), (u0, v0, u1, v1), (u2, v2, texture, kind) with texture and kind as
+ *              int bits (texture -1: none), (tint.xyz, ior)
  *   tex_info : int4 per texture: first texel in texels, width, height, wrap (u's mode + 3 x v's: common.h's texel_offset)
  *   texels   : uchar4, rgb sRGB-encoded, row 0 the image's top; v = 0 is its bottom row
  *   srgb     : 256 floats, the linear value of each 8-bit sRGB code
@@ -108,6 +109,14 @@ inline SurfaceHit surface_at(const SurfaceData *sd, int tri, float3 x,
         }
     }
     return h;
+}
+
+/* 1 when a camera path along d passes through triangle tri: a single-sided triangle
+ * (Surface.single_sided, glTF's doubleSided false) met from behind its winding. */
+inline int behind_single_sided(const SurfaceData *sd, int tri, float3 d, __global const float4 *tris)
+{
+    return sd->has_surface && sd->rows[SURFACE_ROWS * tri].w != 0.0f
+           && dot(triangle_normal(tris, tri), d) >= 0.0f;
 }
 
 /* The point that a shading kernel's shadow ray, leaving p + eps n along the shading normal n

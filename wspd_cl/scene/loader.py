@@ -295,6 +295,8 @@ def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str, dro
         factor = np.asarray(DEFAULT_ALBEDO)   # no MTL material: trimesh's default is 0.4 grey
     elif fmt in ("glb", "gltf") and material is not None and hasattr(material, "baseColorTexture"):
         surface, factor, emission = gltf_surface(material, doc, source, n, uv, dropped)
+    elif fmt in ("glb", "gltf"):
+        surface.single_sided[:] = True      # glTF's default material: not doubleSided
     normals = file_normals(geom)
     if normals is not None:
         surface.normals[:] = normals[faces]

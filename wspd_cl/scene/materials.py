@@ -321,7 +321,7 @@ def gltf_factors(material, entry: dict) -> tuple[np.ndarray, float, np.ndarray |
 def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None,
                  dropped: Dropped) -> tuple[Surface, np.ndarray | None, np.ndarray | None]:
     """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial, doc the file's
-    JSON), the albedo it implies (black for specular kinds; None: the one trimesh read) and
+    JSON; single-sided unless doubleSided), the albedo it implies (black for specular kinds; None: the one trimesh read) and
     its emitted radiance (None: the one trimesh read), both from the JSON's exact factors
     (gltf_factors) where the material's entry is found."""
     name = material.name or "(unnamed)"
@@ -332,6 +332,13 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         if key not in KNOWN_GLTF_EXTENSIONS:
             dropped.add(name, f"extension {key}")
     base, base_alpha, emission = gltf_factors(material, entry)
+    double_sided = bool(entry.get("doubleSided", False) if entry else material.doubleSided)
+    surface.single_sided[:] = not double_sided      # glTF 2.0: back faces culled
+    emits = emission if emission is not None else np.asarray(
+        material.emissiveFactor if material.emissiveFactor is not None else [0.0], float)
+    if double_sided and emits.max() > 0:
+        dropped.add(name, "emission from the back of a double-sided material (emitted from "
+                          "the front only)")
     metallic = 1.0 if material.metallicFactor is None else float(material.metallicFactor)
     rough = 1.0 if material.roughnessFactor is None else float(material.roughnessFactor)
     transmission = float(ext.get("KHR_materials_transmission", {}).get("transmissionFactor", 0))

@@ -11,7 +11,7 @@ import contextlib
 import os
 import sys
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -205,6 +205,9 @@ class Surface:
     kind:     (n,) int32 DIFFUSE, MIRROR or GLASS
     tint:     (n, 3) float32 a mirror's reflectance, or glass's transmittance (1 for clear)
     ior:      (n,) float32 glass's index of refraction (outside: 1)
+    single_sided: (n,) bool: seen by camera paths (the camera ray and its specular chain) from
+              the winding's front side only, passed through from behind (glTF's doubleSided
+              false); light paths and shadow rays meet both sides of every triangle
     textures: the images, each uploaded once
     """
     normals: np.ndarray
@@ -214,29 +217,32 @@ class Surface:
     kind: np.ndarray
     tint: np.ndarray
     ior: np.ndarray
+    single_sided: np.ndarray
     textures: list[Texture] = field(default_factory=list)
+
+    PER_TRIANGLE = ("normals", "uv", "texture", "alpha_cutoff", "kind", "tint", "ior",
+                    "single_sided")
 
     @classmethod
     def plain(cls, n: int) -> "Surface":
         """n flat, untextured diffuse triangles."""
         return cls(np.zeros((n, 3, 3), np.float32), np.zeros((n, 3, 2), np.float32),
                    np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.int32),
-                   np.ones((n, 3), np.float32), np.ones(n, np.float32))
+                   np.ones((n, 3), np.float32), np.ones(n, np.float32), np.zeros(n, bool))
 
     def __len__(self) -> int:
         return len(self.kind)
 
     def take(self, index) -> "Surface":
         """The triangles at index, the textures kept."""
-        return Surface(self.normals[index], self.uv[index], self.texture[index],
-                       self.alpha_cutoff[index], self.kind[index], self.tint[index],
-                       self.ior[index], self.textures)
+        return replace(self, **{name: getattr(self, name)[index] for name in self.PER_TRIANGLE})
 
     @property
     def is_plain(self) -> bool:
-        """True when every triangle is flat, untextured, opaque and diffuse."""
+        """True when every triangle is flat, untextured, opaque, diffuse and double-sided."""
         return (not self.normals.any() and (self.texture < 0).all()
-                and not self.alpha_cutoff.any() and (self.kind == DIFFUSE).all())
+                and not self.alpha_cutoff.any() and (self.kind == DIFFUSE).all()
+                and not self.single_sided.any())
 
     @property
     def has_cutouts(self) -> bool:
@@ -260,9 +266,10 @@ class Surface:
                     textures.append(t)
             renumber = np.array([index[id(t)] for t in p.textures] + [-1], np.int32)
             pieces.append((p, renumber[p.texture]))       # -1 picks the last entry: -1
-        cat = lambda name: np.concatenate([getattr(p, name) for p, _ in pieces])  # noqa: E731
-        return Surface(cat("normals"), cat("uv"), np.concatenate([t for _, t in pieces]),
-                       cat("alpha_cutoff"), cat("kind"), cat("tint"), cat("ior"), textures)
+        arrays = {name: np.concatenate([getattr(p, name) for p, _ in pieces])
+                  for name in Surface.PER_TRIANGLE}
+        arrays["texture"] = np.concatenate([t for _, t in pieces])
+        return Surface(**arrays, textures=textures)
 
     def check_texels(self, where: str) -> None:
         """A UserError naming where when the textures hold more than MAX_TEXTURE_TEXELS."""
@@ -299,6 +306,5 @@ class Surface:
         if bad.any():
             warnings.warn(f"{where}: {int(bad.sum())} triangle(s) with zero-length or NaN vertex "
                           f"normals shade flat", stacklevel=4)
-        return Surface(normals.astype(np.float32), np.nan_to_num(self.uv).astype(np.float32),
-                       self.texture, self.alpha_cutoff, self.kind, self.tint, self.ior,
-                       self.textures)
+        return replace(self, normals=normals.astype(np.float32),
+                       uv=np.nan_to_num(self.uv).astype(np.float32))

@@ -142,6 +142,7 @@ def surface_records(surface: Surface | None, order: np.ndarray
     n = len(s)
     rows = np.zeros((n, SURFACE_ROWS, 4), np.float32)
     rows[:, :3, :3] = s.normals
+    rows[:, 0, 3] = s.single_sided
     rows[:, 3] = s.uv[:, :2].reshape(n, 4)
     rows[:, 4, :2] = s.uv[:, 2]
     rows[:, 4, 2] = int_bits(s.texture)

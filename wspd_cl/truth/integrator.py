@@ -14,6 +14,8 @@ counts apart:
 - an emitter hit by the camera ray or after a delta bounce (a mirror, glass, a cut-out's hole)
   adds its radiance (light that next-event estimation cannot reach through a delta bounce: the
   caustics), one hit after a diffuse bounce does not (next-event estimation took it);
+- a camera path (no diffuse vertex yet) passes through the back of a single-sided shape (its
+  ShapePtr in `single_sided`, set by MitsubaTruth): no vertex there, nothing counted;
 - a bounce sampled from the BSDF: a delta one (mirror, glass, a mask's null crossing) counts
   toward max_specular in a row, a smooth one toward max_diffuse; the path ends when either is
   spent, or when its throughput is zero. No Russian roulette.
@@ -47,6 +49,14 @@ def _integrator_class():
             self.max_diffuse = int(props.get("max_diffuse", 3))
             self.max_specular = int(props.get("max_specular", 8))
             self.vpl_paths = bool(props.get("vpl_paths", False))
+            self.single_sided = []      # ShapePtr of the single-sided shapes (MitsubaTruth's)
+
+        def _behind_single_sided(self, si, ray):
+            """Lanes whose hit is the back (against the winding) of a single-sided shape."""
+            single = mi.Bool(False)
+            for shape in self.single_sided:
+                single |= si.shape == shape
+            return single & (dr.dot(si.n, ray.d) >= 0.0)
 
         @dr.syntax
         def sample(self, scene, sampler, ray, medium=None, active=True):
@@ -61,29 +71,36 @@ def _integrator_class():
             active = mi.Bool(active)
             while active:
                 si = scene.ray_intersect(ray, active)
-                emitter = si.emitter(scene, active & after_delta)
+                # a camera path (before its first diffuse vertex) passes through the back of a
+                # single-sided surface: no vertex there, the ray goes on
+                through = active & si.is_valid() & (diffuse == 0) \
+                    & self._behind_single_sided(si, ray)
+                seen = active & ~through
+                emitter = si.emitter(scene, seen & after_delta)
                 if emitter is not None:
-                    radiance += beta * emitter.eval(si, active & after_delta)
+                    radiance += beta * emitter.eval(si, seen & after_delta)
                 active &= si.is_valid()
                 bsdf = si.bsdf(ray)
+                smooth = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 if self.vpl_paths:    # a VPL reaches the gather point by a segment, not a mirror
-                    active &= ~(after_first & ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth))
-                nee = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth) \
-                    & (diffuse < self.max_diffuse)
+                    active &= through | ~(after_first & ~smooth)
+                vertex = active & ~through
+                nee = vertex & smooth & (diffuse < self.max_diffuse)
                 ds, weight = scene.sample_emitter_direction(si, sampler.next_2d(nee), True, nee)
                 f = bsdf.eval(ctx, si, si.to_local(ds.d), nee)
                 radiance += dr.select(nee & (ds.pdf != 0.0), beta * f * weight, 0.0)
-                bs, w = bsdf.sample(ctx, si, sampler.next_1d(active), sampler.next_2d(active), active)
+                bs, w = bsdf.sample(ctx, si, sampler.next_1d(vertex), sampler.next_2d(vertex), vertex)
                 delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta) \
                     | mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
-                after_first = active & ~delta & (diffuse == 0)
-                diffuse = dr.select(active & ~delta, diffuse + 1, diffuse)
-                specular = dr.select(active & delta, specular + 1, 0)
-                active &= dr.select(delta, specular <= self.max_specular, diffuse < self.max_diffuse)
-                beta *= w
+                after_first = vertex & ~delta & (diffuse == 0)
+                diffuse = dr.select(vertex & ~delta, diffuse + 1, diffuse)
+                specular = dr.select(vertex & delta, specular + 1, dr.select(through, specular, 0))
+                active &= through | dr.select(delta, specular <= self.max_specular,
+                                              diffuse < self.max_diffuse)
+                beta = dr.select(through, beta, beta * w)
                 active &= dr.max(beta) > 0.0
-                after_delta = delta
-                ray = si.spawn_ray(si.to_world(bs.wo))
+                after_delta = dr.select(through, after_delta, delta)
+                ray = si.spawn_ray(dr.select(through, ray.d, si.to_world(bs.wo)))
             return radiance, mi.Bool(True), []
     return DiffuseDepthPath
 

@@ -152,12 +152,13 @@ def material_groups(scene: Scene) -> list[np.ndarray]:
 
 
 def _surface_keys(surface) -> np.ndarray:
-    """(n, 8) float64: per triangle (texture, kind, tint (3), ior, smooth, alpha cutoff)."""
+    """(n, 9) float64: per triangle (texture, kind, tint (3), ior, smooth, alpha cutoff,
+    single-sided)."""
     texture = np.where(surface.kind == DIFFUSE, surface.texture, -1)
     smooth = surface.normals.any(axis=(1, 2))
     cutoff = np.where(texture >= 0, surface.alpha_cutoff, 0)
     return np.column_stack([texture, surface.kind, surface.tint, surface.ior,
-                            smooth, cutoff]).astype(np.float64)
+                            smooth, cutoff, surface.single_sided]).astype(np.float64)
 
 
 def write_ply(path: Path, vertices: np.ndarray, normals: np.ndarray | None = None,
@@ -194,19 +195,22 @@ def facing_normals(triangles: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return np.where(away[:, None, None], -normals, normals).astype(np.float32)
 
 
-def has_specular(scene: Scene) -> bool:
-    """Whether any triangle of scene is a mirror or glass, or has a cut-out (Mitsuba counts a
-    ray's crossing of a `mask`'s hole as a bounce; ours pass through holes without one)."""
+def needs_diffuse_depth_tracer(scene: Scene) -> bool:
+    """Whether any triangle of scene is a mirror or glass, has a cut-out (Mitsuba counts a
+    ray's crossing of a `mask`'s hole as a bounce; ours pass through holes without one) or is
+    single-sided (camera paths pass through its back; `path` cannot)."""
     return scene.surface is not None and bool((scene.surface.kind != DIFFUSE).any()
-                                              or scene.surface.has_cutouts)
+                                              or scene.surface.has_cutouts
+                                              or scene.surface.single_sided.any())
 
 
 def integrator_dict(scene: Scene, max_bounces: int) -> dict:
     """Mitsuba's integrator for max_bounces diffuse bounces: `path` with max_depth = B + 2 and
-    no Russian roulette; for a scene with mirrors, glass or cut-outs, the diffuse-depth path
+    no Russian roulette; for a scene with mirrors, glass, cut-outs or single-sided triangles
+    (needs_diffuse_depth_tracer), the diffuse-depth path
     tracer of wspd_cl/truth/integrator.py (B + 1 diffuse vertices, MAX_SPECULAR_DEPTH delta
     bounces in a row), since `path`'s one depth cannot count the two apart."""
-    if has_specular(scene):
+    if needs_diffuse_depth_tracer(scene):
         from .integrator import NAME        # registered by MitsubaTruth (register())
         return {"type": NAME, "max_diffuse": max_bounces + 1,
                 "max_specular": MAX_SPECULAR_DEPTH}
@@ -374,8 +378,8 @@ class Truth:
 def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, variant: str,
               pixel_filter: str = "centre") -> str:
     """The cache key of a truth: the scene's arrays (and its surface's, where it has one) and
-    camera, the settings, the variant, Mitsuba's version and this module's source (a changed
-    conversion makes entries stale).
+    camera, the settings, the variant, Mitsuba's version and the sources of this module and
+    the integrator (a changed conversion or tracer makes entries stale).
     The pixel filter enters only when it is not "centre" (so centre keys hash what they did)."""
     import mitsuba as mi
     h = hashlib.sha256()
@@ -383,8 +387,8 @@ def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, v
         h.update(np.ascontiguousarray(a).tobytes())
     if scene.surface is not None:
         sf = scene.surface
-        for a in (sf.normals, sf.uv, sf.texture, sf.alpha_cutoff, sf.kind, sf.tint, sf.ior):
-            h.update(np.ascontiguousarray(a).tobytes())
+        for name in sf.PER_TRIANGLE:
+            h.update(np.ascontiguousarray(getattr(sf, name)).tobytes())
         for t in sf.textures:
             h.update(repr((t.texels.shape, t.wrap)).encode())
             h.update(np.ascontiguousarray(t.texels).tobytes())
@@ -393,6 +397,7 @@ def truth_key(scene: Scene, resolution, spp: int, max_bounces: int, seed: int, v
         settings += (pixel_filter,)
     h.update(repr(settings).encode())
     h.update(Path(__file__).read_bytes())
+    h.update((Path(__file__).parent / "integrator.py").read_bytes())
     return h.hexdigest()[:32]
 
 
@@ -418,6 +423,11 @@ class MitsubaTruth:
                                                           Path(folder)))
         self.sensor = self.mscene.sensors()[0]
         self.integrator = self.mscene.integrator()
+        single = {f"material_{g}" for g, tris in enumerate(self.groups)
+                  if scene.surface is not None and scene.surface.single_sided[tris[0]]}
+        if single:                          # the diffuse-depth tracer's (integrator_dict)
+            self.integrator.single_sided = [mi.ShapePtr(s) if self.vectorised else s
+                                            for s in self.mscene.shapes() if s.id() in single]
         self.mi = mi
 
     @property

@@ -656,3 +656,45 @@ def test_camera_paths_pass_single_sided_triangles_from_behind(dev):
     on_card = (np.abs(vpls[0].position[:, 2]) < 1e-3) & (vpls[0].position[:, 3] >= 1)
     assert (on_card & (vpls[0].normal[:, 2] > 0)).sum() > 20         # lit from behind
     assert (on_card & (vpls[0].normal[:, 2] < 0)).sum() > 20         # lit by the wall
+
+
+# --------------------------------------------------------------------------- emissive textures
+
+def test_triangle_means_are_the_textures_mean_over_each_triangle():
+    """triangle_means against a dense Monte Carlo mean of Texture.lookup over each triangle (a
+    random 7 x 5 texture, triangles small and large, one reaching past [0, 1])."""
+    from wspd_cl.scene.materials import triangle_means
+    from wspd_cl.scene.surface import Texture
+    rng = np.random.default_rng(4)
+    texture = Texture(rng.integers(0, 256, (5, 7, 4), dtype=np.uint8), "random")
+    uv = np.array([[[0, 0], [1, 0], [0, 1]], [[0.2, 0.3], [0.25, 0.3], [0.2, 0.34]],
+                   [[-0.5, 0.1], [1.7, 0.4], [0.3, 1.9]]])
+    mean, _ = triangle_means(texture, uv)
+    for t, tri in enumerate(uv):
+        b = rng.random((400_000, 2))
+        b = np.where(b.sum(axis=1, keepdims=True) > 1, 1 - b, b)       # uniform in the triangle
+        points = tri[0] + b[:, :1] * (tri[1] - tri[0]) + b[:, 1:] * (tri[2] - tri[0])
+        want = texture.lookup(points)[:, :3].mean(axis=0)
+        np.testing.assert_allclose(mean[t], want, rtol=0.01, err_msg=str(t))
+
+
+def test_gltf_emissive_texture_scales_each_triangles_emission(tmp_path):
+    """glTF 2.0: emission = emissiveFactor x emissiveTexture (sRGB). A uniform texture gives
+    factor x its linear colour exactly; the emitters are then sampled by that power. Varying
+    inside a triangle, its mean is taken and that is said (issue 39, item 9: the texture was
+    only said before)."""
+    def patch(colour):
+        def apply(doc):
+            doc["materials"][0].update(emissiveFactor=[2.0, 1.0, 4.0],
+                                       emissiveTexture={"index": 0})
+        return apply
+    uniform = np.full((2, 3, 3), [200, 100, 50], np.uint8)
+    (part,), said = caught(lambda: load_mesh_file(
+        _glb(tmp_path, name="u.glb", patch=patch(uniform), image=uniform)))
+    want = np.array([2.0, 1.0, 4.0]) * SRGB_TABLE[[200, 100, 50]]
+    np.testing.assert_allclose(part.emission, np.tile(want, (2, 1)), rtol=1e-6)
+    assert not any("emissiveTexture" in s or "emission map" in s for s in said)
+    (part,), said = caught(lambda: load_mesh_file(_glb(tmp_path, name="v.glb",
+                                                       patch=patch(None))))
+    assert any("emissiveTexture varying inside triangles" in s for s in said)
+    assert (part.emission > 0).all() and not np.allclose(part.emission[0], part.emission[1])

@@ -342,7 +342,8 @@ def test_dropped_features_said_in_one_warning_per_file(tmp_path):
 
 # --------------------------------------------------------------------------- glTF / GLB
 
-def _glb(tmp_path: Path, name="t.glb", texture=True, normals=None, patch=None, **pbr) -> Path:
+def _glb(tmp_path: Path, name="t.glb", texture=True, normals=None, patch=None, image=None,
+         **pbr) -> Path:
     import PIL.Image
     import trimesh
     from trimesh.visual.material import PBRMaterial
@@ -350,7 +351,8 @@ def _glb(tmp_path: Path, name="t.glb", texture=True, normals=None, patch=None, *
     f = np.array([[0, 1, 2], [0, 2, 3]])
     kw = {} if normals is None else {"vertex_normals": normals}
     mesh = trimesh.Trimesh(v, f, process=False, **kw)
-    material = PBRMaterial(name="mat", baseColorTexture=PIL.Image.fromarray(IMAGE) if texture else None,
+    pixels = IMAGE if image is None else image
+    material = PBRMaterial(name="mat", baseColorTexture=PIL.Image.fromarray(pixels) if texture else None,
                            **{"metallicFactor": 0.0, "roughnessFactor": 0.8, **pbr})
     mesh.visual = trimesh.visual.TextureVisuals(uv=GLB_UV, material=material)
     path = tmp_path / name

@@ -19,7 +19,8 @@ import numpy as np
 from ..base.errors import UserError
 from ..base.settings import RenderSettings, check_spp
 from .materials import (DEFAULT_ALBEDO, Dropped, check_required_extensions, file_normals,
-                        gltf_json, gltf_surface, mtl_files, mtl_surface, parse_mtl)
+                        gltf_json, gltf_surface, mtl_files, mtl_surface, parse_mtl,
+                        say_gltf_geometry)
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
 from .surface import DIFFUSE, Surface
 
@@ -211,6 +212,7 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
             msg = f"not a valid {path.suffix} file"
         raise UserError(f"{path}: cannot read mesh file ({msg})") from None
     dropped = Dropped(str(path))
+    say_gltf_geometry(doc, dropped)
     mtls = {}
     if fmt == "obj":
         for mtl in mtl_files(obj, path):

@@ -26,6 +26,7 @@ MTL_ALPHA_CUTOFF = 0.5       # an MTL map_d's texels below this are holes
 MIRROR_MIN_KS = 0.5          # MTL illum 3/5: a mirror when max(Ks) >= this and max(Kd) <= ...
 MIRROR_MAX_KD = 0.05
 SMOOTH_ROUGHNESS = 0.05      # glTF: a perfect specular surface at roughness <= this
+GLOSSY_ROUGHNESS = 0.5       # glTF: a dielectric's specular layer (F0 0.04) said below this
 DEFAULT_IOR = 1.5
 GLTF_REPEAT, GLTF_CLAMP, GLTF_MIRRORED = 10497, 33071, 33648
 GLTF_WRAPS = {GLTF_REPEAT: REPEAT, GLTF_CLAMP: CLAMP, GLTF_MIRRORED: MIRRORED}   # per axis
@@ -64,6 +65,19 @@ class Dropped:
 
 
 # --------------------------------------------------------------------------- MTL
+
+MTL_READ = {"kd", "ks", "ke", "ns", "ni", "d", "tr", "tf", "illum", "map_kd", "map_d"}
+MTL_SAID = {"map_bump": "bump map", "bump": "bump map", "norm": "normal map",
+            "map_ks": "specular map", "map_ns": "glossiness map", "refl": "reflection map",
+            "map_ke": "emission map", "disp": "displacement map", "map_ka": "ambient map",
+            "decal": "decal map", "map_pr": "roughness map", "map_pm": "metallic map",
+            "map_ps": "sheen map", "pr": "roughness (PBR extension)",
+            "pm": "metallic (PBR extension)", "ps": "sheen (PBR extension)",
+            "pc": "clearcoat (PBR extension)", "pcr": "clearcoat roughness (PBR extension)",
+            "aniso": "anisotropy (PBR extension)", "anisor": "anisotropy rotation (PBR extension)"}
+# statements that change nothing in a global-illumination render: the ambient colour (a local
+# model's stand-in for indirect light, which is computed here), the reflection map's sharpness
+MTL_NO_EFFECT = {"ka", "sharpness"}
 
 def parse_mtl(path: Path) -> dict[str, dict[str, list[str]]]:
     """The materials of an MTL file: name -> {lower-case keyword: its arguments}; {} when the
@@ -203,12 +217,12 @@ def mtl_surface(props: dict[str, list[str]], name: str, mtl: Path, n: int, uv: n
     elif ks.max() > 0 and illum != 1 and illum != 0:
         dropped.add(name, f"specular lobe (Ks {' '.join(props['ks'])}"
                           + (f", Ns {props['ns'][0]}" if "ns" in props else "") + ")")
-    for key, what in (("map_bump", "bump map"), ("bump", "bump map"), ("norm", "normal map"),
-                      ("map_ks", "specular map"), ("map_ns", "glossiness map"),
-                      ("refl", "reflection map"), ("map_ke", "emission map"),
-                      ("disp", "displacement map"), ("map_ka", "ambient map")):
+    for key, what in MTL_SAID.items():
         if key in props:
             dropped.add(name, what)
+    for key in props:
+        if key not in MTL_READ and key not in MTL_SAID and key not in MTL_NO_EFFECT:
+            dropped.add(name, f"MTL statement {key}")
     if "d" in props and surface.kind[0] == DIFFUSE:
         d = float(_numbers([a for a in props["d"] if a != "-halo"], 1, "d", where)[0])
         if d < 1:
@@ -253,6 +267,33 @@ def check_required_extensions(doc: dict, source: str) -> None:
     if missing:
         raise UserError(f"{source}: requires the glTF extension{'s' * (len(missing) > 1)} "
                         f"{', '.join(missing)}, which wspd-cl does not implement")
+
+
+GLTF_POINTS_AND_LINES = {0: "points", 1: "lines", 2: "line loops", 3: "line strips"}
+GLTF_TRIANGLE_FAN = 6
+
+
+def say_gltf_geometry(doc: dict, dropped: Dropped) -> None:
+    """Adds to dropped what a glTF file's meshes and nodes ask for beyond triangles: primitives
+    of points, lines or triangle fans (not rendered: trimesh reads no fan), morph targets under
+    non-zero weights (the base shape is rendered), skins (the bind pose), primitive extensions."""
+    meshes = doc.get("meshes", [])
+    for m, mesh in enumerate(meshes):
+        weighted = any(w for w in mesh.get("weights", [])) or any(
+            any(w for w in node.get("weights", [])) for node in doc.get("nodes", [])
+            if node.get("mesh") == m)
+        for prim in mesh.get("primitives", []):
+            mode = prim.get("mode", 4)
+            if mode in GLTF_POINTS_AND_LINES:
+                dropped.add("", f"primitives of {GLTF_POINTS_AND_LINES[mode]} (not rendered)")
+            elif mode == GLTF_TRIANGLE_FAN:
+                dropped.add("", "triangle-fan primitives (not rendered)")
+            if prim.get("targets") and weighted:
+                dropped.add("", "morph targets (the base shape rendered)")
+            for key in prim.get("extensions", {}):
+                dropped.add("", f"primitive extension {key}")
+    if any("skin" in node for node in doc.get("nodes", [])):
+        dropped.add("", "skins (the bind pose rendered)")
 
 
 def texture_transform(uv: np.ndarray, transform: dict) -> np.ndarray:
@@ -318,6 +359,84 @@ def gltf_factors(material, entry: dict) -> tuple[np.ndarray, float, np.ndarray |
     return rgba[:3], float(rgba[3]) if len(rgba) > 3 else 1.0, emission
 
 
+def _texture_binding(doc: dict, info: dict, uv: np.ndarray, name: str, what: str,
+                     dropped: Dropped) -> tuple[np.ndarray, int, dict]:
+    """(texture coordinates, wrap code, sampler) of a glTF textureInfo `info` of material
+    `name` (what: the texture's role): uv under its KHR_texture_transform, the wrap modes of
+    its texture's sampler. Said: its other extensions, a texCoord other than 0 (set 0 is used),
+    unknown wrap modes (repeat used), the texture's and sampler's extensions."""
+    info_ext = info.get("extensions", {})
+    for key in info_ext:
+        if key != TEXTURE_TRANSFORM:
+            dropped.add(name, f"{what} extension {key}")
+    transform = info_ext.get(TEXTURE_TRANSFORM)
+    tex_coord = (transform or {}).get("texCoord", info.get("texCoord", 0))
+    if tex_coord != 0:
+        dropped.add(name, f"texture coordinate set {tex_coord} (set 0 used)")
+    if transform:
+        uv = texture_transform(uv, transform)
+    textures, samplers = doc.get("textures", []), doc.get("samplers", [])
+    tex = textures[info["index"]] if info.get("index", len(textures)) < len(textures) else {}
+    sampler = samplers[tex["sampler"]] if tex.get("sampler", len(samplers)) < len(samplers) else {}
+    for where, obj in (("texture", tex), ("sampler", sampler)):
+        for key in obj.get("extensions", {}):
+            dropped.add(name, f"{where} extension {key}")
+    modes = []
+    for axis in ("wrapS", "wrapT"):
+        value = sampler.get(axis, GLTF_REPEAT)
+        if value not in GLTF_WRAPS:
+            dropped.add(name, f"sampler {axis} {value!r} (repeat used)")
+        modes.append(GLTF_WRAPS.get(value, REPEAT))
+    return uv, wrap_code(*modes), sampler
+
+
+def triangle_means(texture: Texture, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(mean, spread): (n, 3) float64 each, the mean of texture's linear rgb (Texture.lookup)
+    over each of n triangles of corner coordinates uv ((n, 3, 2)), and max - min of its samples:
+    the centroids of the triangle's L x L equal-area sub-triangles, L from 4 to 64 by the
+    texels it covers (four samples a texel each way)."""
+    uv = np.asarray(uv, dtype=np.float64)
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    texels = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) * texture.width \
+        * texture.height
+    levels = np.clip(np.ceil(4 * np.sqrt(texels)), 4, 64).astype(int)
+    mean, spread = np.zeros((len(uv), 3)), np.zeros((len(uv), 3))
+    for level in np.unique(levels):
+        i, j = np.mgrid[0:level, 0:level]
+        up = i + j < level
+        down = i + j < level - 1
+        b = np.concatenate([np.column_stack([i[up] + 1 / 3, j[up] + 1 / 3]),
+                            np.column_stack([i[down] + 2 / 3, j[down] + 2 / 3])]) / level
+        tris = np.flatnonzero(levels == level)
+        points = (uv[tris, None, 0] + b[None, :, :1] * e1[tris, None]
+                  + b[None, :, 1:] * e2[tris, None])                    # (k, level^2, 2)
+        rgb = texture.lookup(points.reshape(-1, 2))[:, :3].astype(np.float64)
+        rgb = rgb.reshape(len(tris), len(b), 3)
+        mean[tris], spread[tris] = rgb.mean(axis=1), np.ptp(rgb, axis=1)
+    return mean, spread
+
+
+def _emissive_texture(material, entry: dict, doc: dict, source: str, uv: np.ndarray | None,
+                      emission: np.ndarray, dropped: Dropped) -> np.ndarray:
+    """The emitted radiance (n, 3) of a glTF material's triangles under its emissiveTexture:
+    emissiveFactor (x strength) times the texture's mean over each triangle (triangle_means;
+    variation inside a triangle is said, as the kernels hold one emission per triangle)."""
+    name = material.name or "(unnamed)"
+    if uv is None:
+        dropped.add(name, "emissiveTexture without texture coordinates")
+        return emission
+    uv, wrap, _ = _texture_binding(doc, entry.get("emissiveTexture", {}), uv, name,
+                                   "emissiveTexture", dropped)
+    image = material.emissiveTexture
+    texture = dropped.texture(("gltf", id(image), wrap),
+                              lambda: _pil_texture(image, f"{source}: emissiveTexture", name,
+                                                   wrap))
+    mean, spread = triangle_means(texture, uv)
+    if (spread * emission).max(initial=0) > (1 / 255) * max(emission.max(), 1e-30):
+        dropped.add(name, "emissiveTexture varying inside triangles (averaged per triangle)")
+    return emission * mean
+
+
 def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None,
                  dropped: Dropped) -> tuple[Surface, np.ndarray | None, np.ndarray | None]:
     """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial, doc the file's
@@ -334,9 +453,12 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
     base, base_alpha, emission = gltf_factors(material, entry)
     double_sided = bool(entry.get("doubleSided", False) if entry else material.doubleSided)
     surface.single_sided[:] = not double_sided      # glTF 2.0: back faces culled
-    emits = emission if emission is not None else np.asarray(
-        material.emissiveFactor if material.emissiveFactor is not None else [0.0], float)
-    if double_sided and emits.max() > 0:
+    if emission is None and material.emissiveFactor is not None:
+        emission = np.asarray(material.emissiveFactor, dtype=np.float64)[:3]
+    if emission is not None and getattr(material, "emissiveTexture", None) is not None \
+            and emission.max() > 0:
+        emission = _emissive_texture(material, entry, doc, source, uv, emission, dropped)
+    if double_sided and emission is not None and emission.max() > 0:
         dropped.add(name, "emission from the back of a double-sided material (emitted from "
                           "the front only)")
     metallic = 1.0 if material.metallicFactor is None else float(material.metallicFactor)
@@ -357,38 +479,21 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
         return surface, np.zeros(3), emission
     if metallic > 0:
         dropped.add(name, f"metallic lobe (metallic {metallic:g}, roughness {rough:g})")
+    elif rough < GLOSSY_ROUGHNESS:
+        dropped.add(name, f"glossy specular layer (roughness {rough:g})")
+    for key in entry.get("pbrMetallicRoughness", {}).get("extensions", {}):
+        dropped.add(name, f"pbrMetallicRoughness extension {key}")
     if transmission > 0:
         dropped.add(name, f"rough transmission (roughness {rough:g})")
     for attr, what in (("normalTexture", "normal map"), ("occlusionTexture", "occlusion map"),
-                       ("metallicRoughnessTexture", "metallic-roughness map"),
-                       ("emissiveTexture", "emission map")):
+                       ("metallicRoughnessTexture", "metallic-roughness map")):
         if getattr(material, attr, None) is not None:
             dropped.add(name, what)
     image = material.baseColorTexture
     info = entry.get("pbrMetallicRoughness", {}).get("baseColorTexture", {})
     sampler = {}
     if image is not None and uv is not None:
-        info_ext = info.get("extensions", {})
-        for key in info_ext:
-            if key != TEXTURE_TRANSFORM:
-                dropped.add(name, f"baseColorTexture extension {key}")
-        transform = info_ext.get(TEXTURE_TRANSFORM)
-        tex_coord = (transform or {}).get("texCoord", info.get("texCoord", 0))
-        if tex_coord != 0:
-            dropped.add(name, f"texture coordinate set {tex_coord} (set 0 used)")
-        if transform:
-            uv = texture_transform(uv, transform)
-        tex = doc.get("textures", [])[info["index"]] if "index" in info and \
-            info["index"] < len(doc.get("textures", [])) else {}
-        sampler = doc.get("samplers", [])[tex["sampler"]] if "sampler" in tex and \
-            tex["sampler"] < len(doc.get("samplers", [])) else {}
-        modes = []
-        for axis in ("wrapS", "wrapT"):
-            value = sampler.get(axis, GLTF_REPEAT)
-            if value not in GLTF_WRAPS:
-                dropped.add(name, f"sampler {axis} {value!r} (repeat used)")
-            modes.append(GLTF_WRAPS.get(value, REPEAT))
-        wrap = wrap_code(*modes)
+        uv, wrap, sampler = _texture_binding(doc, info, uv, name, "baseColorTexture", dropped)
         surface.textures.append(dropped.texture(
             ("gltf", id(image), wrap),
             lambda: _pil_texture(image, f"{source}: baseColorTexture", name, wrap)))

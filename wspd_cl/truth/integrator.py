@@ -16,6 +16,9 @@ counts apart:
   caustics), one hit after a diffuse bounce does not (next-event estimation took it);
 - a camera path (no diffuse vertex yet) passes through the back of a single-sided shape (its
   ShapePtr in `single_sided`, set by MitsubaTruth): no vertex there, nothing counted;
+- a diffuse reflection, sampled or toward an emitter, whose direction leaves on the other side
+  of the geometric surface than the ray came from has f = 0 (pbrt's rule; our light paths end
+  there: a direction drawn about a shading normal can point below the geometric surface);
 - a bounce sampled from the BSDF: a delta one (mirror, glass, a mask's null crossing) counts
   toward max_specular in a row, a smooth one toward max_diffuse; the path ends when either is
   spent, or when its throughput is zero. No Russian roulette.
@@ -50,6 +53,11 @@ def _integrator_class():
             self.max_specular = int(props.get("max_specular", 8))
             self.vpl_paths = bool(props.get("vpl_paths", False))
             self.single_sided = []      # ShapePtr of the single-sided shapes (MitsubaTruth's)
+
+        @staticmethod
+        def _same_side(si, ray, d):
+            """Lanes whose direction d leaves on the geometric side that ray arrived from."""
+            return dr.dot(d, si.n) * dr.dot(ray.d, si.n) < 0.0
 
         def _behind_single_sided(self, si, ray):
             """Lanes whose hit is the back (against the winding) of a single-sided shape."""
@@ -87,11 +95,14 @@ def _integrator_class():
                 vertex = active & ~through
                 nee = vertex & smooth & (diffuse < self.max_diffuse)
                 ds, weight = scene.sample_emitter_direction(si, sampler.next_2d(nee), True, nee)
+                nee &= self._same_side(si, ray, ds.d)
                 f = bsdf.eval(ctx, si, si.to_local(ds.d), nee)
                 radiance += dr.select(nee & (ds.pdf != 0.0), beta * f * weight, 0.0)
                 bs, w = bsdf.sample(ctx, si, sampler.next_1d(vertex), sampler.next_2d(vertex), vertex)
                 delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta) \
                     | mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
+                vertex &= delta | self._same_side(si, ray, si.to_world(bs.wo))
+                active &= through | vertex
                 after_first = vertex & ~delta & (diffuse == 0)
                 diffuse = dr.select(vertex & ~delta, diffuse + 1, diffuse)
                 specular = dr.select(vertex & delta, specular + 1, dr.select(through, specular, 0))

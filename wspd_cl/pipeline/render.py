@@ -98,6 +98,21 @@ class PreparedRender:
         """The gather points (the method's pixels)."""
         return self.grid[0] * self.grid[1]
 
+    def restricted(self, pixels: np.ndarray) -> "PreparedRender":
+        """This render of the image's pixels only (row-major ids (k,)): a k x 1 image of their
+        gather points (GBuffer.of_pixels), for methods that shade each gather point on its own
+        (brute force: the sampled references of the bench)."""
+        if self.method.groups(*self.grid) is not None:
+            raise ValueError(f"{self.method.name} shades gather points in groups: it renders "
+                             f"whole images only")
+        pixels = np.asarray(pixels, dtype=np.int64)
+        gbuf = self.gbuf.of_pixels(pixels)
+        settings = replace(self.settings, resolution=(len(pixels), 1))
+        stats = {**self.stats, "resolution": [len(pixels), 1], "gather_points": gbuf.n_pixels,
+                 "sampled_from": list(self.settings.resolution)}
+        return replace(self, gbuf=gbuf, settings=settings, stats=stats, _groups=None,
+                       batch=max(1, min(self.batch, gbuf.n_pixels)))
+
     def trace_gbuffer(self, device: Device, dscene: DeviceScene) -> GBuffer:
         """The render's G-buffer traced on device (the same gather points on every device)."""
         return primary_gbuffer(device, dscene, self.scene, self.width, self.height, self.spp,
@@ -360,7 +375,8 @@ def assemble(prep: PreparedRender, parts: list[ShadedPixels],
 
 def render(scene: Scene, devices, method: ShadingMethod, settings: RenderSettings, *,
            vpls: VPLs | None = None, bvh: BVH | None = None, structure: Structure | None = None,
-           progress: bool = False, ray_budget: int = RAYS_PER_BATCH) -> RenderResult:
+           progress: bool = False, ray_budget: int = RAYS_PER_BATCH,
+           pixels: np.ndarray | None = None) -> RenderResult:
     """Render scene with method on one Device or a list of them, at settings (base/settings.py:
     the VPL count, bounces, clamp, seed, resolution and gather points per pixel; gbuffer.py).
     Pass vpls to reuse a VPL set (then the settings' VPL count and bounces are not used), bvh to
@@ -370,10 +386,16 @@ def render(scene: Scene, devices, method: ShadingMethod, settings: RenderSetting
 
     With several devices the VPLs and the G-buffer are traced on the first one and every device
     shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
-    shaded by exactly one device, from the same shading point, VPLs, BVH and clamp."""
+    shaded by exactly one device, from the same shading point, VPLs, BVH and clamp.
+
+    pixels: only these pixels of the image (row-major ids), for a method that shades each
+    gather point on its own (PreparedRender.restricted); the image is then (1, k, 3), the
+    pixels' values in their order."""
     devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
     prep, dscene = prepare_render(scene, devices, method, settings, vpls=vpls, bvh=bvh,
                                   structure=structure, ray_budget=ray_budget)
+    if pixels is not None:
+        prep = prep.restricted(pixels)
     t0 = time.perf_counter()
     shaders = [DeviceShading(d, prep, dscene if k == 0 else None)
                for k, d in enumerate(devices)]

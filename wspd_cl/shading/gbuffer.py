@@ -79,6 +79,20 @@ class GBuffer:
         """(n,) bool: the gather points whose camera ray hits a surface."""
         return self.pos[:, 3] > 0.5
 
+    def of_pixels(self, pixels: np.ndarray) -> "GBuffer":
+        """The gather points of the image's pixels (row-major ids, (k,) int) as the G-buffer
+        of a k x 1 image at the same spp: pixel s of it holds pixel pixels[s]'s gather points,
+        in the same places of its stratum grid."""
+        cols, rows = sample_grid(self.spp)
+        width = self.width // cols
+        x, y = np.asarray(pixels) % width, np.asarray(pixels) // width
+        j, i = np.mgrid[0:rows, 0:cols]                          # (rows, cols) within a pixel
+        gx = x[None, :, None] * cols + i[:, None, :]             # (rows, k, cols)
+        gy = y[None, :, None] * rows + j[:, None, :]
+        ids = (gy * self.width + gx).ravel()                     # the k x 1 image's grid order
+        return GBuffer(self.pos[ids], self.normal[ids], self.albedo[ids], self.emission[ids],
+                       len(x) * cols, rows, self.seconds, self.spp)
+
     def upload(self, device: Device) -> dict[str, DeviceArray]:
         """The G-buffer on device, by kernel argument name."""
         return {k: device.upload(a) for k, a in

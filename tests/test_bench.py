@@ -11,6 +11,7 @@ from conftest import ROOT, SCENES, exit_code, messages
 from scenes_util import occluder_scene
 from wspd_cl.bench.analysis import equal_error_ratios, front, growth_exponents, time_at_error
 from wspd_cl.images.cache import ReferenceCache
+from wspd_cl.base.errors import UserError
 from wspd_cl.bench.devices_section import DEVICES_COLUMNS
 from wspd_cl.bench.plan import QUICK_PLAN
 from wspd_cl.bench.records import CSV_COLUMNS, STABILITY_COLUMNS
@@ -229,6 +230,15 @@ def _infos_default_first():
     (["--samples", "--growth-vpls", "10"], "--growth-vpls do not apply"),
     (["--truth", "--truth-spp", "3"], "--truth-spp 3: use an even count"),
     (["--truth", "--eps", "0.3", "--repeat", "2"], "--eps, --repeat do not apply"),
+    (["--family", "--stress"], "--stress and --family exclude each other"),
+    (["--family", "--resolutions"], "--family and --resolutions exclude each other"),
+    (["--family", "--resolution", "64x64"], "--resolution do not apply"),
+    (["--resolutions", "--vpls", "10", "20"], "--resolutions takes one --vpls count"),
+    (["--resolutions", "16x16", "--sampled-pixels", "0"], "must be >= 1"),
+    (["--resolutions", "16x16", "24x24", "--sampled-pixels", "577"],
+     "--sampled-pixels 577: more than the largest image's 576 pixels"),
+    (["--resolutions", "100000x100000"], "larger than 8192x8192"),
+    (["--sampled-pixels", "10"], "--sampled-pixels applies to --resolutions and --family only"),
 ])
 def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
@@ -337,3 +347,56 @@ def test_device_labels_are_short_and_distinct():
     assert device_labels(infos) == ["PoCL", "NVIDIA CUDA: H100 (1:0)", "NVIDIA CUDA: H100 (1:1)",
                                     "NVIDIA CUDA: A10"]
     assert device_labels(infos[:2]) == ["PoCL", "NVIDIA CUDA"]
+
+
+@pytest.mark.parametrize("mode", ["--resolutions", "--family"])
+def test_fronts_bench_writes_its_section_with_sampled_references(tmp_path, mode):
+    """bench --resolutions / --family --quick: every compared method swept at every setting of
+    the quick plan, against a whole reference up to its sampled-pixel count and a sampled one
+    above (errors with intervals around them), the section written and the rest kept."""
+    from wspd_cl.bench.fronts import (FRONT_COLUMNS, QUICK_FAMILY_PLAN, QUICK_RESOLUTIONS_PLAN,
+                                      speedups)
+    plan = QUICK_FAMILY_PLAN if mode == "--family" else QUICK_RESOLUTIONS_PLAN
+    page, cache = tmp_path / "results.md", tmp_path / "cache"
+    page.write_text("# Results\n\n<!-- discussion: hand-written, kept when wspd-cl bench "
+                    "regenerates this page -->\nwords of a person\n<!-- /discussion -->\n")
+    scenes = ([SCENES / "family" / "family_00.toml", SCENES / "family" / "family_02.toml"]
+              if mode == "--family" else [SCENES / "cornell_box.toml"])
+    assert main(["bench", mode, "--quick", *map(str, scenes), "-o", str(page),
+                 "--cache", str(cache)]) == 0
+    text = page.read_text()
+    title = "## Scene family" if mode == "--family" else "## Resolutions"
+    assert title in text and "\nwords of a person\n" in text and "median speed-up" in text
+    kind = mode[2:]
+    header, rows = _rows(tmp_path / "results" / f"fronts-{kind}.csv")
+    assert header == FRONT_COLUMNS
+    assert (tmp_path / "results" / f"fronts-{kind}.png").is_file()
+    for w, h, spp in plan.settings:
+        mine = [r for r in rows if r["resolution"] == f"{w}x{h}" and int(r["spp"]) == spp]
+        assert {r["method"] for r in mine} == {"brute", *plan.methods}
+        sampled = w * h > plan.sampled_pixels
+        for r in mine:
+            assert int(r["reference_pixels"]) == (plan.sampled_pixels if sampled else 0)
+            lo, hi, v = (float(r[k]) for k in ("rel_rmse_low", "rel_rmse_high", "rel_rmse"))
+            assert lo <= v <= hi and (lo < hi) == (sampled and v > 0)
+            assert (v == 0) == (r["method"] == "brute")
+    records = [{**r, "spp": int(r["spp"]), "render_s": float(r["render_s"]),
+                "rel_rmse": float(r["rel_rmse"]), "vpls": int(r["vpls"]),
+                "default": r["default"] == "True"} for r in rows]
+    assert speedups(records, "lightcuts", "rel_rmse", "render_s")       # some level both reach
+
+
+def test_fronts_bench_refuses_an_image_the_device_cannot_hold_before_rendering(
+        tmp_path, capsys, monkeypatch):
+    from wspd_cl.device.opencl import Device
+
+    def small(self, nbytes, largest, what):
+        if nbytes > 4_000_000:
+            raise UserError(f"{what} needs {nbytes} bytes; the device has 4000000")
+    monkeypatch.setattr(Device, "check_fits", small)
+    monkeypatch.chdir(tmp_path)
+    assert exit_code(["bench", "--resolutions", "16x16", "512x512", "--quick",
+                      str(SCENES / "cornell_box.toml"), "-o", "r.md", "--no-cache"]) == 2
+    err = capsys.readouterr().err
+    assert "--resolution 512x512" in err and len(messages(err)) == 1
+    assert "brute" not in err and list(tmp_path.iterdir()) == []

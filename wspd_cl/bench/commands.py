@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 from ..base.errors import UserError
-from .options import (bench_plan, check_bench_options, device_plan, results_page_path, samples_plan,
-                      truth_plan)
+from .options import (bench_plan, check_bench_options, device_plan, fronts_plan, results_page_path,
+                      samples_plan, truth_plan)
 from .shared import bundled_scenes
 
 BUNDLED_SCENES = ("cornell_box.toml", "sphere_hall.toml", "lamp_city.toml",
@@ -46,6 +46,7 @@ def run_bench(args) -> int:
         if args.stress:
             seed_scenes = [load_scene(folder / f) for f in BUNDLED_SCENES]
         args.scenes = (sorted((folder / "stress").glob("*.toml")) if args.stress else
+                       sorted((folder / "family").glob("*.toml")) if args.family else
                        [folder / f for f in BUNDLED_SCENES])
     scenes = [load_scene(s) for s in args.scenes]
     if len({s.name for s in scenes}) < len(scenes):
@@ -73,6 +74,11 @@ def run_bench(args) -> int:
                     "'wspd-cl[truth]')")
             result = samples_bench(bench, scenes, splan, truths)
             return _write_bench_page(write_samples, out, result)
+        if args.family or args.resolutions is not None:
+            from .fronts import fronts_bench, write_fronts
+            result = fronts_bench(bench, scenes, fronts_plan(args),
+                                  "family" if args.family else "resolutions")
+            return _write_bench_page(write_fronts, out, result)
         result = bench.stress(scenes, seed_scenes) if args.stress else bench(scenes)
     except cl.Error as exc:
         raise opencl_error(info.name, exc) from None

@@ -116,6 +116,22 @@ def add_bench_parser(sub) -> None:
                    "truths; writes the 'Samples per pixel' section of the results page (the rest "
                    "is kept) and samples.csv / .json; 32x32 pixels and 50,000 VPLs unless "
                    "--resolution / --vpls; about 25 minutes on 2 cores")
+    p.add_argument("--resolutions", type=resolution, nargs="*", metavar="WxH",
+                   help="error-time fronts where users render instead: the bundled scenes at "
+                   "128x128, 512x512 and 1920x1080 (or the sizes given), 100,000 VPLs, "
+                   "lightcuts, slc and wspd-tiles swept, against brute force over every pixel "
+                   "up to 16,384 pixels and over 16,384 stratified pixels above (errors "
+                   "estimated there, with 99.9 %% intervals); the speed-ups at equal error per "
+                   "resolution; writes the 'Resolutions' section of the results page (the rest "
+                   "is kept) and fronts-resolutions.csv / .json")
+    p.add_argument("--family", action="store_true", help="the same fronts over the generated "
+                   "scene family instead (default: scenes/family/*.toml) at 128x128 and 1 and "
+                   "16 gather points per pixel, 50,000 VPLs, 4,096 sampled reference pixels; "
+                   "per scene the speed-ups, their median and worst over the family; writes the "
+                   "'Scene family' section")
+    p.add_argument("--sampled-pixels", type=positive_int, metavar="N",
+                   help="--resolutions, --family: the reference's pixels where an image has "
+                   "more (default: 16384; --family 4096)")
     p.add_argument("--truth-spp", type=positive_int, metavar="N",
                    help="--truth, --samples: samples per pixel of the truth (default: 32768)")
     p.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
@@ -204,11 +220,25 @@ def check_bench_options(args) -> None:
     from ..base.settings import check_resolution
     if args.cache and args.no_cache:
         raise UserError("--cache and --no-cache exclude each other")
-    modes = [f"--{m}" for m in ("stress", "devices", "truth", "samples") if getattr(args, m)]
+    modes = [f"--{m}" for m in ("stress", "devices", "truth", "samples", "family")
+             if getattr(args, m)] + (["--resolutions"] if args.resolutions is not None else [])
     if len(modes) > 1:
         raise UserError(f"{' and '.join(modes)} exclude each other")
     if args.truth_spp is not None and not (args.truth or args.samples):
         raise UserError("--truth-spp applies to --truth and --samples only")
+    fronts = args.family or args.resolutions is not None
+    if args.sampled_pixels is not None and not fronts:
+        raise UserError("--sampled-pixels applies to --resolutions and --family only")
+    if fronts:
+        mode = "--family" if args.family else "--resolutions"
+        if args.vpls and len(args.vpls) > 1:
+            raise UserError(f"{mode} takes one --vpls count")
+        unused = [f"--{k.replace('_', '-')}" for k in ("methods", "resolution", "growth_vpls",
+                                                         "growth_resolution", "peer_rays")
+                  if getattr(args, k) is not None]
+        if unused:
+            raise UserError(f"{mode} compares wspd-tiles with lightcuts and slc at its own "
+                            f"resolutions: {', '.join(unused)} do not apply")
     if args.samples:
         if args.vpls and len(args.vpls) > 1:
             raise UserError("--samples takes one --vpls count")
@@ -238,7 +268,8 @@ def check_bench_options(args) -> None:
             raise UserError(f"--devices renders each method at its default and caches nothing: "
                             f"{', '.join(unused)} do not apply")
     for option, res in (("--resolution", args.resolution), ("--growth-resolution",
-                                                             args.growth_resolution)):
+                                                             args.growth_resolution),
+                        *(("--resolutions", r) for r in args.resolutions or ())):
         if res:
             check_resolution(res, option)
 
@@ -273,6 +304,26 @@ def device_plan(args, plan):
     return DevicePlan(methods=plan.methods, vpls=vpls,
                       resolution=plan.resolution if args.resolution or args.quick else (128, 128),
                       repeat=plan.repeat, rays=plan.peer_rays)
+
+
+def fronts_plan(args):
+    """The FrontsPlan of `bench --resolutions` / `--family`: the quick or the full one; --vpls
+    (one count), --sampled-pixels and the sizes given to --resolutions replace its values."""
+    from dataclasses import replace
+
+    from . import fronts
+    if args.family:
+        base = fronts.QUICK_FAMILY_PLAN if args.quick else fronts.FAMILY_PLAN
+    else:
+        base = fronts.QUICK_RESOLUTIONS_PLAN if args.quick else fronts.RESOLUTIONS_PLAN
+    given = {"vpls": args.vpls and args.vpls[0], "sampled_pixels": args.sampled_pixels,
+             "settings": args.resolutions and tuple((w, h, 1) for w, h in args.resolutions)}
+    plan = replace(base, **{k: v for k, v in given.items() if v})
+    largest = max(w * h for w, h, _ in plan.settings)
+    if args.sampled_pixels and args.sampled_pixels > largest:
+        raise UserError(f"--sampled-pixels {args.sampled_pixels}: more than the largest image's "
+                        f"{largest} pixels (nothing would be sampled)")
+    return plan
 
 
 def truth_plan(args):

@@ -23,6 +23,13 @@ SAMPLES_START = "<!-- samples: written by wspd-cl bench --samples, kept by the o
 SAMPLES_END = "<!-- /samples -->"
 NO_SAMPLES = ("\n## Samples per pixel (--spp)\n\n(Not measured yet: run "
               "`wspd-cl bench --samples`.)\n")
+RESOLUTIONS_START = ("<!-- resolutions: written by wspd-cl bench --resolutions, kept by the "
+                     "other benches -->")
+RESOLUTIONS_END = "<!-- /resolutions -->"
+NO_RESOLUTIONS = ("\n## Resolutions\n\n(Not measured yet: run `wspd-cl bench --resolutions`.)\n")
+FAMILY_START = "<!-- family: written by wspd-cl bench --family, kept by the other benches -->"
+FAMILY_END = "<!-- /family -->"
+NO_FAMILY = "\n## Scene family\n\n(Not measured yet: run `wspd-cl bench --family`.)\n"
 NO_DEVICES = "\n## Devices\n\n(Not measured yet: run `wspd-cl bench --devices`.)\n"
 NO_DISCUSSION = "\n## Discussion\n\n(Not written yet: what the figures above mean.)\n"
 NO_STABILITY = "\n## Stability\n\n(Not measured yet: run `wspd-cl bench --stress`.)\n"

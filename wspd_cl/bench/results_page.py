@@ -10,10 +10,11 @@ from pathlib import Path
 from ..methods import DEFAULT_METHOD
 from .analysis import equal_error_ratios, error_ranges, growth_exponents
 from .records import CSV_COLUMNS, BenchResult
-from .report import (DEVICES_END, DEVICES_START, DISCUSSION_END, DISCUSSION_START, NO_DEVICES,
-                     NO_DISCUSSION, NO_SAMPLES, NO_STABILITY, NO_TRUTH, SAMPLES_END, SAMPLES_START,
-                     STABILITY_END, STABILITY_START, TRUTH_END, TRUTH_START, json_text, kept_block,
-                     markdown_table, number, records_csv)
+from .report import (DEVICES_END, DEVICES_START, DISCUSSION_END, DISCUSSION_START, FAMILY_END,
+                     FAMILY_START, NO_DEVICES, NO_DISCUSSION, NO_FAMILY, NO_RESOLUTIONS,
+                     NO_SAMPLES, NO_STABILITY, NO_TRUTH, RESOLUTIONS_END, RESOLUTIONS_START,
+                     SAMPLES_END, SAMPLES_START, STABILITY_END, STABILITY_START, TRUTH_END,
+                     TRUTH_START, json_text, kept_block, markdown_table, number, records_csv)
 
 
 def _knob(r: dict) -> str:
@@ -40,10 +41,12 @@ def asset_names(result: BenchResult) -> dict[str, str]:
 
 
 def markdown(result: BenchResult, assets: str, names: dict[str, str], command: str,
-             discussion: str, stability: str, devices: str, truth: str, samples: str) -> str:
+             discussion: str, stability: str, devices: str, truth: str, samples: str,
+             resolutions: str, family: str) -> str:
     """The page's markdown: assets, the assets folder's name relative to the page; names, its
     files by role (asset_names); command, the command line that made it; discussion, stability,
-    devices, truth, samples: the kept sections' text between their markers."""
+    devices, truth, samples, resolutions, family: the kept sections' text between their
+    markers."""
     meta, recs = result.meta, result.records
     knob = [r for r in recs if r["sweep"] == "knob"]
     plan = meta["plan"]
@@ -118,7 +121,10 @@ def markdown(result: BenchResult, assets: str, names: dict[str, str], command: s
                       r["cut_truncated_pixels"]] for r in knob])
     lines += ["", STABILITY_START + stability + STABILITY_END, "",
               DEVICES_START + devices + DEVICES_END, "", TRUTH_START + truth + TRUTH_END, "",
-              SAMPLES_START + samples + SAMPLES_END, "", DISCUSSION_START + discussion + DISCUSSION_END]
+              SAMPLES_START + samples + SAMPLES_END, "",
+              RESOLUTIONS_START + resolutions + RESOLUTIONS_END, "",
+              FAMILY_START + family + FAMILY_END, "",
+              DISCUSSION_START + discussion + DISCUSSION_END]
     return "\n".join(lines) + "\n"
 
 
@@ -356,7 +362,9 @@ def write_results(path: Path, result: BenchResult, command: str) -> list[Path]:
             kept_block(path, STABILITY_START, STABILITY_END, NO_STABILITY),
             kept_block(path, DEVICES_START, DEVICES_END, NO_DEVICES),
             kept_block(path, TRUTH_START, TRUTH_END, NO_TRUTH),
-            kept_block(path, SAMPLES_START, SAMPLES_END, NO_SAMPLES)))
+            kept_block(path, SAMPLES_START, SAMPLES_END, NO_SAMPLES),
+            kept_block(path, RESOLUTIONS_START, RESOLUTIONS_END, NO_RESOLUTIONS),
+            kept_block(path, FAMILY_START, FAMILY_END, NO_FAMILY)))
     for stale in set(folder.glob("*.png")) - set(paths):     # charts of an earlier run's scenes
         if (stale.name in ASSET_NAMES.values() or stale.name.startswith("maps-")
                 or stale.name.startswith("equal-time-")):

@@ -36,6 +36,12 @@ class Bench(Timed):
         self.no_rays = device.with_variant(skip_shadow_rays=True)   # device/variants.py
         self.peer_devices: list[Device] | None = None
 
+    def with_plan(self, plan: BenchPlan) -> "Bench":
+        """This bench (its device, cache, clock and progress) running another plan."""
+        other = Bench.__new__(Bench)
+        other.__dict__.update(self.__dict__, plan=plan)
+        return other
+
     def __call__(self, scenes: list[Scene]) -> BenchResult:
         result = BenchResult(meta=run_meta(self.device, scenes, self.plan))
         for scene in scenes:
@@ -167,7 +173,9 @@ class Bench(Timed):
         return result
 
     def _measure(self, sweep: str, scene: Scene, method_name: str, knob, common: dict,
-                 ref: Reference) -> tuple[dict, RenderResult]:
+                 ref: Reference, split_shadow_rays: bool = True) -> tuple[dict, RenderResult]:
+        """One setting rendered plan.repeat times (and as often with the shadow rays skipped,
+        unless not split_shadow_rays), its record against ref and its first render."""
         method = make_method(method_name, seed=scene.settings.seed,
                              **self.plan.method_params(method_name, knob))
         runs = [render(scene, self.device, method, **common)]
@@ -175,16 +183,20 @@ class Bench(Timed):
         runs += [render(scene, self.device, method, **common, **built)
                  for _ in range(self.plan.repeat - 1)]
         bare = [render(scene, self.no_rays, method, **common, **built)
-                for _ in range(self.plan.repeat)]
+                for _ in range(self.plan.repeat * split_shadow_rays)]
         st = runs[0].stats
         build_s = st["structure_build_s"]
         rec = setting_record(sweep, scene, method_name, knob, common, st,
                              [r.stats["render_s"] for r in runs],
                              [r.stats["render_kernel_s"] for r in runs],
-                             [r.stats["render_s"] for r in bare], build_s, runs[0].image, ref)
-        rec["clusters_mean_no_shadow_rays"] = bare[0].stats["clusters_per_pixel"]["mean"]
-        self._log(f"{scene.name} {len(common['vpls'])} VPLs {method_name} {knob_name(method_name)} "
-                  f"{knob:g}: render {rec['render_s']:.2f} s ({100 * rec['shadow_ray_share']:.0f}% "
-                  f"shadow rays), build {build_s:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px, "
+                             [r.stats["render_s"] for r in bare] or None, build_s,
+                             runs[0].image, ref)
+        rec["clusters_mean_no_shadow_rays"] = (bare[0].stats["clusters_per_pixel"]["mean"]
+                                               if bare else None)
+        share = "" if not bare else f" ({100 * rec['shadow_ray_share']:.0f}% shadow rays)"
+        w, h = common["settings"].resolution
+        self._log(f"{scene.name} {len(common['vpls'])} VPLs {w}x{h} {method_name} "
+                  f"{knob_name(method_name)} {knob:g}: render {rec['render_s']:.2f} s{share}, "
+                  f"build {build_s:.2f} s, {rec['shadow_rays_per_pixel']:.0f} rays/px, "
                   f"rel. RMSE {rec['rel_rmse']:.4f}, p99 {rec['rel_err_p99']:.4f}")
         return rec, runs[0]

@@ -57,10 +57,11 @@ class ReferenceCache:
 
     @staticmethod
     def key(scene: Scene, vpls: VPLs, resolution, clamp: float, device: Device,
-            spp: int = 1) -> str:
+            spp: int = 1, pixels: np.ndarray | None = None) -> str:
+        """pixels: the row-major ids of a reference of those pixels only (images/sampled.py)."""
         h = hashlib.sha256()
         for a in (scene.triangles, scene.albedo, scene.emission, vpls.position, vpls.normal,
-                  vpls.intensity):
+                  vpls.intensity) + (() if pixels is None else (np.asarray(pixels, np.int64),)):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((scene.camera, tuple(resolution), float(clamp), device.name,
                        kernel_sources_digest()) + ((int(spp),) if spp != 1 else ())).encode())

@@ -143,6 +143,19 @@ class PreparedRender:
         return order[bounds[offset]:bounds[offset + count]]
 
 
+def check_image_fits(device: Device, settings: RenderSettings, n_vpls: int) -> None:
+    """A UserError naming the resolution (and spp) when a render of settings' gather points over
+    n_vpls VPLs is more than a kernel can index or device can hold (the G-buffer, the image and
+    its counts, the VPLs)."""
+    (width, height), spp = settings.resolution, settings.spp
+    gw, gh = gather_grid(width, height, spp)
+    n = gw * gh
+    what = f"--resolution {width}x{height}" + (f" at --spp {spp}" if spp > 1 else "")
+    if n >= 2**31:
+        raise UserError(f"{what}: {n} gather points, more than a kernel can index (2^31)")
+    device.check_fits(n * (5 * 16 + 4) + 3 * 16 * n_vpls, n * 16, what)
+
+
 def prepare_render(scene: Scene, devices: list, method: ShadingMethod,
                    settings: RenderSettings, *, vpls: VPLs | None = None, bvh: BVH | None = None,
                    structure: Structure | None = None, ray_budget: int = RAYS_PER_BATCH,
@@ -194,11 +207,8 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod,
     gw, gh = gather_grid(width, height, spp)
     n = gw * gh
     t0 = time.perf_counter()
-    what = f"--resolution {width}x{height}" + (f" at --spp {spp}" if spp > 1 else "")
-    if n >= 2**31:
-        raise UserError(f"{what}: {n} gather points, more than a kernel can index (2^31)")
     for device in devices:
-        device.check_fits(n * (5 * 16 + 4) + 3 * 16 * len(vpls), n * 16, what)
+        check_image_fits(device, settings, len(vpls))
     gbuf = primary_gbuffer(devices[0], dscene, scene, width, height, spp, seed)
     dmin2 = float((clamp * dscene.diagonal) ** 2)
     stats["gbuffer_s"] = time.perf_counter() - t0

@@ -384,6 +384,16 @@ def test_fronts_bench_writes_its_section_with_sampled_references(tmp_path, mode)
                 "rel_rmse": float(r["rel_rmse"]), "vpls": int(r["vpls"]),
                 "default": r["default"] == "True"} for r in rows]
     assert speedups(records, "lightcuts", "rel_rmse", "render_s")       # some level both reach
+    if mode == "--resolutions":        # the README's figures: the largest images' records
+        from wspd_cl.bench.readme_figures import FIGURES_END, FIGURES_START, write_readme_figures
+        readme = tmp_path / "README.md"
+        readme.write_text(f"{FIGURES_START}\nold\n{FIGURES_END}\n")
+        (tmp_path / "results" / "runs.json").write_text("{}")        # not read: fronts' are
+        assert write_readme_figures(readme, tmp_path / "results" / "runs.json")
+        w, h, _ = plan.settings[-1]
+        text = readme.read_text()
+        assert f"{w}x{h} pixels" in text and f"estimated on {plan.sampled_pixels} " in text
+        assert "wspd-tiles against Lightcuts" in text
 
 
 def test_fronts_bench_refuses_an_image_the_device_cannot_hold_before_rendering(

@@ -4,15 +4,16 @@ import json
 
 from conftest import ROOT
 from wspd_cl.bench.readme_figures import (FIGURES_END, FIGURES_START, comparison_line,
-                                          figures_block, write_readme_figures)
+                                          figures_block, figures_source, write_readme_figures)
 from wspd_cl.bench.report import kept_block
 
 
 def test_the_readme_figures_are_the_committed_bench_records():
-    readme, runs = ROOT / "README.md", ROOT / "docs" / "results" / "runs.json"
+    readme = ROOT / "README.md"
+    runs = figures_source(ROOT / "docs" / "results" / "runs.json")
     block = kept_block(readme, FIGURES_START, FIGURES_END, None)
     assert block == figures_block(json.loads(runs.read_text()), "docs/results.md"), \
-        "README.md's figures block differs from docs/results/runs.json: run " \
+        f"README.md's figures block differs from {runs.relative_to(ROOT)}: run " \
         "`python -m wspd_cl.bench.readme_figures` (never edit the block by hand)"
     assert "| lightcuts (error 0.02) |" in block and "wspd-tiles against Lightcuts" in block
     assert len(block.strip().splitlines()) <= 20, "the README's block is a short summary"

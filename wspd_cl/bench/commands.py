@@ -78,7 +78,10 @@ def run_bench(args) -> int:
             from .fronts import fronts_bench, write_fronts
             result = fronts_bench(bench, scenes, fronts_plan(args),
                                   "family" if args.family else "resolutions")
-            return _write_bench_page(write_fronts, out, result)
+            status = _write_bench_page(write_fronts, out, result)
+            if not args.family:             # the README's figures: where users render
+                _update_readme(out)
+            return status
         result = bench.stress(scenes, seed_scenes) if args.stress else bench(scenes)
     except cl.Error as exc:
         raise opencl_error(info.name, exc) from None
@@ -90,8 +93,9 @@ def run_bench(args) -> int:
 
 def _update_readme(page: Path, truth: bool = False) -> None:
     """After a results page at <checkout>/docs/results.md: the figures block of the checkout's
-    README.md from the page's runs.json, or with truth its truth block from truth.json (a page
-    anywhere else leaves the README alone)."""
+    README.md from the page's records (readme_figures.write_readme_figures: those of bench
+    --resolutions where it has run, else runs.json), or with truth its truth block from
+    truth.json (a page anywhere else leaves the README alone)."""
     from .readme_figures import write_readme_figures
     from .truth_section import TRUTH_JSON, write_readme_truth
     page = page.resolve()

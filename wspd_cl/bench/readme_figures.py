@@ -38,6 +38,11 @@ COMPARISONS = (("lightcuts", "wspd", "wspd against Lightcuts (Bus, Mustafa and B
                ("slc", "wspd-tiles", "wspd-tiles against Stochastic Lightcuts, the peer", None))
 
 
+def _pixels(resolution: str) -> int:
+    w, h = (int(v) for v in resolution.split("x"))
+    return w * h
+
+
 def _label(scene: str) -> str:
     return SCENE_LABELS.get(scene, scene)
 
@@ -77,8 +82,12 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
     comparison of the shading-time ratios at equal relative RMSE (the default method's also in
     time to image); page: the results page the block links to."""
     meta, recs = runs["meta"], [r for r in runs["records"] if r["sweep"] == "knob"]
+    if "fronts_plan" in meta:                  # bench --resolutions: its largest images
+        largest = max(recs, key=lambda r: _pixels(r["resolution"]))["resolution"]
+        recs = [r for r in recs if r["resolution"] == largest and r.get("spp", 1) == 1]
     if not recs:
         return "\n(Not measured yet: run `wspd-cl bench`.)\n"
+    sampled = max(r.get("reference_pixels") or 0 for r in recs)
     scenes = list(dict.fromkeys(r["scene"] for r in recs))
     keys = [(s, max(r["vpls"] for r in recs if r["scene"] == s)) for s in scenes]
     cells, labels, sizes = {}, {}, set()
@@ -89,17 +98,23 @@ def figures_block(runs: dict, page: str = "docs/results.md") -> str:
             sizes.add((n, r["resolution"]))
             labels[r["method"]] = r["method"] + (f" ({r['knob_name']} {r['knob']:g})"
                                                  if r["knob"] is not None else "")
-            cells[r["method"], scene] = (f"{r['render_s']:.2f} s" if r["method"] == "brute" else
-                                         f"{r['render_s']:.2f} s ({r['speedup']:.0f}x), "
-                                         f"{r['total_s']:.2f} s to image, "
-                                         f"{number(r['rel_rmse'])}")
+            if r["method"] == "brute":
+                cells[r["method"], scene] = f"{r['render_s']:.2f} s" + (
+                    f" ({sampled:,} pixels)" if sampled else "")
+            else:
+                speedup = f" ({r['speedup']:.0f}x)" if r["speedup"] else ""
+                cells[r["method"], scene] = (f"{r['render_s']:.2f} s{speedup}, "
+                                             f"{r['total_s']:.2f} s to image, "
+                                             f"{number(r['rel_rmse'])}")
     rows = [[labels[m]] + [cells.get((m, s), "-") for s in scenes] for m in labels]
     size = "; ".join(f"{n} VPLs, {res} pixels" for n, res in sorted(sizes))
     lines = ["", f"Measured by `wspd-cl bench` on {meta['date']} ({meta['device']}, "
              f"{meta['logical_cpus']} logical CPUs), {size}: each method at its default, render "
-             "seconds of the shading phase (speed-up over brute force), time to image (its "
+             "seconds of the shading phase" + ("" if sampled else " (speed-up over brute force)")
+             + ", time to image (its "
              "structure's build + shading) and relative RMSE against brute force over the same "
-             "VPLs:", ""]
+             "VPLs" + (f", estimated on {sampled:,} stratified pixels (brute force rendered "
+                       "those alone, in the seconds given)" if sampled else "") + ":", ""]
     lines += markdown_table(["method"] + [_label(s) for s in scenes], rows)
     comparisons = []
     for a, b, what, target in COMPARISONS:
@@ -137,8 +152,17 @@ def write_readme_block(readme: Path, start: str, end: str, source_json: Path, bl
 
 
 def write_readme_figures(readme: Path, runs_json: Path) -> bool:
-    """Rewrite readme's figures block from runs_json; False when the README has none."""
-    return write_readme_block(readme, FIGURES_START, FIGURES_END, runs_json, figures_block)
+    """Rewrite readme's figures block from `bench --resolutions`' records beside runs_json
+    (fronts-resolutions.json: its largest images, where users render) when they are there, else
+    from runs_json; False when the README has none."""
+    return write_readme_block(readme, FIGURES_START, FIGURES_END, figures_source(runs_json),
+                              figures_block)
+
+
+def figures_source(runs_json: Path) -> Path:
+    """The records the figures come from: bench --resolutions' beside runs_json when there."""
+    fronts = runs_json.parent / "fronts-resolutions.json"
+    return fronts if fronts.is_file() else runs_json
 
 
 def write_readme_methods(readme: Path) -> bool:

@@ -6,8 +6,6 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-import pytest
-
 from conftest import SCENES
 from wspd_cl.scene.loader import load_scene
 
@@ -34,15 +32,15 @@ def test_every_feature_appears_four_times():
     assert min(scales) < 0.1 and max(scales) > 10          # scale spans the range
 
 
-@pytest.mark.parametrize("k", range(20))
-def test_a_family_scene_loads_lit_and_in_view(dev, k):
+def test_every_family_scene_loads_lit_and_in_view(dev):
     from wspd_cl.shading.gbuffer import primary_gbuffer
     from wspd_cl.shading.scene_buffers import DeviceScene
     from wspd_cl.structures.bvh import build_bvh
-    scene = load_scene(FAMILY / f"family_{k:02d}.toml")
-    assert scene.emitter_mask.any()
-    lo, hi = scene.triangles.reshape(-1, 3).min(axis=0), scene.triangles.reshape(-1, 3).max(axis=0)
-    assert ((np.asarray(scene.camera.position) > lo) & (np.asarray(scene.camera.position) < hi)).all()
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    g = primary_gbuffer(dev, dscene, scene, 16, 16)
-    assert g.hit.mean() > 0.5
+    for k in range(make_family.COUNT):
+        scene = load_scene(FAMILY / f"family_{k:02d}.toml")
+        assert scene.emitter_mask.any(), k
+        points = scene.triangles.reshape(-1, 3)
+        eye = np.asarray(scene.camera.position)
+        assert ((eye > points.min(axis=0)) & (eye < points.max(axis=0))).all(), k
+        dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
+        assert primary_gbuffer(dev, dscene, scene, 16, 16).hit.mean() > 0.5, k

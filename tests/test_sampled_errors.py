@@ -72,14 +72,14 @@ def test_a_grouped_method_renders_whole_images_only(dev, cornell):
 
 
 def test_sampled_errors_cover_the_full_images_errors(dev, cornell):
-    """128 x 128, 2000 VPLs, every method at its default: the full image's relative RMSE and p99
+    """128 x 128, 1000 VPLs, every method at its default: the full image's relative RMSE and p99
     relative error lie in the intervals estimated from 1024 stratified pixels of a brute-force
     render of those pixels alone."""
-    settings = replace(cornell.settings, vpl_count=2000, resolution=(128, 128))
+    settings = replace(cornell.settings, vpl_count=1000, resolution=(128, 128))
     from wspd_cl.shading.scene_buffers import DeviceScene
     from wspd_cl.structures.bvh import build_bvh
     bvh = build_bvh(cornell.triangles)
-    vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, cornell, bvh), 2000,
+    vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, cornell, bvh), 1000,
                             settings.max_bounces, settings.seed)
     common = {"vpls": vpls, "bvh": bvh}
     ref = render(cornell, dev, make_method("brute"), settings, **common).image

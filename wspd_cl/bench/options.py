@@ -123,12 +123,14 @@ def add_bench_parser(sub) -> None:
                    "up to 16,384 pixels and over 16,384 stratified pixels above (errors "
                    "estimated there, with 99.9 %% intervals); the speed-ups at equal error per "
                    "resolution; writes the 'Resolutions' section of the results page (the rest "
-                   "is kept) and fronts-resolutions.csv / .json")
+                   "is kept), fronts-resolutions.csv / .json and the README's figures (from the "
+                   "largest images); about 100 minutes on 2 cores (estimated from single "
+                   "renders)")
     p.add_argument("--family", action="store_true", help="the same fronts over the generated "
                    "scene family instead (default: scenes/family/*.toml) at 128x128 and 1 and "
                    "16 gather points per pixel, 50,000 VPLs, 4,096 sampled reference pixels; "
                    "per scene the speed-ups, their median and worst over the family; writes the "
-                   "'Scene family' section")
+                   "'Scene family' section; about 75 minutes on 2 cores (estimated)")
     p.add_argument("--sampled-pixels", type=positive_int, metavar="N",
                    help="--resolutions, --family: the reference's pixels where an image has "
                    "more (default: 16384; --family 4096)")

@@ -234,11 +234,11 @@ def _infos_default_first():
     (["--family", "--resolutions"], "--family and --resolutions exclude each other"),
     (["--family", "--resolution", "64x64"], "--resolution do not apply"),
     (["--resolutions", "--vpls", "10", "20"], "--resolutions takes one --vpls count"),
-    (["--resolutions", "16x16", "--sampled-pixels", "0"], "must be >= 1"),
-    (["--resolutions", "16x16", "24x24", "--sampled-pixels", "577"],
-     "--sampled-pixels 577: more than the largest image's 576 pixels"),
+    (["--resolutions", "16x16", "--sampled-points", "0"], "must be >= 1"),
+    (["--resolutions", "16x16", "24x24", "--sampled-points", "577"],
+     "--sampled-points 577: more than the largest image's 576 gather points"),
     (["--resolutions", "100000x100000"], "larger than 8192x8192"),
-    (["--sampled-pixels", "10"], "--sampled-pixels applies to --resolutions and --family only"),
+    (["--sampled-points", "10"], "--sampled-points applies to --resolutions and --family only"),
 ])
 def test_bench_bad_input_one_line_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
@@ -374,9 +374,9 @@ def test_fronts_bench_writes_its_section_with_sampled_references(tmp_path, mode)
     for w, h, spp in plan.settings:
         mine = [r for r in rows if r["resolution"] == f"{w}x{h}" and int(r["spp"]) == spp]
         assert {r["method"] for r in mine} == {"brute", *plan.methods}
-        sampled = w * h > plan.sampled_pixels
+        sampled = w * h * spp > plan.sampled_points
         for r in mine:
-            assert int(r["reference_pixels"]) == (plan.sampled_pixels if sampled else 0)
+            assert int(r["reference_pixels"]) == (plan.sampled_points // spp if sampled else 0)
             lo, hi, v = (float(r[k]) for k in ("rel_rmse_low", "rel_rmse_high", "rel_rmse"))
             assert lo <= v <= hi and (lo < hi) == (sampled and v > 0)
             assert (v == 0) == (r["method"] == "brute")
@@ -392,7 +392,7 @@ def test_fronts_bench_writes_its_section_with_sampled_references(tmp_path, mode)
         assert write_readme_figures(readme, tmp_path / "results" / "runs.json")
         w, h, _ = plan.settings[-1]
         text = readme.read_text()
-        assert f"{w}x{h} pixels" in text and f"estimated on {plan.sampled_pixels} " in text
+        assert f"{w}x{h} pixels" in text and f"estimated on {plan.sampled_points} " in text
         assert "wspd-tiles against Lightcuts" in text
 
 

@@ -1,7 +1,8 @@
 """`wspd-cl bench --resolutions` and `bench --family`: error-time fronts where users render.
 
 Both sweep each compared method's knob on one VPL set per scene, against a brute-force
-reference that, above `sampled_pixels` pixels, renders a stratified subset of them only
+reference that, above `sampled_points` gather points, renders a stratified subset of the pixels
+only
 (images/sampled.py: every method renders the whole image; its relative RMSE and p99 are
 estimated on the subset, with 99.9 % intervals). From the fronts: the default method's speed-up
 over Lightcuts and over Stochastic Lightcuts at equal error (analysis.equal_error_ratios: shading
@@ -49,14 +50,15 @@ LARGE_SWEEPS = {"lightcuts": (0.02, 0.05, 0.2), "wspd-tiles": (0.005, 0.02, 0.05
 @dataclass(frozen=True)
 class FrontsPlan:
     """settings: the (width, height, spp) of each front; vpls: every render's; methods: the
-    compared ones (DEFAULT_METHOD and PEERS); sampled_pixels: the reference's pixels where an
-    image has more (its seed: sample_seed); large_above: above this many gather points each
+    compared ones (DEFAULT_METHOD and PEERS); sampled_points: the most gather points the
+    reference renders (brute force's cost is in them): above, sampled_points // spp stratified
+    pixels (their seed: sample_seed); large_above: above this many gather points each
     method's knob takes large_sweeps' values (by method) and each setting runs once; up to it,
     the bench's sweeps (with the default) and repeats."""
     settings: tuple = ((128, 128, 1), (512, 512, 1), (1920, 1080, 1))
     vpls: int = 100_000
     methods: tuple = (DEFAULT_METHOD, *PEERS)
-    sampled_pixels: int = 16384
+    sampled_points: int = 16384
     sample_seed: int = 0
     large_above: int = 128 * 128
     large_sweeps: tuple = tuple(LARGE_SWEEPS.items())
@@ -68,12 +70,12 @@ class FrontsPlan:
 
 
 RESOLUTIONS_PLAN = FrontsPlan()
-FAMILY_PLAN = FrontsPlan(settings=((128, 128, 1), (128, 128, 16)), vpls=50_000,
-                         sampled_pixels=4096)
+FAMILY_PLAN = FrontsPlan(settings=((96, 96, 1), (96, 96, 16)), vpls=20_000,
+                         sampled_points=96 * 96, large_above=96 * 96)
 QUICK_RESOLUTIONS_PLAN = FrontsPlan(settings=((16, 16, 1), (40, 24, 1)), vpls=1500,
-                                    sampled_pixels=256, large_above=256)
+                                    sampled_points=256, large_above=256)
 QUICK_FAMILY_PLAN = FrontsPlan(settings=((16, 16, 1), (16, 16, 4)), vpls=1000,
-                               sampled_pixels=128, large_above=256)
+                               sampled_points=256, large_above=256)
 
 
 def check_fronts_plan(device, plan: FrontsPlan) -> None:
@@ -112,13 +114,15 @@ def fronts_bench(bench, scenes, plan: FrontsPlan, kind: str) -> BenchResult:
 
 
 def sampled_reference(bench, scene, common: dict, plan: FrontsPlan) -> Reference:
-    """Brute force over the whole image up to plan.sampled_pixels pixels (Bench._reference),
-    over that many stratified pixels above (cached like the whole ones)."""
+    """Brute force over the whole image up to plan.sampled_points gather points
+    (Bench._reference), over sampled_points // spp stratified pixels above (cached like the
+    whole ones)."""
     settings = common["settings"]
     w, h = settings.resolution
-    if w * h <= plan.sampled_pixels:
+    if w * h * settings.spp <= plan.sampled_points:
         return bench._reference(scene, common)
-    pixels = stratified_pixels(w, h, plan.sampled_pixels, plan.sample_seed)
+    pixels = stratified_pixels(w, h, max(1, plan.sampled_points // settings.spp),
+                               plan.sample_seed)
     key = bench.cache.key(scene, common["vpls"], (w, h), settings.clamp, bench.device,
                           settings.spp, pixels)
     hit = bench.cache.load(key)
@@ -179,8 +183,8 @@ def fronts_block(result: BenchResult, assets: str, command: str, kind: str) -> s
              "points: " + ", ".join(f"{m} {', '.join(f'{v:g}' for v in vals)}"
                                     for m, vals in plan["large_sweeps"])
              + ", one run each). The reference: brute "
-             f"force over every pixel up to {plan['sampled_pixels']:,} pixels, over "
-             f"{plan['sampled_pixels']:,} stratified pixels above (errors estimated there, "
+             f"force over every pixel up to {plan['sampled_points']:,} gather points, over "
+             f"{plan['sampled_points']:,} / spp stratified pixels above (errors estimated there, "
              f"99.9 % intervals in [{assets}/fronts-{kind}.csv]({assets}/fronts-{kind}.csv)). "
              f"Speed-up: a baseline's seconds over {DEFAULT_METHOD}'s at equal error, the median "
              "over the error levels both fronts reach (> 1: the default method is faster).", "",

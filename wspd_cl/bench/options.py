@@ -127,13 +127,15 @@ def add_bench_parser(sub) -> None:
                    "largest images); about 100 minutes on 2 cores (estimated from single "
                    "renders)")
     p.add_argument("--family", action="store_true", help="the same fronts over the generated "
-                   "scene family instead (default: scenes/family/*.toml) at 128x128 and 1 and "
-                   "16 gather points per pixel, 50,000 VPLs, 4,096 sampled reference pixels; "
-                   "per scene the speed-ups, their median and worst over the family; writes the "
-                   "'Scene family' section; about 75 minutes on 2 cores (estimated)")
-    p.add_argument("--sampled-pixels", type=positive_int, metavar="N",
-                   help="--resolutions, --family: the reference's pixels where an image has "
-                   "more (default: 16384; --family 4096)")
+                   "scene family instead (default: scenes/family/*.toml) at 96x96 and 1 and 16 "
+                   "gather points per pixel, 20,000 VPLs, the reference over at most 9,216 "
+                   "gather points; per scene the speed-ups, their median and worst over the "
+                   "family, one run per setting unless --repeat; writes the "
+                   "'Scene family' section; about 55 minutes on 2 cores (estimated)")
+    p.add_argument("--sampled-points", type=positive_int, metavar="N",
+                   help="--resolutions, --family: the most gather points (pixels x spp) the "
+                   "brute-force reference renders; above, N / spp stratified pixels (default: "
+                   "16384; --family 9216)")
     p.add_argument("--truth-spp", type=positive_int, metavar="N",
                    help="--truth, --samples: samples per pixel of the truth (default: 32768)")
     p.add_argument("--quick", action="store_true", help="the whole pipeline at small sizes "
@@ -229,8 +231,8 @@ def check_bench_options(args) -> None:
     if args.truth_spp is not None and not (args.truth or args.samples):
         raise UserError("--truth-spp applies to --truth and --samples only")
     fronts = args.family or args.resolutions is not None
-    if args.sampled_pixels is not None and not fronts:
-        raise UserError("--sampled-pixels applies to --resolutions and --family only")
+    if args.sampled_points is not None and not fronts:
+        raise UserError("--sampled-points applies to --resolutions and --family only")
     if fronts:
         mode = "--family" if args.family else "--resolutions"
         if args.vpls and len(args.vpls) > 1:
@@ -310,7 +312,7 @@ def device_plan(args, plan):
 
 def fronts_plan(args):
     """The FrontsPlan of `bench --resolutions` / `--family`: the quick or the full one; --vpls
-    (one count), --sampled-pixels and the sizes given to --resolutions replace its values."""
+    (one count), --sampled-points and the sizes given to --resolutions replace its values."""
     from dataclasses import replace
 
     from . import fronts
@@ -318,13 +320,13 @@ def fronts_plan(args):
         base = fronts.QUICK_FAMILY_PLAN if args.quick else fronts.FAMILY_PLAN
     else:
         base = fronts.QUICK_RESOLUTIONS_PLAN if args.quick else fronts.RESOLUTIONS_PLAN
-    given = {"vpls": args.vpls and args.vpls[0], "sampled_pixels": args.sampled_pixels,
+    given = {"vpls": args.vpls and args.vpls[0], "sampled_points": args.sampled_points,
              "settings": args.resolutions and tuple((w, h, 1) for w, h in args.resolutions)}
     plan = replace(base, **{k: v for k, v in given.items() if v})
-    largest = max(w * h for w, h, _ in plan.settings)
-    if args.sampled_pixels and args.sampled_pixels > largest:
-        raise UserError(f"--sampled-pixels {args.sampled_pixels}: more than the largest image's "
-                        f"{largest} pixels (nothing would be sampled)")
+    largest = max(w * h * spp for w, h, spp in plan.settings)
+    if args.sampled_points and args.sampled_points > largest:
+        raise UserError(f"--sampled-points {args.sampled_points}: more than the largest image's "
+                        f"{largest} gather points (nothing would be sampled)")
     return plan
 
 

@@ -3,6 +3,8 @@
 bad input is a UserError. Progress goes to stderr, one line each."""
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import sys
 from pathlib import Path
@@ -62,7 +64,6 @@ def run_bench(args) -> int:
     try:
         bench = Bench(Device.open(info), plan, cache, say)
         if args.samples:
-            import dataclasses
             import importlib.util
 
             from .samples import samples_bench, write_samples
@@ -76,6 +77,8 @@ def run_bench(args) -> int:
             return _write_bench_page(write_samples, out, result)
         if args.family or args.resolutions is not None:
             from .fronts import fronts_bench, write_fronts
+            if args.family and args.repeat is None:     # 20 scenes: one run per setting
+                bench = bench.with_plan(dataclasses.replace(plan, repeat=1))
             result = fronts_bench(bench, scenes, fronts_plan(args),
                                   "family" if args.family else "resolutions")
             status = _write_bench_page(write_fronts, out, result)

@@ -24,8 +24,10 @@ def say(msg: str) -> None:
 
 
 def command_line(default: str) -> str:
-    """The command line as typed, for the pages (default: when not run as `wspd-cl`)."""
-    return "wspd-cl " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("wspd-cl") else default
+    """The command line as typed, for the pages (default: when run neither as `wspd-cl` nor
+    as `python -m wspd_cl`)."""
+    ours = sys.argv[0].endswith("wspd-cl") or Path(sys.argv[0]).parent.name == "wspd_cl"
+    return "wspd-cl " + " ".join(sys.argv[1:]) if ours else default
 
 
 def run_bench(args) -> int:

@@ -243,6 +243,7 @@ def check_bench_options(args) -> None:
         if unused:
             raise UserError(f"{mode} compares wspd-tiles with lightcuts and slc at its own "
                             f"resolutions: {', '.join(unused)} do not apply")
+        fronts_plan(args)                   # its own rules (the sampled points)
     if args.samples:
         if args.vpls and len(args.vpls) > 1:
             raise UserError("--samples takes one --vpls count")

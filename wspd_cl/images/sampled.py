@@ -75,8 +75,10 @@ def sampled_relative_rmse(test: np.ndarray, ref: np.ndarray, z: float = Z_99_9) 
     if b.sum() == 0:
         return Estimate(0.0, 0.0, 0.0) if a.sum() == 0 else Estimate(math.inf, math.inf, math.inf)
     q = a.mean() / b.mean()
-    if q == 0 or k < 2:
-        return Estimate(math.sqrt(q), 0.0 if k > 1 else 0.0, math.sqrt(q) if k > 1 else math.inf)
+    if k < 2:
+        return Estimate(math.sqrt(q), 0.0, math.inf)
+    if q == 0:
+        return Estimate(0.0, 0.0, 0.0)
     spread = z * math.sqrt(np.var(a - q * b, ddof=1) / k) / b.mean() / q   # of log q
     return Estimate(math.sqrt(q), math.sqrt(q * math.exp(-spread)), math.sqrt(q * math.exp(spread)))
 

@@ -440,7 +440,8 @@ def _emissive_texture(material, entry: dict, doc: dict, source: str, uv: np.ndar
 def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None,
                  dropped: Dropped) -> tuple[Surface, np.ndarray | None, np.ndarray | None]:
     """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial, doc the file's
-    JSON; single-sided unless doubleSided), the albedo it implies (black for specular kinds; None: the one trimesh read) and
+    JSON; single-sided unless doubleSided), the albedo it implies (black for specular kinds;
+    None: the one trimesh read) and
     its emitted radiance (None: the one trimesh read), both from the JSON's exact factors
     (gltf_factors) where the material's entry is found."""
     name = material.name or "(unnamed)"

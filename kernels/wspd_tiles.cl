@@ -17,7 +17,8 @@
  * threshold tau(P) per pixel node, the least over P's pixels of a per-pixel threshold (pixels
  * whose value is 0 do not count):
  *   1. the estimate: tau = COARSE_ERROR x U (U: the unoccluded sum of the lit tree's top cut,
- *      refined below it where it sends a pixel nothing (refined_cut_estimate), no rays; tau(P)
+ *      refined below it where it sends a pixel nothing (refined_cut_estimate), no rays; at
+ *      spp > 1 once per pixel and shared by its gather points of similar normal, pixel_estimates; tau(P)
  *      at least ESTIMATE_FLOOR x COARSE_ERROR x the greatest U of P); its shadow-tested sum per
  *      pixel, at least VISIBLE_FLOOR x the larger of U and its unoccluded sum, is the pixel's
  *      estimate L;
@@ -74,6 +75,8 @@
 #define TILE_PIXELS (MAX_TILE * MAX_TILE)
 #define U_EXTRA 32            /* lit nodes below the top cut that U may evaluate per pixel */
 #define U_QUEUE 32            /* of them, pending at once */
+#define U_SHARE_COS 0.95f      /* gather points of a pixel share U within this cosine */
+#define U_SHARE_KEYS ((MAX_TILE / 2 + 2) * (MAX_TILE + 2))   /* pixels of a tile, 2+ per pixel */
 
 #define PIX_LO(x) (pix_nodes[4 * (x)])
 #define PIX_HI(x) (pix_nodes[4 * (x) + 1])
@@ -133,6 +136,47 @@ inline float refined_cut_estimate(const ShadingPoint *s, LitTree t, __global con
         }
     }
     return u;
+}
+
+/* U (refined_cut_estimate) of the tile's hit slots [first, first + hits) into u. With several
+ * gather points per pixel (gather_cols x gather_rows, in a grid grid_width wide; order: the
+ * gather point of each slot), a pixel's first gather point in slot order evaluates U and the
+ * others whose normal is within acos(U_SHARE_COS) of its normal take its value. */
+inline void pixel_estimates(__global const float4 *s_pos, __global const float4 *s_normal,
+                            __global const float4 *s_albedo, __global const int *order,
+                            int first, int hits, int grid_width, int gather_cols,
+                            int gather_rows, LitTree t, __global const int *top, int top_size,
+                            float dmin2, __global float *u)
+{
+    int shared = gather_cols * gather_rows > 1;
+    int px0 = INT_MAX, py0 = INT_MAX;
+    for (int i = 0; i < hits && shared; ++i) {
+        int g = order[first + i];
+        px0 = min(px0, g % grid_width / gather_cols);
+        py0 = min(py0, g / grid_width / gather_rows);
+    }
+    int key_width = MAX_TILE / gather_cols + 2, keys = key_width * (MAX_TILE / gather_rows + 2);
+    short owner[U_SHARE_KEYS];
+    for (int k = 0; k < keys && shared; ++k)
+        owner[k] = -1;
+    for (int i = 0; i < hits; ++i) {
+        ShadingPoint s = load_shading_point(s_pos, s_normal, s_albedo, first + i);
+        int key = -1;
+        if (shared) {
+            int g = order[first + i];
+            key = g % grid_width / gather_cols - px0
+                + key_width * (g / grid_width / gather_rows - py0);
+            key = key < keys ? key : -1;                /* a tile is at most MAX_TILE wide */
+            int o = key >= 0 ? owner[key] : -1;
+            if (o >= 0 && dot(s.normal, s_normal[first + o].xyz) >= U_SHARE_COS) {
+                u[i] = u[o];
+                continue;
+            }
+        }
+        u[i] = refined_cut_estimate(&s, t, top, top_size, dmin2);
+        if (key >= 0 && owner[key] < 0)
+            owner[key] = (short)i;
+    }
 }
 
 /* One tile's traversal: its inputs, and where it writes. The tile's shading points and what
@@ -339,18 +383,25 @@ inline void set_thresholds(__global const float4 *pix_nodes, int root, int end, 
                            __global const float *value, int stride, float scale, float floor,
                            __global float *tau)
 {
-    float tile_greatest = 0.0f;
-    for (int j = PIX_START(root); j < PIX_END(root); ++j)
-        tile_greatest = fmax(tile_greatest, value[stride * (j - first)]);
-    for (int x = root; x < end; ++x) {
-        float least = INFINITY, greatest = 0.0f;
-        for (int j = PIX_START(x); j < PIX_END(x); ++j) {
+    /* bottom up (a node's children follow it): tau[x] holds the least positive value of x's
+       pixels, greatest[x - root] the greatest, until every node has both */
+    float greatest[2 * TILE_PIXELS];
+    for (int x = end - 1; x >= root; --x) {
+        int j = PIX_START(x);
+        if (PIX_END(x) - j == 1) {
             float v = value[stride * (j - first)];
-            if (v > 0.0f)
-                least = fmin(least, v);
-            greatest = fmax(greatest, v);
+            tau[x] = v > 0.0f ? v : INFINITY;
+            greatest[x - root] = v;
+        } else {
+            int l = x + 1, r = PIX_SKIP(x + 1);
+            tau[x] = fmin(tau[l], tau[r]);
+            greatest[x - root] = fmax(greatest[l - root], greatest[r - root]);
         }
-        tau[x] = scale * (isinf(least) ? floor * tile_greatest : fmax(least, floor * greatest));
+    }
+    float tile_greatest = greatest[0];
+    for (int x = root; x < end; ++x) {
+        float least = tau[x];
+        tau[x] = scale * (isinf(least) ? floor * tile_greatest : fmax(least, floor * greatest[x - root]));
     }
 }
 
@@ -394,6 +445,7 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
                                int top_size, __global const float4 *pix_nodes,
                                __global const int *pix_corners,
                                __global const int4 *tiles, __global const int *order,
+                               int grid_width, int gather_cols, int gather_rows,
                                float error, int shared_visibility, int check_spacing,
                                int corrections, float dmin2, float ray_eps,
                                __global const float4 *nodes,
@@ -414,9 +466,9 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
     __global float4 *sums = slot_sums + first;
     __global float *u = slot_u + first;
     __global uint2 *counts = slot_counts + first;
+    pixel_estimates(s_pos, s_normal, s_albedo, order, first, hits, grid_width, gather_cols,
+                    gather_rows, t, top, top_size, dmin2, u);
     for (int i = 0; i < hits; ++i) {
-        ShadingPoint s = load_shading_point(s_pos, s_normal, s_albedo, first + i);
-        u[i] = refined_cut_estimate(&s, t, top, top_size, dmin2);
         sums[i] = (float4)(0.0f);
         counts[i] = (uint2)(0);
     }
@@ -472,4 +524,23 @@ __kernel void tile_pair_bounds(__global const int2 *pairs, int n,
         return;
     LitTree t = {lit_nodes, 0, 0};
     out[i] = tile_pair_bound(pix_nodes, t, pairs[i].x, pairs[i].y, dmin2);
+}
+
+/* pixel_estimates for each tile of tiles (int4: root, first slot, hit slots, slots), its U per
+ * slot into u, for the tests. */
+__kernel void tile_estimates(int n_tiles, __global const int4 *tiles, __global const int *order,
+                             __global const float4 *s_pos, __global const float4 *s_normal,
+                             __global const float4 *s_albedo, int grid_width, int gather_cols,
+                             int gather_rows, __global const float4 *vpl_pos,
+                             __global const float4 *vpl_normal,
+                             __global const float4 *lit_nodes, __global const int *top,
+                             int top_size, float dmin2, __global float *u)
+{
+    int tile = get_global_id(0);
+    if (tile >= n_tiles)
+        return;
+    int4 info = tiles[tile];
+    LitTree t = {lit_nodes, vpl_pos, vpl_normal};
+    pixel_estimates(s_pos, s_normal, s_albedo, order, info.y, info.z, grid_width, gather_cols,
+                    gather_rows, t, top, top_size, dmin2, u + info.y);
 }

@@ -45,6 +45,24 @@ CASES = {"cornell": ("scenes/cornell_box.toml", 48, (20, 14)),
 QUERIES = 24
 
 
+def tile_estimates(device: Device, lit_arrays: dict, g, order: np.ndarray, tiles: np.ndarray,
+                   cols: int, rows: int, dmin2: float) -> np.ndarray:
+    """wspd_tiles.cl tile_estimates: U per slot of the tiles ((k, 4) int32: root, first slot,
+    hit slots, slots) over the G-buffer g's gather points in slot order (order: (n,) int32 the
+    gather point of each slot), sharing over cols x rows gather points per pixel."""
+    out = device.array(np.float32, len(order))
+    device.programs.kernel("wspd_tiles.cl", "tile_estimates")(
+        device.queue, (len(tiles),), n_tiles=len(tiles), tiles=device.upload(tiles),
+        order=device.upload(order),
+        **{k: device.upload(np.ascontiguousarray(a[order]))
+           for k, a in (("s_pos", g.pos), ("s_normal", g.normal), ("s_albedo", g.albedo))},
+        grid_width=g.width, gather_cols=cols, gather_rows=rows,
+        **{k: device.upload(np.ascontiguousarray(lit_arrays[k]))
+           for k in ("vpl_pos", "vpl_normal", "lit_nodes", "top")},
+        top_size=len(lit_arrays["top"]), dmin2=dmin2, u=out).wait()
+    return device.read(out)
+
+
 def tour(base: Device) -> dict[str, np.ndarray]:
     """Run every kernel; returns its outputs by name (images (h, w, 3) float32, counts, ...) and,
     under "kernels", the names of the kernels it fetched from device.programs."""
@@ -128,6 +146,12 @@ def tour(base: Device) -> dict[str, np.ndarray]:
             lit_nodes=device.upload(lit.arrays["lit_nodes"]),
             dmin2=1e-4 * scene.diagonal ** 2, out=pair_bound)
         out[f"{case}/pair_bounds"] = device.read(pair_bound)
+        g4 = primary_gbuffer(device, dscene, scene, *res, 4, 0)                  # tile_estimates
+        hit = np.flatnonzero(g4.hit)                     # one tile: at most 16 x 16 points
+        hit = hit[(hit % g4.width < 16) & (hit // g4.width < 16)].astype(np.int32)
+        out[f"{case}/tile_estimates"] = tile_estimates(
+            device, lit.arrays, g4, hit, np.array([[0, 0, len(hit), len(hit)]], np.int32), 2, 2,
+            1e-4 * scene.diagonal ** 2)
 
         rays = RayQueries(device, dscene, bvh)                                   # trace.cl
         dirs = rng.normal(size=(QUERIES, 3))

@@ -105,7 +105,7 @@ def test_every_kernel_is_clean_under_oclgrind(tmp_path):
             rtol = 0.1 if "/wspd-tiles/" in key else 0.05
             np.testing.assert_allclose(have, want, rtol=rtol, atol=1e-5 * np.abs(want).max(),
                                        err_msg=key)
-        elif key.endswith(("/vpl_position", "/node_bounds", "/pair_bounds")):
+        elif key.endswith(("/vpl_position", "/node_bounds", "/pair_bounds", "/tile_estimates")):
             scale = np.abs(want[np.isfinite(want)]).max(initial=0.0)    # bounds may be inf
             np.testing.assert_allclose(have, want, rtol=1e-3, atol=1e-5 * scale, err_msg=key)
         elif key.endswith("/closest_t"):

@@ -4,6 +4,7 @@ visibility on a shadow edge, and several devices sharing the tiles."""
 import numpy as np
 import pytest
 
+from kernel_tour import tile_estimates
 from scenes_util import box, make_scene, open_floor_with_vpls, quad
 from test_wspd_lit import _render, arrays64, scene_vpls
 from wspd_cl.base.settings import RenderSettings
@@ -11,6 +12,7 @@ from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE
 from wspd_cl.shading.scene_buffers import DeviceScene
 from wspd_cl.shading.gbuffer import primary_gbuffer
 from wspd_cl.structures.lit_tree import lit_tree_arrays, normal_buckets
+from wspd_cl.structures.light_tree_kernels import lit_tree_of
 from wspd_cl.methods import make_method
 from wspd_cl.methods.wspd_tiles import WspdTiles
 from wspd_cl.structures.pixel_tree import (build_pixel_tree, pixel_tree_arrays, tile_groups,
@@ -151,6 +153,45 @@ def test_pair_bound_holds_for_every_pixel_of_the_node(dev, kind):
         zero += bound == 0
         finite += np.isfinite(bound)
     assert zero > 0.05 * k and finite > 0.5 * k        # both kinds of decision are exercised
+
+
+def test_the_gather_points_of_a_pixel_share_its_u(dev):
+    """At spp > 1, U (pass 1's unoccluded estimate) is evaluated once per pixel: a pixel's first
+    gather point in slot order evaluates it, and its others whose normal is within a cosine of
+    0.95 of that one's take its value; the rest evaluate their own. The kernel's U per slot
+    against that rule applied in numpy to its per-gather-point U (cols = rows = 1), on two
+    tiles of the Cornell box's gather points at spp 4 (8 x 16 each) in a shuffled slot order."""
+    scene, bvh, vpls = scene_vpls(dev, "cornell_box", 3000)
+    w, h, spp, cols, rows = 8, 8, 4, 2, 2              # tiles of at most 16 x 16 points
+    g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, w, h, spp, 0)
+    gw = g.width
+    assert (gw, g.height) == (w * cols, h * rows)
+    hit = np.flatnonzero(g.hit)
+    rng = np.random.default_rng(5)
+    gx = hit % gw                                        # two tiles: left and right half
+    tiles_px = [rng.permutation(hit[gx < gw // 2]), rng.permutation(hit[gx >= gw // 2])]
+    order = np.concatenate(tiles_px).astype(np.int32)
+    first = np.cumsum([0] + [len(t) for t in tiles_px])[:-1]
+    tiles = np.array([[0, f, len(t), len(t)] for f, t in zip(first, tiles_px)], np.int32)
+    _, arrays, _ = lit_tree_of(vpls, 0, None)
+    dmin2 = (0.01 * float(np.linalg.norm(scene.bounds[1] - scene.bounds[0]))) ** 2
+    own, shared = (tile_estimates(dev, arrays, g, order, tiles, c, r, dmin2)
+                   for c, r in ((1, 1), (cols, rows)))
+    normal = g.normal[order, :3].astype(np.float64)
+    expect = own.copy()
+    reused = apart = 0
+    for f, t in zip(first, tiles_px):
+        owner = {}
+        for i in range(f, f + len(t)):
+            key = (order[i] % gw // cols, order[i] // gw // rows)
+            o = owner.setdefault(key, i)
+            if o != i and normal[i] @ normal[o] >= 0.95 - 1e-6:
+                expect[i] = own[o]
+                reused += 1
+            apart += o != i and normal[i] @ normal[o] < 0.95 - 1e-6
+    assert (shared == expect).all(), np.flatnonzero(shared != expect)
+    assert reused > 0.5 * len(order) and apart > 0 and (own > 0).mean() > 0.5
+    assert not (own == expect).all()                      # the rule changes some values
 
 
 @pytest.mark.parametrize("kind,corrections", [("cornell_box", 0), ("open floor", 0),

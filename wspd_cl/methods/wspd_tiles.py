@@ -15,6 +15,7 @@ from ..structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_p
 from ..base.errors import UserError
 from ..base.option_types import nonneg_int, positive_int
 from ..device.kernel_constants import MAX_TILE, VSTACK
+from ..shading.gbuffer import sample_grid
 from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
 from ..structures.pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
                                      tile_node_counts)
@@ -188,8 +189,10 @@ class WspdTiles(ShadingMethod):
         args = {k: v for k, v in inputs.kernel_args(0).items()
                 if k not in ("n_pixels", "g_pos", "g_normal", "g_albedo")}
         kernel = device.programs.kernel("wspd_tiles.cl", "shade_wspd_tiles")
+        cols, rows = sample_grid(inputs.gbuf.spp)
         return kernel(device.queue, (count,), **args, **arrays, **batch.params,
                       **inputs.structure, top_size=structure.params["top_size"], error=self.error,
+                      grid_width=inputs.gbuf.width, gather_cols=cols, gather_rows=rows,
                       shared_visibility=int(self.shared_visibility),
                       check_spacing=self.check_spacing, corrections=self.corrections,
                       **scratch,

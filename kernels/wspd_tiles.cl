@@ -200,6 +200,9 @@ typedef struct {
     int record_capacity;
     uint n_pairs;
     int occluder;                 /* bvh.h: any_hit's occluder cache, shared by the tile's rays */
+    int root;                     /* the tile's root pixel node */
+    uint key;                     /* the gather point of the tile's first slot: with node - root,
+                                     the same for a tile however the tiles are launched */
 } Tile;
 
 inline void add_light(Tile *c, int i, float3 l)
@@ -283,10 +286,11 @@ inline void shade_pair(Tile *c, int p, float3 xr, float3 nr, float3 power)
         for (int k = 0; k < 8; ++k)
             sample_visibility(c, known, light, c->corners[8 * q + k] - f, xr, nr, &seen, &hidden);
         /* The check inside: m / check_spacing more pixels, one in each of as many equal runs
-         * of q's slots (a subtree's slots are a compact region of the tile), at an offset drawn
-         * per (node, representative); it stops at the first disagreement. */
+         * of q's slots (a subtree's slots are a compact region of the tile), at an offset hashed
+         * from (tile, node, representative), the same however the tiles are launched; it stops
+         * at the first disagreement. */
         int checks = c->check_spacing > 0 ? m / c->check_spacing : 0;
-        uint offset = checks ? mix_bits((uint)q * 0x9e3779b1u ^ as_uint(xr.x)
+        uint offset = checks ? mix_bits((uint)(q - c->root) * 0x9e3779b1u ^ c->key ^ as_uint(xr.x)
                                         ^ (as_uint(xr.y) << 7) ^ as_uint(xr.z) * 0x85ebca77u)
                                % (uint)m : 0u;
         for (int k = 0; k < checks && !(seen && hidden); ++k)
@@ -479,7 +483,8 @@ __kernel void shade_wspd_tiles(int offset, int n_tiles, __global const float4 *s
         Tile c = {t, pix_nodes, pix_corners, first, s_pos + first, s_normal + first,
                   s_albedo + first, dmin2, ray_eps, nodes, tau, shared_visibility,
                   check_spacing, 0,
-                  sums, counts, corrections ? u : 0, record + (size_t)tile * record_capacity, record_capacity, 0, -1};
+                  sums, counts, corrections ? u : 0, record + (size_t)tile * record_capacity,
+                  record_capacity, 0, -1, root, (uint)order[first] * 0x85ebca77u};
         set_thresholds(pix_nodes, root, end, first, u, 1, COARSE_ERROR, ESTIMATE_FLOOR, tau);
         traverse(&c, root, mine);
         for (int i = 0; i < hits; ++i) {

@@ -358,6 +358,30 @@ def test_the_check_inside_a_node_finds_thin_shadows(dev):
     assert rays < ref.stats["shadow_rays"]
 
 
+def test_the_pole_rows_thin_shadows_cost_rays_not_accuracy_at_the_defaults(dev):
+    """The stress case pole_row (two rows of 16 poles 0.01 wide under a small light): at 512 x
+    512 the poles of the generated family_05 made wspd-tiles' default error 1.27x (rel. RMSE)
+    and 1.47x (p99) Lightcuts', all of it from shadows that fall between a pixel node's sampled
+    pixels (a missed shadow only adds light; without shared visibility 0.92x and 0.91x). At
+    the defaults (--check-spacing 8), over representatives' seeds 0-2 on one VPL set (64 x 64,
+    2,000 VPLs), the image is within 0.7 % of brute force's on average and its mean rel. RMSE
+    within 1.15x Lightcuts' (measured: +0.52 % and 1.10x on PoCL, +0.51 % and 1.11x on
+    Intel's runtime; with --check-spacing 0 +0.86 % and 1.28x, with 4 +0.25 % and 1.01x)."""
+    scene, bvh, vpls = scene_vpls(dev, "stress/pole_row", 2000)
+    settings = RenderSettings(vpl_count=2000, max_bounces=scene.settings.max_bounces,
+                              clamp=scene.settings.clamp, seed=0, resolution=(64, 64))
+    lum = {}
+    for name, method in [("brute", make_method("brute")), ("lightcuts", make_method("lightcuts")),
+                         *((seed, make_method("wspd-tiles", seed=seed)) for seed in range(3))]:
+        lum[name] = (render(scene, dev, method, settings, vpls=vpls, bvh=bvh).image.astype(
+            np.float64) @ LUMINANCE).ravel()
+    ref = lum["brute"]
+    rmse = {k: np.sqrt(np.mean((v - ref) ** 2)) / ref.mean() for k, v in lum.items()}
+    offset = np.mean([lum[seed].mean() / ref.mean() - 1 for seed in range(3)])
+    ratio = np.mean([rmse[seed] for seed in range(3)]) / rmse["lightcuts"]
+    assert abs(offset) <= 0.007 and ratio <= 1.15, (offset, ratio)
+
+
 @pytest.mark.parametrize("shared", [True, False])
 def test_several_devices_share_the_tiles(dev, shared):
     scene, bvh, vpls = scene_vpls(dev, "cornell_box", 800)

@@ -24,7 +24,7 @@ from .base import (ERROR, TREE_BUILD, Batch, Output, ShadeInputs, ShadingMethod,
                    arrays_bytes, checked_error, checked_tree_build, device_for)
 
 RAYS_PER_PIXEL_CAP = 200
-CHECK_SPACING = 0          # gather points of a pixel node per shadow ray drawn inside it
+CHECK_SPACING = 8          # gather points of a pixel node per shadow ray drawn inside it (docs/wspd-tiles.md)
 CORRECTIONS = 0            # times a tile's image pass may rerun at corrected estimates
 # The kernel's scratch per slot of a launch's pixels (dtype, row), by argument name; tau: one
 # float per pixel node; stack: int2 entries (pixel node, light node) per tile.

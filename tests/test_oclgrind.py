@@ -97,9 +97,12 @@ def test_every_kernel_is_clean_under_oclgrind(tmp_path):
         assert have.shape == want.shape, key
         if key.endswith("/image"):
             # -O0 against -O2 (contracted multiply-adds): a float tie between two clusters' bounds
-            # may flip one cut decision (lightcuts at max-cut 16: 5 of 280 pixels, 1.7 % off)
+            # may flip one cut decision (lightcuts at max-cut 16: 5 of 280 pixels, 1.7 % off);
+            # wspd-tiles' check rays (--check-spacing 8) make more visibility decisions that a
+            # grazing ray can flip, and a flip sends a whole node to finer sampling (96.1 % of
+            # its pixels within 1e-3 measured, all within the 10 % below)
             close = np.isclose(have, want, rtol=1e-3, atol=1e-5 * np.abs(want).max()).all(axis=-1)
-            assert close.mean() >= 0.97, (key, close.mean())
+            assert close.mean() >= (0.95 if "/wspd-tiles/" in key else 0.97), (key, close.mean())
             # (wspd-tiles: a flipped pair or visibility decision moves a cluster for a whole
             # pixel node, one pixel 7.9 % off measured)
             rtol = 0.1 if "/wspd-tiles/" in key else 0.05

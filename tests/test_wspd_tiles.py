@@ -433,7 +433,7 @@ def test_no_tile_falls_to_brute_force_where_the_top_cut_sends_no_light(dev):
     tile may trace more than 10x the image's median rays per pixel, nor more than a quarter of
     the rays brute force traces there. The trees are the numpy builds': the case was found
     with their representatives (the device builds draw others; at 128x128 the heaviest tiles
-    there trace 7.6-12x the median on 8 seeds of the device's trees, docs/wspd-tiles.md)."""
+    there trace 6.7-10.3x the median on 8 seeds of the device's trees, docs/wspd-tiles.md)."""
     scene, bvh, vpls = scene_vpls(dev, "cornell_box", 100000, seed=1)
     res = (64, 64)
     g = gbuffer(dev, scene, bvh, res)

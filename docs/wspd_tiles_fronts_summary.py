@@ -8,18 +8,10 @@ scenes' rel. RMSE figures.
 python docs/wspd_tiles_fronts_summary.py docs/notes/2026-12-22-visible-floor-0.05.json ..."""
 import json, sys, statistics
 from wspd_cl.bench.analysis import equal_error_ratios
-import numpy as np
-def agg(raw):
-    out = []
-    for key in dict.fromkeys((r["scene"], r["method"], r["knob"]) for r in raw):
-        sub = [r for r in raw if (r["scene"], r["method"], r["knob"]) == key]
-        out.append({"scene": key[0], "vpls": 20000, "method": key[1], "knob": key[2], "sweep": "knob",
-                    "rel_rmse": float(np.mean([r["rmse"] for r in sub])), "p99": float(np.mean([r["p99"] for r in sub])),
-                    "render_s": float(np.median([r["s"] for r in sub]))})
-    return out
+from measure_scene import seed_averaged_fronts
 for files in sys.argv[1:]:
     raw = sum((json.load(open(f)) for f in files.split(",")), [])
-    a = agg(raw); res = {}
+    a = seed_averaged_fronts(raw, 20000); res = {}
     for metric in ("rel_rmse", "p99"):
         per = {}
         for q in equal_error_ratios(a, "LC", "corrections=0", metric):

@@ -8,30 +8,19 @@ at 1 spp and at SPP. Records to OUT.json.
 python docs/wspd_tiles_spp_measure.py RES VPLS SPP SEEDS OUT.json SCENE.toml ...
 (48 20000 16 2: about 3 minutes per scene on 2 cores)."""
 import json, statistics, sys
-import numpy as np
-from wspd_cl.base.settings import RenderSettings
 from wspd_cl.bench.analysis import equal_error_ratios
 from wspd_cl.device.opencl import Device, select_device
 from wspd_cl.images.metrics import compare_images
 from wspd_cl.methods import make_method
-from wspd_cl.pipeline.render import render
-from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.shading.vpls import generate_vpls
-from wspd_cl.structures.bvh import build_bvh
+from measure_scene import measured_scene, seed_averaged_fronts
 dev = Device.open(select_device())
 res, N, SPP, S, out = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
 KNOBS = (0.01, 0.02, 0.04)
 recs = []
 for path in sys.argv[6:]:
-    scene = load_scene(path)
-    bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), N, scene.settings.max_bounces, 0)
-    name = path.split("/")[-1].removesuffix(".toml")
+    name, render_at = measured_scene(dev, path, N, res)
     for spp in (1, SPP):
-        st = RenderSettings(vpl_count=N, max_bounces=scene.settings.max_bounces,
-                            clamp=scene.settings.clamp, seed=0, resolution=(res, res), spp=spp)
-        go = lambda m: render(scene, dev, m, st, vpls=vpls, bvh=bvh)
+        go = lambda m: render_at(m, spp=spp)
         ref = go(make_method("brute")).image
         for seed in range(S):
             for e in KNOBS:
@@ -46,14 +35,7 @@ for path in sys.argv[6:]:
     med = lambda spp, meth: statistics.median(r["s"] for r in sub if r["spp"] == spp and r["method"] == meth and r["knob"] == 0.02)
     speed = {}
     for spp in (1, SPP):
-        agg = []
-        for meth in ("LC", "tiles"):
-            for e in KNOBS:
-                rs = [r for r in sub if r["spp"] == spp and r["method"] == meth and r["knob"] == e]
-                agg.append({"scene": name, "vpls": N, "method": meth, "knob": e, "sweep": "knob",
-                            "rel_rmse": float(np.mean([r["rmse"] for r in rs])),
-                            "p99": float(np.mean([r["p99"] for r in rs])),
-                            "render_s": float(np.median([r["s"] for r in rs]))})
+        agg = seed_averaged_fronts([r for r in sub if r["spp"] == spp], N)
         q = equal_error_ratios(agg, "LC", "tiles", "rel_rmse")
         speed[spp] = statistics.median(x["ratio"] for x in q) if q else float("nan")
     print(f"{name}: {SPP} spp / 1 spp cost: tiles {med(SPP, 'tiles') / med(1, 'tiles'):.2f}x, LC "

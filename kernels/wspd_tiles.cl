@@ -18,8 +18,8 @@
  * whose value is 0 do not count):
  *   1. the estimate: tau = COARSE_ERROR x U (U: the unoccluded sum of the lit tree's top cut,
  *      refined below it where it sends a pixel nothing (refined_cut_estimate), no rays; at
- *      spp > 1 once per pixel and shared by its gather points of similar normal, pixel_estimates; tau(P)
- *      at least ESTIMATE_FLOOR x COARSE_ERROR x the greatest U of P); its shadow-tested sum per
+ *      spp > 1 once per pixel, shared by its gather points of similar normal: pixel_estimates;
+ *      tau(P) at least ESTIMATE_FLOOR x COARSE_ERROR x the greatest U of P); its shadow-tested sum per
  *      pixel, at least VISIBLE_FLOOR x the larger of U and its unoccluded sum, is the pixel's
  *      estimate L;
  *   2. the image: tau = error x L; with corrections > 0, run again (up to that many times) at

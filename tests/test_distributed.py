@@ -23,9 +23,9 @@ RES = (24, 20)
 SETTINGS = RenderSettings(vpl_count=1500, max_bounces=2, clamp=0.01, seed=0, resolution=RES)
 
 
-def _cluster(**kw):
+def _cluster(n_workers=2, **kw):
     import logging
-    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+    return distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                     dashboard_address=":0", silence_logs=logging.CRITICAL, **kw)
 
 
@@ -103,6 +103,32 @@ def test_a_worker_dying_on_its_first_task_changes_nothing(tmp_path, monkeypatch,
                                  SETTINGS, vpls=one.vpls, batch=40)
     assert marker.exists()                                  # a worker did exit mid-render
     _same(two, one)
+
+
+def test_a_lone_worker_dying_takes_the_job_with_it_and_it_is_sent_again(tmp_path, monkeypatch,
+                                                                       client_device, scene):
+    """With one worker, the one that dies holds the only copy of the scattered job: the tasks
+    waiting on it are cancelled, and the render sends the job again to the restarted worker."""
+    marker = tmp_path / "died"
+    monkeypatch.setenv(KILL_HOOK, str(marker))
+    one = render(scene, client_device, make_method("wspd-tiles", seed=0), SETTINGS)
+    with _cluster(n_workers=1) as cluster, distributed.Client(cluster) as client:
+        two = render_distributed(scene, client, client_device, make_method("wspd-tiles", seed=0),
+                                 SETTINGS, vpls=one.vpls, batch=40)
+    assert marker.exists()
+    assert two.stats["distributed"]["job_sends"] == 2
+    _same(two, one)
+
+
+def test_losing_the_job_more_often_than_it_is_sent_is_a_clean_error(tmp_path, monkeypatch,
+                                                                    client_device, scene):
+    import wspd_cl.pipeline.distributed as dist
+    monkeypatch.setenv(KILL_HOOK, str(tmp_path / "died"))
+    monkeypatch.setattr(dist, "JOB_SENDS", 1)
+    with _cluster(n_workers=1) as cluster, distributed.Client(cluster) as client:
+        with pytest.raises(UserError, match="lost the render's shared data 1 time "):
+            render_distributed(scene, client, client_device, make_method("brute", seed=0),
+                               replace(SETTINGS, vpl_count=200), batch=40)
 
 
 def test_cli_local_cluster_writes_the_one_process_image(tmp_path):

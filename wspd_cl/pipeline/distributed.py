@@ -8,7 +8,7 @@ batches a one-process render launches) on the worker's render.DeviceShading, the
 one-process render runs, and returns those pixels with their diagnostic rows. Each worker
 process opens its OpenCL device once (WSPD_CL_DEVICE on that worker, else its default) and
 keeps the kernels and the device arrays of a render across its tasks. A worker lost mid-render has its tasks run
-again elsewhere by the scheduler. Needs the `dask` extra (`pip install 'wspd-cl[dask]'`).
+again elsewhere by the scheduler, and the job sent again if the lost worker held its only copy. Needs the `dask` extra (`pip install 'wspd-cl[dask]'`).
 
 Scheduler specs: `tcp://HOST:PORT` (a running `dask scheduler`, with `dask worker` processes)
 or `local:N` (a LocalCluster of N worker processes on this machine, one thread each)."""
@@ -30,6 +30,7 @@ from .render import (DeviceShading, PreparedRender, RenderResult, ShadedPixels, 
 
 DEFAULT_TIMEOUT = 30.0        # seconds to reach the scheduler, and for a first worker to join
 KILL_HOOK = "WSPD_CL_TEST_EXIT_ON_FIRST_TASK"   # tests: the first worker to claim this file exits
+JOB_SENDS = 3                 # times the shared job is sent before lost copies are an error
 
 
 def require_distributed():
@@ -174,7 +175,10 @@ def render_distributed(scene, client, device, method, settings, *, vpls=None, bv
     the batches shaded as tasks. batch: groups per task (default: as a one-process render on
     as many devices as there are workers sizes them). The image and the diagnostics equal a
     one-process render of the same VPL set on the workers' device type. stats gain
-    "distributed": workers, tasks, bytes sent to each worker, bytes per task answer."""
+    "distributed": workers, tasks, bytes sent to each worker, times the job was sent (again
+    after a worker lost it), bytes per task answer."""
+    from concurrent.futures import CancelledError
+
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -186,27 +190,45 @@ def render_distributed(scene, client, device, method, settings, *, vpls=None, bv
     job = RenderJob(uuid.uuid4().hex, shipped(prep))
     job_bytes = len(pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL))
     t0 = time.perf_counter()
-    shared = client.scatter(job, broadcast=True, hash=False)
-    scatter_s = time.perf_counter() - t0
     tasks = prep.batches()
-    futures = [client.submit(shade_batch, shared, offset, count, pure=False)
-               for offset, count in tasks]
-    parts, answer_bytes = [], []
+    pending = dict(enumerate(tasks))         # task index -> (offset, count), not yet shaded
+    parts, answer_bytes, scatter_s, sends = [], [], 0.0, 0
     with tqdm(total=len(tasks), unit="tile", disable=not progress, leave=False,
               desc=f"{method.name} on {workers} worker{'s' * (workers != 1)}") as bar:
-        try:
-            for future in as_completed(futures):
-                r = future.result()
-                parts.append(r.part)
-                answer_bytes.append(r.nbytes)
-                bar.update(1)
-        finally:
-            client.cancel(futures + [shared])
+        while pending:
+            # Dask keeps a scattered value only where it is held: a worker lost while it holds
+            # the only copy (its Active Memory Manager drops the broadcast's extra copies once
+            # no waiting task needs them) takes the job with it, and the tasks waiting on it
+            # are cancelled. The job is then sent again for the tasks not yet shaded.
+            if sends == JOB_SENDS:
+                raise UserError(f"--scheduler: the workers lost the render's shared data "
+                                f"{sends} time{'s' * (sends != 1)} ({len(pending)} of {len(tasks)} tasks unshaded); "
+                                "are workers being restarted?")
+            t1 = time.perf_counter()
+            if sends:
+                client.wait_for_workers(1, timeout=DEFAULT_TIMEOUT)
+            shared = client.scatter(job, broadcast=True, hash=False)
+            scatter_s += time.perf_counter() - t1
+            sends += 1
+            futures = {client.submit(shade_batch, shared, offset, count, pure=False): index
+                       for index, (offset, count) in pending.items()}
+            try:
+                for future in as_completed(futures):
+                    try:
+                        r = future.result()
+                    except CancelledError:
+                        continue                 # its job was lost: sent again next round
+                    del pending[futures[future]]
+                    parts.append(r.part)
+                    answer_bytes.append(r.nbytes)
+                    bar.update(1)
+            finally:
+                client.cancel(list(futures) + [shared])
     prep.stats["render_s"] = time.perf_counter() - t0
     result = assemble(prep, parts)
     result.stats["distributed"] = {
         "workers": workers, "tasks": len(tasks), "groups_per_task": prep.batch,
-        "bytes_to_each_worker": job_bytes, "scatter_s": scatter_s,
+        "bytes_to_each_worker": job_bytes, "scatter_s": scatter_s, "job_sends": sends,
         "bytes_per_task_mean": float(np.mean(answer_bytes)) if answer_bytes else 0.0,
         "bytes_answers_total": int(sum(answer_bytes))}
     return result

@@ -7,8 +7,9 @@ camera ray per pixel, the same rays); each task shades one batch of pixel groups
 batches a one-process render launches) on the worker's render.DeviceShading, the same code a
 one-process render runs, and returns those pixels with their diagnostic rows. Each worker
 process opens its OpenCL device once (WSPD_CL_DEVICE on that worker, else its default) and
-keeps the kernels and the device arrays of a render across its tasks. A worker lost mid-render has its tasks run
-again elsewhere by the scheduler, and the job sent again if the lost worker held its only copy. Needs the `dask` extra (`pip install 'wspd-cl[dask]'`).
+keeps the kernels and the device arrays of a render across its tasks. A worker lost mid-render
+has its tasks run again elsewhere by the scheduler, and the job is sent again if the lost worker
+held its only copy. Needs the `dask` extra (`pip install 'wspd-cl[dask]'`).
 
 Scheduler specs: `tcp://HOST:PORT` (a running `dask scheduler`, with `dask worker` processes)
 or `local:N` (a LocalCluster of N worker processes on this machine, one thread each)."""
@@ -201,9 +202,10 @@ def render_distributed(scene, client, device, method, settings, *, vpls=None, bv
             # no waiting task needs them) takes the job with it, and the tasks waiting on it
             # are cancelled. The job is then sent again for the tasks not yet shaded.
             if sends == JOB_SENDS:
-                raise UserError(f"--scheduler: the workers lost the render's shared data "
-                                f"{sends} time{'s' * (sends != 1)} ({len(pending)} of {len(tasks)} tasks unshaded); "
-                                "are workers being restarted?")
+                times = f"{sends} time{'s' * (sends != 1)}"
+                raise UserError(f"--scheduler: the workers lost the render's shared data {times} "
+                                f"({len(pending)} of {len(tasks)} tasks unshaded); are workers "
+                                "being restarted?")
             t1 = time.perf_counter()
             if sends:
                 client.wait_for_workers(1, timeout=DEFAULT_TIMEOUT)

@@ -208,7 +208,12 @@ def render_distributed(scene, client, device, method, settings, *, vpls=None, bv
                                 "being restarted?")
             t1 = time.perf_counter()
             if sends:
-                client.wait_for_workers(1, timeout=DEFAULT_TIMEOUT)
+                try:
+                    client.wait_for_workers(1, timeout=DEFAULT_TIMEOUT)
+                except (TimeoutError, OSError):
+                    raise UserError(f"--scheduler: no worker left to send the render's shared "
+                                    f"data to again within {DEFAULT_TIMEOUT:g} s "
+                                    f"({len(pending)} of {len(tasks)} tasks unshaded)") from None
             shared = client.scatter(job, broadcast=True, hash=False)
             scatter_s += time.perf_counter() - t1
             sends += 1

@@ -8,8 +8,8 @@ import numpy as np
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.shading.vpls import generate_vpls
+from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.vpls import generate_vpls
 from wspd_cl.structures.bvh import build_bvh
 
 

@@ -24,7 +24,7 @@ from wspd_cl.methods.lightcuts import Lightcuts
 from wspd_cl.methods.wspd_lit import WspdLit
 from wspd_cl.images.metrics import relative_error_map, relative_rmse
 from wspd_cl.pipeline.render import primary_gbuffer, render
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.scene.loader import load_scene
 
 RES = int(next((a for a in sys.argv[1:] if a.isdigit()), 128))

@@ -2,7 +2,7 @@
 #include "shading.h"
 #include "bounds.h"
 
-/* Light tree buffers (wspd_cl/structures/light_tree.py), float4 per node:
+/* Light tree buffers (wspd_cl/structures/lightcuts_tree.py), float4 per node:
  *   lt_lo (box lo, as_float(left)), lt_hi (box hi, as_float(right)), left < 0 for a leaf,
  *   lt_cone (normal cone axis, cosine of the half-angle: 1 only for a cone of one direction, else
  *   widened by a margin; -1: none), lt_power (RGB intensity, as_float(rep)). */

@@ -1,5 +1,5 @@
 /* The lit tree of wspd-lit and wspd-tiles from the device-built agglomeration (kernels/ploc.cl,
- * grouped by normal bucket), the device twin of wspd_cl/structures/lit_tree.py's lit_tree_from_light_tree:
+ * grouped by normal bucket), the device twin of wspd_cl/structures/wspd_lit_tree.py's lit_tree_from_light_tree:
  *   lit_leaf_normals, lit_normals  the normals' sums and boxes, bottom-up one merge round at a
  *                                  time (children were made in earlier rounds)
  *   lit_nodes                      every node written at its preorder index: box, sums, cone of

@@ -1,7 +1,7 @@
 /* The agglomerative light tree built on the device: parallel locally-ordered clustering (PLOC,
  * Meister and Bittner 2018) with the Lightcuts metric, the device twin of
- * wspd_cl/structures/light_tree.py's build_light_tree (the numpy reference the tests compare against).
- * The host (wspd_cl/structures/light_tree_kernels.py) sorts the leaves by (group, Morton code) and runs the
+ * wspd_cl/structures/lightcuts_tree.py's build_light_tree (the numpy reference the tests compare against).
+ * The host (wspd_cl/structures/light_trees_on_device.py) sorts the leaves by (group, Morton code) and runs the
  * rounds; each round:
  *   ploc_costs     the metric of every cluster against its PLOC_WINDOW successors
  *   ploc_nearest   each cluster's cheapest neighbour among PLOC_WINDOW on either side
@@ -33,7 +33,7 @@ inline float unit_angle(float3 a, float3 b)
     return 2.0f * asin(fmin(1.0f, 0.5f * length(a - b)));
 }
 
-/* The smallest cone holding cones c1 and c2 (xyz unit axis, w half-angle), as light_tree.py's
+/* The smallest cone holding cones c1 and c2 (xyz unit axis, w half-angle), as lightcuts_tree.py's
  * merge_cones, widened by a float32 rounding margin. */
 inline float4 merge_cone(float4 c1, float4 c2)
 {

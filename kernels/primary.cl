@@ -6,7 +6,7 @@
 #endif
 
 /* One work-item per gather point of the width x height grid of strata (row-major, y = 0 at the
- * top; wspd_cl/shading/gbuffer.py): jittered: 0, the ray through the stratum's centre; 1, through a
+ * top; wspd_cl/tracing/gbuffer.py): jittered: 0, the ray through the stratum's centre; 1, through a
  * point of the stratum drawn from (seed, RNG_STREAM_CAMERA, gather point id).
  * camera: origin, forward (unit), right and up scaled by tan(fov / 2) (and the aspect ratio).
  * The ray follows mirrors and glass (surface.h: specular_bounce, the glass's Fresnel choice drawn

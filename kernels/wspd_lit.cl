@@ -1,4 +1,4 @@
-/* wspd-lit: per pixel, a cut through the lit tree (wspd_cl/structures/lit_tree.py) accepted by a radiometric
+/* wspd-lit: per pixel, a cut through the lit tree (wspd_cl/structures/wspd_lit_tree.py) accepted by a radiometric
  * error bound relative to the pixel's estimate. Heap-free and stackless: the decision at each
  * node is local once the estimate is known, and the tree is walked in preorder with skips.
  *

@@ -20,15 +20,15 @@ from wspd_cl.base.arrays import padded4  # noqa: E402
 from wspd_cl.structures.bvh import build_bvh  # noqa: E402
 from wspd_cl.device.opencl import Device, select_device  # noqa: E402
 from wspd_cl.structures.octree_arrays import list_clusters, octree_structure_arrays  # noqa: E402
-from wspd_cl.shading.scene_buffers import DeviceScene  # noqa: E402
-from wspd_cl.shading.gbuffer import primary_gbuffer  # noqa: E402
+from wspd_cl.tracing.packed_scene import DeviceScene  # noqa: E402
+from wspd_cl.tracing.gbuffer import primary_gbuffer  # noqa: E402
 from wspd_cl.methods import METHOD_NAMES, METHODS, make_method  # noqa: E402
 from wspd_cl.structures.octree import build_octree  # noqa: E402
 from wspd_cl.structures.pixel_tree import build_pixel_tree, pixel_tree_arrays  # noqa: E402
-from wspd_cl.shading.ray_queries import RayQueries  # noqa: E402
+from wspd_cl.tracing.ray_queries import RayQueries  # noqa: E402
 from wspd_cl.pipeline.render import render  # noqa: E402
 from wspd_cl.scene.loader import load_scene  # noqa: E402
-from wspd_cl.shading.vpls import generate_vpls  # noqa: E402
+from wspd_cl.tracing.vpls import generate_vpls  # noqa: E402
 from wspd_cl.structures.wspd_pairs import wspd_pairs  # noqa: E402
 
 # (scene file, VPLs, resolution): the Cornell box in two pixel batches (256, the smallest batch,

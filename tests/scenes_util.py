@@ -45,7 +45,7 @@ def open_floor_with_vpls(n=3000, seed=2):
     """A floor (normal +y) seen from above with nothing to occlude it, and n VPLs above it facing
     mostly down, of intensities spread over three decades: (scene, VPLs) for the error-bound
     tests (with visibility 1 everywhere, a pixel's error is at most its cut's bounds)."""
-    from wspd_cl.shading.vpls import VPLs
+    from wspd_cl.tracing.vpls import VPLs
     rng = np.random.default_rng(seed)
     floor = quad([0, 0, 0], [1, 0, 0], [0, 0, 1], flip=True)                  # normal +y
     lamp = quad([0, -1, 0], [0.01, 0, 0], [0, 0, 0.01])                       # below, unseen

@@ -19,10 +19,10 @@ from wspd_cl.bench.report import DISCUSSION_END, DISCUSSION_START
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.cli import main
 from wspd_cl.device.opencl import Device, select_device
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.images.files import read_image
 from wspd_cl.methods import METHOD_NAMES
-from wspd_cl.shading.vpls import generate_vpls
+from wspd_cl.tracing.vpls import generate_vpls
 
 BUNDLED = ("cornell_box", "sphere_hall", "lamp_city", "gallery")
 
@@ -324,7 +324,7 @@ def test_growth_exponents_of_power_laws():
 
 
 def test_differing_pixels_counts_pixels_beyond_the_tolerance():
-    from wspd_cl.bench.devices import differing_pixels
+    from wspd_cl.bench.cross_device import differing_pixels
     rng = np.random.default_rng(0)
     ref = rng.random((6, 5, 3)).astype(np.float32)
     img = ref.copy()
@@ -338,7 +338,7 @@ def test_differing_pixels_counts_pixels_beyond_the_tolerance():
 
 
 def test_device_labels_are_short_and_distinct():
-    from wspd_cl.bench.devices import device_labels
+    from wspd_cl.bench.cross_device import device_labels
     from wspd_cl.device.opencl import DeviceInfo
     infos = [DeviceInfo("0:0", "Portable Computing Language", "cpu", "CPU", None),
              DeviceInfo("1:0", "NVIDIA CUDA", "H100", "GPU", None),

@@ -6,7 +6,7 @@ import re
 from conftest import SCENES
 from wspd_cl.device.kernel_sources import include_closure
 from wspd_cl.device.opencl import KERNEL_DIR
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.device.variants import VARIANT_FLAGS, BuildVariant
 from wspd_cl.scene.loader import load_scene
 from wspd_cl.structures.bvh import build_bvh

@@ -5,8 +5,8 @@ from hypothesis import given, settings, strategies as st
 
 from reference import closest_hits, ray_triangle_t, segment_occluded
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.shading.ray_queries import RayQueries
+from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.ray_queries import RayQueries
 from wspd_cl.scene.loader import Camera, Scene, load_scene
 from conftest import SCENES
 

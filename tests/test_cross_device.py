@@ -6,12 +6,12 @@ from conftest import SCENES, device_choice, devices_under_test
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import Device
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.methods import METHOD_NAMES, make_method
-from wspd_cl.shading.gbuffer import primary_gbuffer
+from wspd_cl.tracing.gbuffer import primary_gbuffer
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import generate_vpls
+from wspd_cl.tracing.vpls import generate_vpls
 
 DEVICES = devices_under_test()
 

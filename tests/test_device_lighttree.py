@@ -9,11 +9,11 @@ from test_lighttree import check_tree, random_normals
 from test_octree import KINDS, point_set
 from test_wspd_lit import arrays64, check_lit_tree, vpl_set
 from wspd_cl.device.opencl import Device
-from wspd_cl.structures.light_tree_kernels import (DEVICE_BYTES_PER_VPL, build_light_tree_on_device,
+from wspd_cl.structures.light_trees_on_device import (DEVICE_BYTES_PER_VPL, build_light_tree_on_device,
                                       build_lit_tree_on_device)
 from wspd_cl.base.errors import UserError
-from wspd_cl.structures.light_tree import build_light_tree
-from wspd_cl.structures.lit_tree import normal_buckets
+from wspd_cl.structures.lightcuts_tree import build_light_tree
+from wspd_cl.structures.wspd_lit_tree import normal_buckets
 
 F32 = dict(rtol=1e-4, angle_tol=1e-5)      # float32 sums; cones widened by ~1e-6 per merge
 

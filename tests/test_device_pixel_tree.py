@@ -11,11 +11,11 @@ from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                        launch_tiles, tree_rows)
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.base.errors import UserError
-from wspd_cl.shading.gbuffer import GBuffer, primary_gbuffer
+from wspd_cl.tracing.gbuffer import GBuffer, primary_gbuffer
 from wspd_cl.device.kernel_constants import MAX_TILE, VSTACK
-from wspd_cl.structures.lit_tree import normal_buckets
+from wspd_cl.structures.wspd_lit_tree import normal_buckets
 from wspd_cl.methods.wspd_tiles import WspdTiles
 from wspd_cl.structures.pixel_tree import build_pixel_tree, pixel_tree_arrays, tile_count
 from wspd_cl.pipeline.render import render

@@ -33,8 +33,8 @@ def test_every_feature_appears_four_times():
 
 
 def test_every_family_scene_loads_lit_and_in_view(dev):
-    from wspd_cl.shading.gbuffer import primary_gbuffer
-    from wspd_cl.shading.scene_buffers import DeviceScene
+    from wspd_cl.tracing.gbuffer import primary_gbuffer
+    from wspd_cl.tracing.packed_scene import DeviceScene
     from wspd_cl.structures.bvh import build_bvh
     for k in range(make_family.COUNT):
         scene = load_scene(FAMILY / f"family_{k:02d}.toml")

@@ -323,8 +323,8 @@ def test_no_light_path_leaves_a_smooth_surface_below_its_geometric_side(dev, tmp
     f = 0 (pbrt): the path ends. Drawn anyway, it left from just above the floor, hit the same
     floor at once and left a second VPL almost where the first was, the albedo applied twice
     (issue 39, item 10: 0.8 % of the directions at 10 degrees, 6.7 % at 30)."""
-    from wspd_cl.shading.scene_buffers import DeviceScene
-    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.vpls import generate_vpls
     from wspd_cl.structures.bvh import build_bvh
     scene = tilted_floor(tmp_path, degrees)
     assert winding_normals(scene.triangles[~scene.emitter_mask])[:, 1].min() > 0.999
@@ -350,8 +350,8 @@ def test_light_paths_count_the_specular_depth_per_chain(dev, tmp_path):
     again up to the ceiling. The limit of 8 specular bounces holds per chain (between diffuse
     bounces), as for camera paths and the truth; counted per path, no path reached the ceiling
     (issue 39, item 12)."""
-    from wspd_cl.shading.scene_buffers import DeviceScene
-    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.vpls import generate_vpls
     from wspd_cl.structures.bvh import build_bvh
     verts, faces, n = "", {"room": "", "glass": ""}, 1
     for y, up, kind in [(0.0, True, "room"), (6.0, False, "room")] + [
@@ -471,7 +471,7 @@ def test_camera_paths_stop_at_the_specular_depth_limit_and_not_before(dev):
     from wspd_cl.device.kernel_constants import MAX_SPECULAR_DEPTH
     from wspd_cl.scene.loader import Camera
     from wspd_cl.scene.surface import MIRROR, Surface
-    from wspd_cl.shading.gbuffer import camera_rays
+    from wspd_cl.tracing.gbuffer import camera_rays
     low = quad([2.5, 0, -1], [2.5, 0, 0], [0, 5, 0])                   # z = -1, x in [0, 5]
     high = quad([2.5, 0, 1], [2.5, 0, 0], [0, 5, 0], flip=True)       # z = +1
     wall = quad([5.5, 0, 0], [0, 0, 5], [0, 5, 0])                     # x = 5.5, faces -x
@@ -635,8 +635,8 @@ def test_camera_paths_pass_single_sided_triangles_from_behind(dev):
     one without the card), the card itself where it is double-sided; light paths meet both of
     its sides alike (the same VPLs, some on the card's back)."""
     from test_surface_kernels import _gbuffer
-    from wspd_cl.shading.scene_buffers import DeviceScene
-    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.vpls import generate_vpls
     from wspd_cl.structures.bvh import build_bvh
     single, double = single_sided_scene(True), single_sided_scene(False)
     bare = single_sided_scene(True, with_card=False)

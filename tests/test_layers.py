@@ -92,7 +92,7 @@ def test_no_import_cycle_among_the_modules():
 
 # The layers, in order (CONTRIBUTING.md's table): a module imports only modules of its own layer
 # and of the layers before it; the entry points (ENTRY_POINTS) may import any.
-LAYERS = ("base", "device", "scene", "structures", "shading", "methods", "pipeline", "images",
+LAYERS = ("base", "device", "scene", "structures", "tracing", "methods", "pipeline", "images",
           "truth", "bench")
 ENTRY_POINTS = ("__init__.py", "__main__.py", "cli.py")
 

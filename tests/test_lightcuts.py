@@ -7,14 +7,14 @@ from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import padded4
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.structures.light_tree import build_light_tree
+from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.structures.lightcuts_tree import build_light_tree
 from wspd_cl.methods import make_method
-from wspd_cl.structures.light_tree import light_tree_arrays
+from wspd_cl.structures.lightcuts_tree import light_tree_arrays
 from wspd_cl.methods.lightcuts import Lightcuts
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import VPLs, generate_vpls
+from wspd_cl.tracing.vpls import VPLs, generate_vpls
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -140,7 +140,7 @@ def test_identical_vpls_are_one_exact_cluster(dev):
 def test_no_cluster_of_a_cut_holds_its_point(dev):
     """A cluster whose box holds the shading point is always refined (its bound, clamped at the
     clamp distance, could be small), whatever the error."""
-    from wspd_cl.shading.gbuffer import primary_gbuffer
+    from wspd_cl.tracing.gbuffer import primary_gbuffer
     scene, bvh, vpls = cornell_vpls(dev, 2000)
     for error in (0.02, 0.5):
         method = Lightcuts(error=error, max_cut=2000, record_cuts=2000)

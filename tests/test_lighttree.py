@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from test_octree import KINDS, point_set
-from wspd_cl.structures.light_tree import build_light_tree, build_light_tree_greedy, merge_cones
+from wspd_cl.structures.lightcuts_tree import build_light_tree, build_light_tree_greedy, merge_cones
 
 
 def random_normals(n, rng):

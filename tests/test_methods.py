@@ -8,12 +8,12 @@ from scenes_util import occluder_scene
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import NamedKernel, kernel_signatures
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.base.errors import UserError
 from wspd_cl.methods import METHOD_NAMES, METHODS, ShadingMethod, make_method, method_spec
 from wspd_cl.images.metrics import relative_rmse
 from wspd_cl.pipeline.render import render
-from wspd_cl.shading.vpls import VPLs, generate_vpls
+from wspd_cl.tracing.vpls import VPLs, generate_vpls
 
 def test_registry_names_every_method_once():
     assert METHOD_NAMES == tuple(METHODS) and len(set(METHOD_NAMES)) == len(METHOD_NAMES)

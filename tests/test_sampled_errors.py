@@ -16,7 +16,7 @@ from wspd_cl.images.sampled import (sampled_error_percentile, sampled_relative_r
 from wspd_cl.methods import METHOD_NAMES, make_method
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import generate_vpls
+from wspd_cl.tracing.vpls import generate_vpls
 
 
 @pytest.mark.parametrize("width, height, count", [(128, 128, 1024), (1920, 1080, 16384),
@@ -76,7 +76,7 @@ def test_sampled_errors_cover_the_full_images_errors(dev, cornell):
     relative error lie in the intervals estimated from 1024 stratified pixels of a brute-force
     render of those pixels alone."""
     settings = replace(cornell.settings, vpl_count=1000, resolution=(128, 128))
-    from wspd_cl.shading.scene_buffers import DeviceScene
+    from wspd_cl.tracing.packed_scene import DeviceScene
     from wspd_cl.structures.bvh import build_bvh
     bvh = build_bvh(cornell.triangles)
     vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, cornell, bvh), 1000,

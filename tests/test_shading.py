@@ -6,12 +6,12 @@ from reference import closest_hits, shade_brute
 from scenes_util import occluder_scene
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.methods import make_method
-from wspd_cl.shading.gbuffer import camera_rays, gather_grid, jitter, primary_gbuffer, sample_grid
+from wspd_cl.tracing.gbuffer import camera_rays, gather_grid, jitter, primary_gbuffer, sample_grid
 from wspd_cl.base.rng import philox4x32
 from wspd_cl.pipeline.render import render
-from wspd_cl.shading.vpls import generate_vpls
+from wspd_cl.tracing.vpls import generate_vpls
 
 
 @pytest.fixture(scope="module")

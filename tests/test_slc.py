@@ -14,7 +14,7 @@ from wspd_cl.base.errors import UserError
 from wspd_cl.methods import make_method
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import VPLs
+from wspd_cl.tracing.vpls import VPLs
 
 SEEDS = 48          # renders averaged per convergence check
 Z = 3.0             # the tolerance, in standard errors of the mean

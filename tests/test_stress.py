@@ -18,7 +18,7 @@ from wspd_cl.images.metrics import relative_rmse
 from wspd_cl.structures.octree import build_octree
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import VPLs
+from wspd_cl.tracing.vpls import VPLs
 
 
 STRESS = SCENES / "stress"
@@ -82,8 +82,8 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     """Octree partition and WSPD separation / coverage on each case's own VPL set."""
     from test_octree import check_octree
     from test_wspd import check_wspd
-    from wspd_cl.shading.scene_buffers import DeviceScene
-    from wspd_cl.shading.vpls import generate_vpls
+    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.vpls import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())
     dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
     vpls, _ = generate_vpls(dev, dscene, min(300, scene.settings.vpl_count),

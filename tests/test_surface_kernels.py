@@ -7,11 +7,11 @@ import pytest
 from reference import point_triangle_distance
 from scenes_util import make_scene, quad
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.shading.gbuffer import camera_rays, primary_gbuffer
+from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.gbuffer import camera_rays, primary_gbuffer
 from wspd_cl.scene.loader import Camera
 from wspd_cl.scene.surface import GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture
-from wspd_cl.shading.vpls import generate_vpls
+from wspd_cl.tracing.vpls import generate_vpls
 
 RES = (32, 32)
 LIGHT = (quad([0, 3.0, 0], [0.3, 0, 0], [0, 0, 0.3]), (0.5, 0.5, 0.5), (20, 20, 20))  # faces -y
@@ -253,7 +253,7 @@ def test_cutout_holes_let_camera_rays_through(dev, wrap):
 def test_cutout_holes_let_shadow_rays_through(dev):
     """Segments from behind the back wall's front to random points in front of the cut-out
     wall: occluded exactly where they cross the wall at an alpha at or above the cutoff."""
-    from wspd_cl.shading.ray_queries import RayQueries
+    from wspd_cl.tracing.ray_queries import RayQueries
     scene, texture, cdev = _cutout_scene(dev)
     bvh = build_bvh(scene.triangles)
     rays = RayQueries(cdev, DeviceScene.upload(cdev, scene, bvh), bvh)

@@ -13,11 +13,11 @@ mi = pytest.importorskip("mitsuba", reason="the truth tests need Mitsuba 3: pip 
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh  # noqa: E402
 from wspd_cl.device.opencl import Device, select_devices  # noqa: E402
-from wspd_cl.shading.scene_buffers import DeviceScene  # noqa: E402
+from wspd_cl.tracing.packed_scene import DeviceScene  # noqa: E402
 from wspd_cl.methods import make_method  # noqa: E402
 from wspd_cl.images.metrics import relative_rmse  # noqa: E402
-from wspd_cl.shading.ray_queries import RayQueries  # noqa: E402
-from wspd_cl.shading.gbuffer import camera_rays  # noqa: E402
+from wspd_cl.tracing.ray_queries import RayQueries  # noqa: E402
+from wspd_cl.tracing.gbuffer import camera_rays  # noqa: E402
 from wspd_cl.pipeline.render import render  # noqa: E402
 from wspd_cl.scene.loader import load_scene  # noqa: E402
 from wspd_cl.truth.mitsuba import (MitsubaTruth, Truth, material_groups, sample_positions,  # noqa: E402

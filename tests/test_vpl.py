@@ -6,9 +6,9 @@ from conftest import SCENES
 from reference import point_triangle_distance
 from scenes_util import closed_box_scene
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import VPLs, generate_vpls
+from wspd_cl.tracing.vpls import VPLs, generate_vpls
 
 
 def _generate(dev, scene, count, bounces=2, seed=0):

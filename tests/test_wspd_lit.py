@@ -8,14 +8,14 @@ from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE, padded4
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.structures.lit_tree import TOP_CUT, build_lit_tree, normal_buckets
+from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.structures.wspd_lit_tree import TOP_CUT, build_lit_tree, normal_buckets
 from wspd_cl.methods import make_method
-from wspd_cl.structures.lit_tree import lit_tree_arrays
+from wspd_cl.structures.wspd_lit_tree import lit_tree_arrays
 from wspd_cl.methods.wspd_lit import WspdLit
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import VPLs, generate_vpls
+from wspd_cl.tracing.vpls import VPLs, generate_vpls
 
 
 def scene_vpls(dev, name, n, seed=0):
@@ -209,7 +209,7 @@ def test_cuts_partition_drop_only_the_unreachable_and_never_hold_the_point(dev, 
     method = WspdLit(error=0.02, record_cuts=3000)
     r = _render(dev, scene, bvh, vpls, method, (20, 20))
     tree, d = r.structure.tree, r.diagnostics
-    from wspd_cl.shading.gbuffer import primary_gbuffer
+    from wspd_cl.tracing.gbuffer import primary_gbuffer
     g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, 20, 20)
     pos, nrm, inten = arrays64(vpls)
     sp, sn = pos[tree.vpl_order], nrm[tree.vpl_order]

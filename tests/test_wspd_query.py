@@ -8,13 +8,13 @@ from test_octree import point_set
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.structures.octree_arrays import list_clusters, octree_arrays, octree_structure_arrays
-from wspd_cl.shading.scene_buffers import DeviceScene
+from wspd_cl.tracing.packed_scene import DeviceScene
 from wspd_cl.methods import make_method
 from wspd_cl.methods.wspd import DEFAULT_EPS
 from wspd_cl.structures.octree import build_octree
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import load_scene
-from wspd_cl.shading.vpls import VPLs, generate_vpls
+from wspd_cl.tracing.vpls import VPLs, generate_vpls
 from wspd_cl.structures.wspd_pairs import wspd_pairs
 
 # relative RMSE of wspd at the default eps against brute force on the Cornell box (README)

@@ -9,17 +9,17 @@ from scenes_util import box, make_scene, open_floor_with_vpls, quad
 from test_wspd_lit import _render, arrays64, scene_vpls
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE
-from wspd_cl.shading.scene_buffers import DeviceScene
-from wspd_cl.shading.gbuffer import primary_gbuffer
-from wspd_cl.structures.lit_tree import lit_tree_arrays, normal_buckets
-from wspd_cl.structures.light_tree_kernels import lit_tree_of
+from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.gbuffer import primary_gbuffer
+from wspd_cl.structures.wspd_lit_tree import lit_tree_arrays, normal_buckets
+from wspd_cl.structures.light_trees_on_device import lit_tree_of
 from wspd_cl.methods import make_method
 from wspd_cl.methods.wspd_tiles import WspdTiles
 from wspd_cl.structures.pixel_tree import (build_pixel_tree, pixel_tree_arrays, tile_groups,
                                 tile_node_counts)
 from wspd_cl.pipeline.render import render
 from wspd_cl.scene.loader import Camera
-from wspd_cl.shading.vpls import VPLs
+from wspd_cl.tracing.vpls import VPLs
 
 
 def gbuffer(dev, scene, bvh, res):

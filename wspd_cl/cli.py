@@ -163,7 +163,7 @@ def cmd_render(args) -> int:
     from .methods import METHODS, cli_params, make_method
     from .pipeline.render import render
     from .scene.loader import load_scene
-    from .shading.vpls import VPLs
+    from .tracing.vpls import VPLs
 
     out = check_output_path(args.output or f"{Path(args.scene).stem}.png")
     stats_path = check_output_path(args.stats, (".json",), "--stats")

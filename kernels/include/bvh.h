@@ -53,7 +53,7 @@ inline float4 intersect_packet(const ShearedRay *r, __global const float4 *p, fl
 /* Alpha cut-outs (wspd_cl/scene/surface.py, alpha_cutoff), only in kernels built with
  * -DWSPD_CL_CUTOUTS (wspd_cl/device/opencl.py: Device.for_scene), whose nodes buffer starts with a
  * header row (as int bits: the first row of the cut-out records, the first row of the masks)
- * before the BVH (wspd_cl/shading/scene_buffers.py: cutout_rows). Records: 2 rows per triangle in BVH
+ * before the BVH (wspd_cl/tracing/packed_scene.py: cutout_rows). Records: 2 rows per triangle in BVH
  * order, (u0, v0, u1, v1), (u2, v2, mask as int bits, cutoff; cutoff 0: opaque). Masks: a row
  * each (first row of its alpha bytes, width, height, wrap: int bits), the bytes 16 to a row,
  * row-major from the image's top. A hit where the alpha, bilinear between texel centres with

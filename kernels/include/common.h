@@ -20,7 +20,7 @@ inline float luminance(float3 c)
     return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z;
 }
 
-/* lit_tree.normal_buckets: 2 x (dominant axis of the normal, the first of equal ones) + 1 where
+/* wspd_lit_tree.normal_buckets: 2 x (dominant axis of the normal, the first of equal ones) + 1 where
  * that component is negative (the light and lit trees' groups, the pixel tree's first split). */
 inline int normal_bucket(float3 n)
 {

@@ -1,4 +1,4 @@
-/* The lit tree (wspd_cl/structures/lit_tree.py) as the kernels read it, shared by wspd-lit and wspd-tiles.
+/* The lit tree (wspd_cl/structures/wspd_lit_tree.py) as the kernels read it, shared by wspd-lit and wspd-tiles.
  *
  * lit_nodes: 4 float4 per node (64 bytes, one cache line), nodes in depth-first
  * preorder (node 0 = root; the subtree of x is [x, skip), its children x + 1 and skip(x + 1)):

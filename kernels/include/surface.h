@@ -2,7 +2,7 @@
  * normal, diffuse texture, or a perfect specular kind (mirror, smooth glass); and the specular
  * bounces of camera rays and light paths.
  *
- * Buffers (built by wspd_cl/shading/scene_buffers.py; all in BVH order):
+ * Buffers (built by wspd_cl/tracing/packed_scene.py; all in BVH order):
  *   surface  : SURFACE_ROWS float4 per triangle: the shading normals at its corners n0, n1, n2
  *              (xyz; all zero: flat; n0's w: 1 for a triangle that camera paths see from its
  *              front only), (u0, v0, u1, v1), (u2, v2, texture, kind) with texture and kind as

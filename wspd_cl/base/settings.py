@@ -39,7 +39,7 @@ class RenderSettings:
     `vpls`); max_bounces: diffuse bounces per light path (0 = direct VPLs only); clamp: minimum
     VPL distance as a fraction of the scene's bounding-box diagonal; seed: RNG seed of the light
     paths and of the gather points' jitter; resolution: (width, height) in pixels; spp: gather
-    points per pixel (shading/gbuffer.py)."""
+    points per pixel (tracing/gbuffer.py)."""
     vpl_count: int = 50000
     max_bounces: int = 2
     clamp: float = 0.01

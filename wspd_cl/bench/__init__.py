@@ -10,10 +10,10 @@ Running:
 (The brute-force references on disk, ReferenceCache, are wspd_cl/images/cache.py's: `wspd-cl truth`
 caches its truths there too.)
 - records.py: one measured setting as a flat record dict; BenchResult, DefaultMaps, Reference.
-- devices.py: `bench --devices`, every method on every device alone and all together.
+- cross_device.py: `bench --devices`, every method on every device alone and all together.
 - samples.py: `bench --samples`, gather points per pixel: the cost growth with spp, the errors
   and fronts against brute force at the same spp, the edge picture, and its results section.
-- truth_bench.py: `bench --truth`, the VPL images against Mitsuba 3's path-traced truth
+- against_truth.py: `bench --truth`, the VPL images against Mitsuba 3's path-traced truth
   (wspd_cl/truth/mitsuba.py) as the VPL count and the clamp vary, and against the path tracer itself.
 - build.py: `bench-build`, the build cost of the clustering structures, and its report.
 - rays.py: `bench-rays` (and the peer section of `bench`), ray throughput of the any-hit

@@ -13,18 +13,18 @@ import numpy as np
 
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
-from ..structures.light_tree_kernels import (build_light_tree_on_device, build_lit_tree_on_device,
+from ..structures.light_trees_on_device import (build_light_tree_on_device, build_lit_tree_on_device,
                                              prepare_tree_build)
-from ..shading.scene_buffers import DeviceScene
-from ..structures.light_tree import build_light_tree
-from ..structures.lit_tree import build_lit_tree
+from ..tracing.packed_scene import DeviceScene
+from ..structures.lightcuts_tree import build_light_tree
+from ..structures.wspd_lit_tree import build_lit_tree
 from ..methods import make_method
 from ..methods.base import TREE_BUILDS
 from ..images.metrics import relative_error_map, relative_rmse
 from ..structures.octree import build_octree
 from ..pipeline.render import render
 from ..scene.loader import Scene
-from ..shading.vpls import generate_vpls
+from ..tracing.vpls import generate_vpls
 from ..structures.wspd_pairs import wspd_pairs
 from .report import json_text, markdown_table
 from .shared import shared_inputs
@@ -109,7 +109,7 @@ def pixel_tree_figures(scene: Scene, device: Device, resolutions, repeats: int =
     from ..device.opencl import event_seconds
     from ..structures.pixel_tree_kernels import (TREE_ARRAYS, enqueue_pixel_trees, launch_tiles,
                                                  tree_rows)
-    from ..shading.gbuffer import primary_gbuffer
+    from ..tracing.gbuffer import primary_gbuffer
     from ..structures.pixel_tree import TILE, build_pixel_tree, pixel_tree_arrays, tile_count
     device = DeviceScene.device_for_scene(device, scene)
     dscene = DeviceScene.upload(device, scene, build_bvh(scene.triangles))
@@ -191,7 +191,7 @@ def tree_quality(scene: Scene, device: Device, n_vpls: int = 2000, resolution=(3
     size and relative RMSE of lightcuts at `error` on one VPL set."""
     from functools import partial
 
-    from ..structures.light_tree import build_light_tree_greedy
+    from ..structures.lightcuts_tree import build_light_tree_greedy
     from ..methods.lightcuts import Lightcuts
     common, ref = _reference(scene, device, n_vpls, resolution)
     builders = [(f"locally ordered, window {w}", partial(build_light_tree, window=w)) for w in windows]

@@ -128,7 +128,7 @@ def _run_device_bench(out: Path, plan, scenes, infos) -> int:
     import pyopencl as cl
 
     from ..device.opencl import opencl_error
-    from .devices import DeviceBench
+    from .cross_device import DeviceBench
     from .devices_section import write_devices
     try:
         result = DeviceBench(infos, plan, say)(scenes)
@@ -144,7 +144,7 @@ def _run_truth_bench(out: Path, args, scenes, info) -> int:
 
     from ..device.opencl import Device, opencl_error
     from ..images.cache import chosen_cache
-    from .truth_bench import TruthBench, check_truth_extras
+    from .against_truth import TruthBench, check_truth_extras
     from .truth_section import write_truth
     check_truth_extras()
     folder = chosen_cache(args.cache, args.no_cache, "truth")

@@ -304,7 +304,7 @@ def device_plan(args, plan):
     """The DevicePlan of `bench --devices` from plan (bench_plan(args)): the VPL count and the
     resolution only where --vpls / --resolution (or --quick) set them, else DEVICE_VPLS VPLs at
     128x128 pixels; --peer-rays rays per throughput run."""
-    from .devices import DevicePlan
+    from .cross_device import DevicePlan
     vpls = plan.vpls[0] if args.vpls or args.quick else DEVICE_VPLS
     return DevicePlan(methods=plan.methods, vpls=vpls,
                       resolution=plan.resolution if args.resolution or args.quick else (128, 128),
@@ -336,7 +336,7 @@ def truth_plan(args):
     --methods, --vpls (the VPL-count sweep), --resolution and --truth-spp replace its values."""
     from dataclasses import replace
 
-    from .truth_bench import QUICK_TRUTH_PLAN, TruthPlan
+    from .against_truth import QUICK_TRUTH_PLAN, TruthPlan
     base = QUICK_TRUTH_PLAN if args.quick else TruthPlan()
     given = {k: v for k, v in (("methods", args.methods), ("vpls", _tuple(args.vpls)),
                                ("resolution", args.resolution), ("truth_spp", args.truth_spp))

@@ -30,12 +30,12 @@ import numpy as np
 
 from ..structures.bvh import build_bvh, sah_cost
 from ..device.opencl import Device
-from ..shading.scene_buffers import DeviceScene
+from ..tracing.packed_scene import DeviceScene
 from ..base.errors import UserError
-from ..shading.ray_queries import RayQueries
-from ..shading.gbuffer import camera_rays, primary_gbuffer
+from ..tracing.ray_queries import RayQueries
+from ..tracing.gbuffer import camera_rays, primary_gbuffer
 from ..scene.loader import Scene
-from ..shading.vpls import generate_vpls
+from ..tracing.vpls import generate_vpls
 
 RAY_SETS = ("renderer", "random", "camera")
 

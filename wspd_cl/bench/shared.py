@@ -10,10 +10,10 @@ from pathlib import Path
 
 from ..base.settings import RenderSettings
 from ..device.opencl import Device
-from ..shading.scene_buffers import DeviceScene
+from ..tracing.packed_scene import DeviceScene
 from ..base.errors import UserError
 from ..scene.loader import Scene
-from ..shading.vpls import generate_vpls
+from ..tracing.vpls import generate_vpls
 
 
 def shared_inputs(device: Device, scene: Scene, bvh, n: int, resolution) -> dict:

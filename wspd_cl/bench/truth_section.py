@@ -11,7 +11,7 @@ import numpy as np
 from .analysis import front, time_at_error
 from .report import (TRUTH_END, TRUTH_START, json_text, markdown_table, number, records_csv,
                      write_section)
-from .truth_bench import FLIP_AIM, TruthBenchResult
+from .against_truth import FLIP_AIM, TruthBenchResult
 
 TRUTH_CSV, TRUTH_JSON, TRUTH_CHART, TRUTH_IMAGES = ("truth.csv", "truth.json",
                                                     "truth-flip-time.png", "truth-images.png")

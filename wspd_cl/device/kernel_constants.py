@@ -28,7 +28,7 @@ MAX_TILE = 16
 VSTACK = 32
 
 # kernels/ploc.cl: the neighbours on each side a cluster of the device-built light tree looks
-# at for its cheapest partner (light_tree.build_light_tree's window; its costs array holds
+# at for its cheapest partner (lightcuts_tree.build_light_tree's window; its costs array holds
 # PLOC_WINDOW floats per cluster).
 PLOC_WINDOW = 8
 
@@ -41,7 +41,7 @@ RNG_STREAM_CAMERA = 0x43414D52      # 'CAMR'
 SLC_ENTRY_BYTES = 8
 RNG_STREAM_SLC = 0x534C4331         # 'SLC1'
 
-# kernels/include/surface.h: float4 rows of a triangle's surface record (wspd_cl/shading/scene_buffers.py), the
+# kernels/include/surface.h: float4 rows of a triangle's surface record (wspd_cl/tracing/packed_scene.py), the
 # specular bounces a camera ray or light path follows at most, and the stream of glass's
 # Fresnel choices.
 SURFACE_ROWS = 6

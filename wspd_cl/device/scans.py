@@ -1,6 +1,6 @@
 """pyopencl's generated scan and sort kernels, made once per device (opencl.Programs.made):
-what the device builds (structures/light_tree_kernels.py) and the VPL generation
-(shading/vpls.py) use for prefix sums, compaction and the Morton sort."""
+what the device builds (structures/light_trees_on_device.py) and the VPL generation
+(tracing/vpls.py) use for prefix sums, compaction and the Morton sort."""
 from __future__ import annotations
 
 import numpy as np

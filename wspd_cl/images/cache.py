@@ -14,7 +14,7 @@ from ..device.kernel_sources import sources_digest
 from ..device.opencl import Device
 from ..base.errors import UserError
 from ..scene.loader import Scene
-from ..shading.vpls import VPLs
+from ..tracing.vpls import VPLs
 
 
 # what a reference image depends on: the primary rays (the G-buffer) and brute force, with every

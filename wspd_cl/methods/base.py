@@ -8,9 +8,9 @@ import numpy as np
 import pyopencl as cl
 
 from ..device.opencl import Device, DeviceArray, array_bytes
-from ..shading.scene_buffers import DeviceScene
+from ..tracing.packed_scene import DeviceScene
 from ..base.errors import UserError
-from ..shading.gbuffer import GBuffer
+from ..tracing.gbuffer import GBuffer
 from ..base.option_types import nonneg_float
 from .params import Param
 
@@ -21,7 +21,7 @@ DEFAULT_ERROR = 0.02
 
 
 # Where the light and lit trees are built: by OpenCL kernels on the render's first device
-# (structures/light_tree_kernels.py), or by the numpy reference (light_tree.py, lit_tree.py).
+# (structures/light_trees_on_device.py), or by the numpy reference (lightcuts_tree.py, wspd_lit_tree.py).
 TREE_BUILDS = ("device", "numpy")
 
 

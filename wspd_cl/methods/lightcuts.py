@@ -10,8 +10,8 @@ import numpy as np
 from ..base.errors import UserError
 from ..base.option_types import positive_int
 from ..device.kernel_constants import CUT_ENTRY_BYTES
-from ..structures.light_tree_kernels import build_light_tree_on_device, prepare_tree_build
-from ..structures.light_tree import build_light_tree, light_tree_arrays
+from ..structures.light_trees_on_device import build_light_tree_on_device, prepare_tree_build
+from ..structures.lightcuts_tree import build_light_tree, light_tree_arrays
 from .params import Param
 from .base import (ERROR, TREE_BUILD, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
                    checked_error, checked_tree_build, device_for)
@@ -27,7 +27,7 @@ def light_tree_structure(vpls, device, tree_build: str, seed: int,
                          tree_builder: Callable | None = None):
     """(tree, arrays, stats) of the light tree of vpls, shared by the methods that cut it: built
     by tree_builder on the host where one is given, else where tree_build says (on device, or by
-    numpy); arrays: light_tree.light_tree_arrays; stats: where and how long it was built, its
+    numpy); arrays: lightcuts_tree.light_tree_arrays; stats: where and how long it was built, its
     nodes and bytes."""
     t0 = time.perf_counter()
     on = None if tree_builder else device_for(tree_build, device)
@@ -50,7 +50,7 @@ class Lightcuts(ShadingMethod):
     """error: refine until every cluster's bound is below error x the pixel's estimate;
     max_cut: at most this many clusters per pixel; tree_build: where the light tree is built
     (base.TREE_BUILDS); tree_builder(positions, intensity, normals, seed=...) -> LightTree, a
-    host builder used instead (e.g. light_tree.build_light_tree_greedy); record_cuts: nodes of each pixel's cut kept as a
+    host builder used instead (e.g. lightcuts_tree.build_light_tree_greedy); record_cuts: nodes of each pixel's cut kept as a
     diagnostic.
 
     Diagnostics: "pixel_bounds", (n_pixels,) float32, each pixel's summed error bound

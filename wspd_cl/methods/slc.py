@@ -10,7 +10,7 @@ import numpy as np
 from ..base.errors import UserError
 from ..base.option_types import positive_int
 from ..device.kernel_constants import SLC_ENTRY_BYTES
-from ..structures.light_tree_kernels import prepare_tree_build
+from ..structures.light_trees_on_device import prepare_tree_build
 from .base import TREE_BUILD, ShadeInputs, ShadingMethod, Structure, checked_tree_build
 from .lightcuts import HEAP_BUDGET, light_tree_structure
 from .params import Param

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..device.kernel_constants import LIT_ENTRY_BYTES
-from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
+from ..structures.light_trees_on_device import lit_tree_of, prepare_tree_build
 from .params import Param
 from .base import (ERROR, TREE_BUILD, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
                    checked_error, checked_tree_build, device_for)

@@ -15,8 +15,8 @@ from ..structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_p
 from ..base.errors import UserError
 from ..base.option_types import nonneg_int, positive_int
 from ..device.kernel_constants import MAX_TILE, VSTACK
-from ..shading.gbuffer import sample_grid
-from ..structures.light_tree_kernels import lit_tree_of, prepare_tree_build
+from ..tracing.gbuffer import sample_grid
+from ..structures.light_trees_on_device import lit_tree_of, prepare_tree_build
 from ..structures.pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
                                      tile_node_counts)
 from .params import Param

@@ -20,12 +20,12 @@ import pyopencl as cl
 from ..structures.bvh import BVH, build_bvh
 from ..device.opencl import Device, event_seconds, opencl_error
 from ..base.errors import UserError
-from ..shading.scene_buffers import DeviceScene
-from ..shading.gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
+from ..tracing.packed_scene import DeviceScene
+from ..tracing.gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
 from ..methods import ShadeInputs, ShadingMethod, Structure
 from ..base.settings import RenderSettings
 from ..scene.loader import Scene
-from ..shading.vpls import VPLs, generate_vpls
+from ..tracing.vpls import VPLs, generate_vpls
 
 RAYS_PER_BATCH = 1 << 23     # shadow rays per kernel launch: keeps launches ~1 s on a CPU
 

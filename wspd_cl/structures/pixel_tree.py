@@ -1,7 +1,7 @@
 """The pixel tree of wspd-tiles: per image tile, a binary tree over the tile's shading points.
 
 The image is cut into square tiles (TILE x TILE pixels); a tile's pixels that see a surface are
-split first by normal bucket (the dominant axis of the normal, as lit_tree.normal_buckets), then
+split first by normal bucket (the dominant axis of the normal, as wspd_lit_tree.normal_buckets), then
 k-d style at the median of the node box's longest axis, down to single pixels. So a node never
 mixes a wall and a floor, and a depth jump inside a tile (the box's longest axis then runs along
 the view) separates the near and far pixels at the first split below the buckets.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base.arrays import cone_cosines, float4, int_bits
-from .lit_tree import normal_buckets
+from .wspd_lit_tree import normal_buckets
 from .node_ranges import normal_cones, reduce_ranges
 
 TILE = 8                      # pixels along a tile's side

@@ -17,7 +17,7 @@ import pyopencl as cl
 from ..base.arrays import CONE_MARGIN
 from ..device.opencl import Device, DeviceArray
 
-NORMAL_BUCKETS = 6     # lit_tree.normal_buckets: the pixel tree splits them first
+NORMAL_BUCKETS = 6     # wspd_lit_tree.normal_buckets: the pixel tree splits them first
 
 # The arrays of a launch's pixel tree (pixel_tree_arrays, plus the G-buffer in slot order), by
 # kernel argument name: (what a row is, dtype, row shape).

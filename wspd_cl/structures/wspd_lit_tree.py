@@ -2,7 +2,7 @@
 
 Every VPL falls into one of six normal buckets by the dominant axis of its normal (+x, -x, +y,
 -y, +z, -z; a bucket's normals lie within arccos(1/sqrt 3) = 54.7 degrees of its axis). Each
-bucket gets its own agglomerative tree (light_tree.build_light_tree with groups: the Lightcuts
+bucket gets its own agglomerative tree (lightcuts_tree.build_light_tree with groups: the Lightcuts
 metric, merging nothing across buckets), and the bucket roots are joined pairwise at the top.
 So no node below those few top nodes holds VPLs of two buckets: a down-facing lamp VPL and an
 up-facing bounce VPL never share a cluster a pixel could accept with a normal bound. Measured
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base.arrays import cone_cosines, float4, int_bits
-from .light_tree import LightTree, build_light_tree
+from .lightcuts_tree import LightTree, build_light_tree
 from .node_ranges import depths_from_parents, normal_cones, reduce_ranges
 
 TOP_CUT = 32                    # nodes of the fixed coarse cut the pixel estimate starts from
@@ -88,7 +88,7 @@ def normal_buckets(normals: np.ndarray) -> np.ndarray:
 def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.ndarray,
                    seed: int = 0, top_cut: int = TOP_CUT) -> LitTree:
     """LitTree over (n, 3) positions, (n, 3) RGB intensities and (n, 3) unit normals, its
-    agglomeration built by numpy (light_tree.build_light_tree)."""
+    agglomeration built by numpy (lightcuts_tree.build_light_tree)."""
     nrm = np.asarray(normals, dtype=np.float64)
     if len(nrm) == 0:
         raise ValueError("build_lit_tree needs at least one VPL")
@@ -99,7 +99,7 @@ def build_lit_tree(positions: np.ndarray, intensity: np.ndarray, normals: np.nda
 def lit_tree_from_light_tree(lt: LightTree, normals: np.ndarray, seed: int = 0,
                              top_cut: int = TOP_CUT) -> LitTree:
     """The LitTree of an agglomeration grouped by normal_buckets (a LightTree over the VPLs of
-    the (n, 3) unit normals, from build_light_tree or light_tree_kernels): its nodes in preorder,
+    the (n, 3) unit normals, from build_light_tree or light_trees_on_device): its nodes in preorder,
     their boxes and sums as the agglomeration made them, the normals' cones, buckets and the
     representatives (drawn in preorder from the seed) from the VPLs, and the coarse cut."""
     nrm = np.asarray(normals, dtype=np.float64)

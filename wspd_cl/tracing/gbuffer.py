@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..device.opencl import Device, DeviceArray, event_seconds
-from .scene_buffers import DeviceScene
+from .packed_scene import DeviceScene
 from ..device.kernel_constants import RNG_STREAM_CAMERA
 from ..base.rng import uniform4
 from ..scene.loader import Scene

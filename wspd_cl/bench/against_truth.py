@@ -22,13 +22,13 @@ import numpy as np
 from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
-from ..shading.scene_buffers import DeviceScene
+from ..tracing.packed_scene import DeviceScene
 from ..base.errors import UserError
 from ..methods import METHOD_NAMES, make_method
 from ..images.metrics import compare_images
 from ..pipeline.render import render
 from ..scene.loader import Scene
-from ..shading.vpls import generate_vpls
+from ..tracing.vpls import generate_vpls
 from .plan import default_knob
 from .shared import Timed, run_meta
 

@@ -11,7 +11,7 @@ import pyopencl.array as cla
 from ..base.arrays import padded4
 from ..device.opencl import Device, event_seconds
 from ..device.scans import device_scans
-from .scene_buffers import DeviceScene
+from .packed_scene import DeviceScene
 from ..base.errors import UserError
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from ..base.arrays import padded4
 from ..structures.bvh import BVH
 from ..device.opencl import Device
-from .scene_buffers import DeviceScene
+from .packed_scene import DeviceScene
 
 
 class RayQueries:

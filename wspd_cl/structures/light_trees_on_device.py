@@ -1,6 +1,6 @@
 """The agglomerative light tree built by OpenCL kernels on the render device (kernels/ploc.cl).
 
-The same parallel locally-ordered clustering as light_tree.build_light_tree (the numpy
+The same parallel locally-ordered clustering as lightcuts_tree.build_light_tree (the numpy
 reference), in float32 on the device: the leaves sorted by (group, Morton code at MORTON_BITS
 per axis) with pyopencl's radix sort, then rounds of nearest neighbours in a window of PLOC_WINDOW clusters on
 either side, mutual pairs merged at once (Morton neighbours pairwise where mutual pairs are too
@@ -22,8 +22,8 @@ from ..base.arrays import padded4
 from ..device.opencl import Device, event_seconds
 from ..device.scans import device_scans, zeroed
 from ..device.kernel_constants import PLOC_WINDOW
-from .light_tree import LightTree
-from .lit_tree import TOP_CUT, LitTree, build_lit_tree, coarse_cut, lit_tree_arrays
+from .lightcuts_tree import LightTree
+from .wspd_lit_tree import TOP_CUT, LitTree, build_lit_tree, coarse_cut, lit_tree_arrays
 
 MORTON_BITS = 16               # per axis (at most 20: 3 group bits above the code)
 # device bytes per VPL of a build, at most (2 nodes per VPL): per node the agglomeration's
@@ -190,8 +190,8 @@ def _agglomerate(device: Device, positions, intensity, normals, seed: int,
 def build_light_tree_on_device(device: Device, positions, intensity, normals, seed: int = 0,
                                buckets: bool = False) -> tuple[LightTree, DeviceBuildTimes]:
     """The light tree of n VPLs ((n, 3) or (n, 4) float32 positions, RGB intensities and unit
-    normals) built on device: light_tree.build_light_tree's algorithm and tree layout. buckets:
-    group the VPLs by lit_tree.normal_buckets (merged across buckets only once each bucket is
+    normals) built on device: lightcuts_tree.build_light_tree's algorithm and tree layout. buckets:
+    group the VPLs by wspd_lit_tree.normal_buckets (merged across buckets only once each bucket is
     one cluster), as build_light_tree's groups."""
     g = _agglomerate(device, positions, intensity, normals, seed, buckets)
     g.device.queue.finish()
@@ -215,10 +215,10 @@ def build_light_tree_on_device(device: Device, positions, intensity, normals, se
 def build_lit_tree_on_device(device: Device, positions, intensity, normals, seed: int = 0,
                              top_cut: int = TOP_CUT) -> tuple[LitTree, DeviceBuildTimes]:
     """The LitTree of n VPLs (as build_light_tree_on_device takes them) built on device:
-    lit_tree.build_lit_tree's tree (the agglomeration grouped by normal bucket, its nodes in
+    wspd_lit_tree.build_lit_tree's tree (the agglomeration grouped by normal bucket, its nodes in
     preorder, the normals' cones from the VPLs), its representatives those the agglomeration
     drew (each a child's, in proportion to luminance, as build_lit_tree's); the coarse cut is
-    chosen on the host (lit_tree.coarse_cut, a heap of top_cut nodes)."""
+    chosen on the host (wspd_lit_tree.coarse_cut, a heap of top_cut nodes)."""
     g = _agglomerate(device, positions, intensity, normals, seed, buckets=True)
     n, q, node = g.n, device.queue, g.node
     m = 2 * n - 1

@@ -1,23 +1,27 @@
-"""Each method's parameters are declared once, beside it (methods/params.py): the render
-options, make_method's checks, the bench's knobs and the README's methods table are made from
-the declarations and agree with them; adding a method as CONTRIBUTING.md says is all it takes."""
+"""Each method's parameters are declared once, as its fields (methods/params.py): the fields'
+casts and checks, the render options, make_method's checks, the bench's knobs and the README's
+methods table are made from the declarations and agree with them; adding a method as
+CONTRIBUTING.md says is all it takes."""
 import argparse
 import dataclasses
 import inspect
+import pickle
 from dataclasses import dataclass
 
+import numpy as np
 import pytest
 
 from conftest import ROOT, SCENES, exit_code
 from wspd_cl.base.errors import UserError
-from wspd_cl.base.option_types import positive_float
 from wspd_cl.bench.options import add_bench_parser, bench_plan, check_bench_options
 from wspd_cl.bench.plan import QUICK_PLAN, BenchPlan, declared_sweeps
 from wspd_cl.bench.readme_figures import METHODS_END, METHODS_START
 from wspd_cl.cli import add_render_parser, build_parser
-from wspd_cl.methods import (METHODS, MethodSpec, Param, bench_params, cli_params, make_method,
-                             methods_table, takers)
+from wspd_cl.device.kernel_constants import MAX_TILE
+from wspd_cl.methods import (METHODS, MethodSpec, Param, ShadingMethod, bench_params, cli_params,
+                             make_method, methods_table, takers)
 from wspd_cl.methods.brute import BruteForce
+from wspd_cl.methods.wspd_tiles import WspdTiles
 
 
 def subparser(add) -> argparse.ArgumentParser:
@@ -39,6 +43,52 @@ def test_every_field_of_every_method_is_declared_with_its_default():
         assert set(declared) == made_by, name
         for pname, p in declared.items():
             assert fields[pname].default == p.default, (name, pname)
+            assert fields[pname].metadata["param"] is p, (name, pname)   # the field is p.field()
+        assert set(fields) - set(declared) <= {"seed", "cut"}, name     # cut: wspd or octree-cut
+        method = spec.make(seed=0)
+        assert repr(pickle.loads(pickle.dumps(method))) == repr(method), name   # distributed
+
+
+@pytest.mark.parametrize("name, given, message", [
+    ("wspd-tiles", {"check_spacing": -1}, "--check-spacing must be 0 or more, got -1"),
+    ("wspd-tiles", {"corrections": -2}, "--corrections must be 0 or more, got -2"),
+    ("wspd-tiles", {"tile": MAX_TILE + 1},
+     f"--tile must be between 1 and {MAX_TILE} pixels, got {MAX_TILE + 1}"),
+    ("wspd-tiles", {"pixel_tree": "gpu"}, "--tree-build must be one of device, numpy, got 'gpu'"),
+    ("lightcuts", {"max_cut": 0}, "--max-cut must be >= 1, got 0"),
+    ("lightcuts", {"error": float("nan")}, "--error must be a finite number >= 0, got nan"),
+    ("lightcuts", {"tree_build": "gpu"}, "--tree-build must be one of device, numpy, got 'gpu'"),
+    ("wspd-lit", {"error": -0.1}, "--error must be a finite number >= 0, got -0.1"),
+    ("wspd-lit", {"record_cuts": -1}, "record_cuts must be a whole number >= 0, got -1"),
+    ("wspd", {"eps": 1e-300}, "--eps must lie in [1e-09, 1e+09], got 1e-300"),
+    ("slc", {"cut_size": 2.5}, "--cut-size must be a whole number >= 1, got 2.5"),
+])
+def test_every_method_checks_its_fields_by_their_declarations(name, given, message):
+    with pytest.raises(UserError) as exc:
+        make_method(name, **given)
+    assert str(exc.value) == message
+
+
+def test_the_fields_are_cast_to_their_declared_kinds():
+    tiles = make_method("wspd-tiles", error=1, tile=4.0, check_spacing=np.int64(3),
+                        shared_visibility=0)
+    assert (type(tiles.error), type(tiles.tile), type(tiles.check_spacing),
+            type(tiles.shared_visibility)) == (float, int, int, bool)
+    assert (tiles.tile, tiles.check_spacing, tiles.shared_visibility) == (4, 3, False)
+    assert type(make_method("wspd", eps=np.float32(0.5)).eps) is float
+
+
+def test_the_tile_range_is_max_tile():
+    """--tile's help and both of its checks (the option's type, the field's) read MAX_TILE."""
+    tile = next(p for p in WspdTiles.params if p.name == "tile")
+    assert tile.hi == MAX_TILE
+    assert f"1 to {MAX_TILE} (default: 8)" in actions(subparser(add_render_parser))["tile"].help
+    assert WspdTiles(tile=MAX_TILE).tile == MAX_TILE
+    with pytest.raises(UserError, match=f"between 1 and {MAX_TILE} pixels"):
+        WspdTiles(tile=MAX_TILE + 1)
+    assert tile.type(str(MAX_TILE)) == MAX_TILE
+    with pytest.raises(argparse.ArgumentTypeError, match=f"between 1 and {MAX_TILE} pixels"):
+        tile.type(str(MAX_TILE + 1))
 
 
 def test_the_render_options_are_the_declarations():
@@ -108,17 +158,16 @@ def test_the_readme_methods_table_is_the_generated_one():
 # CONTRIBUTING.md, "Adding a method": the class with its declared parameters, its kernel (here
 # brute force's), and one registry entry; the command line, make_method, the bench and the
 # README table then know it.
-GAIN = Param("gain", 1.0, "a parameter of the test's method (default: {default})",
-             type=positive_float, metavar="G", bench="knob", sweep=(0.5, 2.0),
-             quick_sweep=(0.5,), bench_label="gain values")
+GAIN = Param("gain", 1.0, "a parameter of the test's method, {lo} to {hi} (default: {default})",
+             lo=0.25, hi=4.0, metavar="G", bench="knob", sweep=(0.5, 2.0), quick_sweep=(0.5,),
+             bench_label="gain values")
 
 
 @dataclass(frozen=True)
 class Toy(BruteForce):
     """Brute force with a parameter that changes nothing."""
-    gain: float = GAIN.default
+    gain: float = GAIN.field()
     name = "toy"
-    params = (GAIN,)
 
 
 @pytest.fixture()
@@ -129,11 +178,13 @@ def toy(monkeypatch):
 
 
 def test_a_new_method_is_one_class_and_one_registry_entry(toy, tmp_path, capsys):
-    assert make_method("toy", gain=2.0).gain == 2.0
+    assert Toy.params == (GAIN,) and make_method("toy", gain=2.0).gain == 2.0
     with pytest.raises(UserError, match="--gain applies to --method toy, not brute"):
         make_method("brute", gain=2.0)
     render = actions(subparser(add_render_parser))
-    assert render["gain"].help.startswith("toy: a parameter") and "toy" in render["method"].choices
+    assert render["gain"].help == ("toy: a parameter of the test's method, 0.25 to 4.0 "
+                                   "(default: 1.0)")
+    assert "toy" in render["method"].choices
     assert BenchPlan().knobs("toy") == [0.5, 1.0, 2.0]       # (QUICK_PLAN is made at import)
     assert BenchPlan(sweeps=declared_sweeps(quick=True)).knobs("toy") == [0.5, 1.0]
     assert "gain values of toy" in actions(subparser(add_bench_parser))["gain"].help
@@ -147,9 +198,43 @@ def test_a_new_method_is_one_class_and_one_registry_entry(toy, tmp_path, capsys)
     assert "--gain applies to --method toy, not brute" in capsys.readouterr().err
 
 
+def test_the_declaration_casts_and_checks_from_python_and_the_command_line(toy, tmp_path, capsys):
+    """One declared range (GAIN's): the field refuses what the option refuses, with the same
+    message (the option's after argparse's "argument --gain: "), and casts to the kind."""
+    message = "must lie in [0.25, 4], got 5.0"
+    with pytest.raises(UserError) as exc:
+        Toy(gain=5.0)
+    assert str(exc.value) == f"--gain {message}"
+    for bad in ("2", None, True, float("inf")):
+        with pytest.raises(UserError, match="--gain must lie in"):
+            Toy(gain=bad)
+    assert type(Toy(gain=2).gain) is float and Toy(gain=2).gain == 2.0
+    out = tmp_path / "toy.exr"
+    for text, error in (("5", f"--gain: {message}"), ("x", "--gain: expected a number, got 'x'"),
+                        ("nan", "--gain: must be finite")):
+        assert exit_code(["render", str(SCENES / "cornell_box.toml"), "--method", "toy",
+                          "--gain", text, "-q", "-o", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert error in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+    assert actions(subparser(add_render_parser))["gain"].type("0.25") == 0.25
+
+
+def test_a_declaration_is_checked_where_it_is_made():
+    with pytest.raises(ValueError, match="the default fails its check"):
+        Param("gain", 0.0, lo=0.25, metavar="G")
+    with pytest.raises(ValueError, match="a bench parameter is a number with a metavar"):
+        Param("where", "device", choices=("device",), bench="fixed", bench_label="where")
+
+    @dataclass(frozen=True)
+    class Misnamed(ShadingMethod):
+        gain: float = Param("gain2", 1.0).field()
+    with pytest.raises(TypeError, match="Misnamed.gain is declared by Param 'gain2'"):
+        Misnamed.params
+
+
 def test_the_readmes_python_example_runs(monkeypatch):
     """README.md's "From Python" block, as a user would paste it (from the checkout's root)."""
-    import numpy as np
     from conftest import pocl_under_test
     readme = (ROOT / "README.md").read_text()
     code = readme.split("```python\n", 1)[1].split("```", 1)[0]

@@ -18,13 +18,17 @@ def resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
+def integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got '{text}'") from None
+
+
 def int_range(low: int, high: int | None = None):
     """An argparse type: an integer in [low, high)."""
     def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got '{text}'") from None
+        v = integer(text)
         if v < low:
             raise argparse.ArgumentTypeError(f"must be >= {low}, got {v}")
         if high is not None and v >= high:
@@ -71,3 +75,18 @@ def exposure(text: str) -> float:
     if abs(v) > 100:       # 2^100 already turns any radiance white or black
         raise argparse.ArgumentTypeError(f"must lie in [-100, 100], got {v:g}")
     return v
+
+
+def checked_text(kind: type, failure):
+    """An argparse type: the text as kind (int: an integer; float: a finite number), then
+    failure(value): None where the value is fine, else what it must be ("must be >= 1"), the
+    error. (A method parameter's, from its declaration: methods/params.py.)"""
+    read = {int: integer, float: finite_float}[kind]
+
+    def parse(text: str):
+        v = read(text)
+        problem = failure(v)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(f"{problem}, got {v}")
+        return v
+    return parse

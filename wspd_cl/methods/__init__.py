@@ -16,9 +16,10 @@ parameters are checked once, when it is made. Everything a render builds lives o
   from what was read back.
 
 Every method receives the same ShadeInputs: G-buffer, VPLs, BVH and clamp. Methods are found by
-name in METHODS (`make_method`). A method declares its parameters beside itself (params, of
-methods/params.py's Param); `wspd-cl render`'s method options, `make_method`'s check, the bench's
-knobs and the README's methods table are made from them here. A new method is one module here
+name in METHODS (`make_method`). A method declares each parameter once, as its field
+(`error: float = ERROR.field()`, of methods/params.py's Param), which casts and checks it;
+`wspd-cl render`'s method options, `make_method`'s check, the bench's knobs and the README's
+methods table are made from the declarations here. A new method is one module here
 and one entry in the registry, and runs the consistency tests every method runs
 (tests/test_methods.py); CONTRIBUTING.md shows the steps."""
 from __future__ import annotations
@@ -27,10 +28,10 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..base.errors import UserError
-from .base import DEFAULT_ERROR, Batch, Output, ShadeInputs, ShadingMethod, Structure
+from .base import Batch, Output, ShadeInputs, ShadingMethod, Structure
 from .params import Param
 
-__all__ = ["DEFAULT_ERROR", "Batch", "Output", "ShadeInputs", "ShadingMethod", "Structure",
+__all__ = ["Batch", "Output", "ShadeInputs", "ShadingMethod", "Structure",
            "Param", "METHODS", "METHOD_NAMES", "DEFAULT_METHOD", "MethodSpec", "method_spec",
            "make_method", "cli_params", "add_method_options", "bench_params", "methods_table"]
 

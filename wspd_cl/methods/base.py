@@ -9,15 +9,8 @@ import pyopencl as cl
 
 from ..device.opencl import Device, DeviceArray, array_bytes
 from ..tracing.packed_scene import DeviceScene
-from ..base.errors import UserError
 from ..tracing.gbuffer import GBuffer
-from ..base.option_types import nonneg_float
-from .params import Param
-
-
-# The error of the error-bounded methods (lightcuts, wspd-lit, wspd-tiles): refine until every
-# cluster's bound is below this fraction of the pixel's estimate (the literature's 2 %).
-DEFAULT_ERROR = 0.02
+from .params import DeclaredParams, Param
 
 
 # Where the light and lit trees are built: by OpenCL kernels on the render's first device
@@ -25,8 +18,11 @@ DEFAULT_ERROR = 0.02
 TREE_BUILDS = ("device", "numpy")
 
 
-ERROR = Param("error", DEFAULT_ERROR, "refine until every cluster's error bound is below X times "
-              "the pixel's estimate (default: {default})", type=nonneg_float, metavar="X",
+# The parameters several methods take, declared once. ERROR: the error of the error-bounded
+# methods (lightcuts, wspd-lit, wspd-tiles): refine until every cluster's bound is below this
+# fraction of the pixel's estimate (the literature's 2 %).
+ERROR = Param("error", 0.02, "refine until every cluster's error bound is below X times "
+              "the pixel's estimate (default: {default})", lo=0.0, metavar="X",
               bench="knob", sweep=(0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2),
               quick_sweep=(0.005, 0.1), bench_label="error values")
 TREE_BUILD = Param("tree_build", "device", "where the light tree is built: device (OpenCL kernels "
@@ -34,28 +30,14 @@ TREE_BUILD = Param("tree_build", "device", "where the light tree is built: devic
                    "slower; default: {default})", choices=TREE_BUILDS)
 
 
-def checked_tree_build(value) -> str:
-    """--tree-build as one of TREE_BUILDS; a UserError otherwise."""
-    if value not in TREE_BUILDS:
-        raise UserError(f"--tree-build must be one of {', '.join(TREE_BUILDS)}, got {value!r}")
-    return str(value)
-
-
-def device_for(tree_build: str, device: Device | None) -> Device | None:
-    """The device a tree is built on: device for "device" (a ValueError where there is none),
-    None for "numpy"."""
+def tree_build_device(tree_build: str, device: Device | None) -> Device | None:
+    """The device a tree is built on, by --tree-build: device for "device" (a ValueError where
+    there is none), None for "numpy"."""
     if tree_build == "numpy":
         return None
     if device is None:
         raise ValueError("tree_build='device' needs the device to build on (build(vpls, device))")
     return device
-
-
-def checked_error(error) -> float:
-    """--error as a float; a UserError unless it is finite and >= 0."""
-    if not (np.isfinite(error) and error >= 0):
-        raise UserError(f"--error must be a finite number >= 0, got {error}")
-    return float(error)
 
 
 def arrays_bytes(arrays: dict[str, np.ndarray]) -> int:
@@ -185,14 +167,21 @@ class ShadeInputs:
 
 class ShadingMethod:
     """The interface every method implements (the base holds the optional parts' defaults).
-    Methods are frozen dataclasses: parameters checked in __post_init__, never changed after.
+    Methods are frozen dataclasses whose fields but seed are declared parameters
+    (`error: float = ERROR.field()`): each cast and checked by its declaration in __post_init__,
+    never changed after.
 
     name: its registry name; kernel_files: the .cl files it uses, built before timing; params:
-    its parameters (methods/params.py), every field but seed, each field's default the
-    declaration's."""
+    its parameters (methods/params.py), read from its fields."""
     name: ClassVar[str]
     kernel_files: ClassVar[tuple[str, ...]]
-    params: ClassVar[tuple[Param, ...]] = ()
+    params: ClassVar[tuple[Param, ...]] = DeclaredParams()
+
+    def __post_init__(self):
+        """Every declared field cast and checked by its Param (a UserError naming the option);
+        a method that needs more extends it."""
+        for p in self.params:
+            object.__setattr__(self, p.name, p.checked(getattr(self, p.name)))
 
     def build(self, vpls, device: Device | None = None) -> Structure:
         """The structure of a VPL set (vpl.VPLs), with its build statistics, as host arrays;

@@ -7,18 +7,13 @@ from typing import Callable
 
 import numpy as np
 
-from ..base.errors import UserError
-from ..base.option_types import positive_int
 from ..device.kernel_constants import CUT_ENTRY_BYTES
 from ..structures.light_trees_on_device import build_light_tree_on_device, prepare_tree_build
 from ..structures.lightcuts_tree import build_light_tree, light_tree_arrays
 from .params import Param
 from .base import (ERROR, TREE_BUILD, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
-                   checked_error, checked_tree_build, device_for)
+                   tree_build_device)
 
-DEFAULT_MAX_CUT = 1000
-MAX_CUT = Param("max_cut", DEFAULT_MAX_CUT, "at most K clusters per pixel (default: {default})",
-                type=positive_int, metavar="K", bench="fixed", bench_label="max cut")
 HEAP_BUDGET = 256 << 20    # bytes of cut heaps per batch of pixels
 RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most
 
@@ -30,7 +25,7 @@ def light_tree_structure(vpls, device, tree_build: str, seed: int,
     numpy); arrays: lightcuts_tree.light_tree_arrays; stats: where and how long it was built, its
     nodes and bytes."""
     t0 = time.perf_counter()
-    on = None if tree_builder else device_for(tree_build, device)
+    on = None if tree_builder else tree_build_device(tree_build, device)
     if on is None:
         tree = (tree_builder or build_light_tree)(
             vpls.position[:, :3], vpls.intensity[:, :3], vpls.normal[:, :3], seed=seed)
@@ -57,25 +52,18 @@ class Lightcuts(ShadingMethod):
     (luminance); with record_cuts = K > 0 also "cut_nodes", (n_pixels, K) int32, the first K
     nodes of each pixel's cut (the cut size is the render's clusters; -1 past it). Node ids are
     those of the structure's tree."""
-    error: float = ERROR.default
-    max_cut: int = MAX_CUT.default
+    error: float = ERROR.field()
+    max_cut: int = Param("max_cut", 1000, "at most K clusters per pixel (default: {default})",
+                         lo=1, must="must be >= {lo}", metavar="K", bench="fixed",
+                         bench_label="max cut").field()
     seed: int = 0
-    tree_build: str = TREE_BUILD.default
-    tree_builder: Callable | None = None
-    record_cuts: int = 0
+    tree_build: str = TREE_BUILD.field()
+    tree_builder: Callable | None = Param("tree_builder", None,
+                                          "a host light-tree builder used instead").field()
+    record_cuts: int = Param("record_cuts", 0, "nodes of each pixel's cut kept as a diagnostic",
+                             lo=0).field()
     name = "lightcuts"
     kernel_files = ("lightcuts.cl",)
-    params = (ERROR, MAX_CUT, TREE_BUILD,
-              Param("tree_builder", None, "a host light-tree builder used instead"),
-              Param("record_cuts", 0, "nodes of each pixel's cut kept as a diagnostic"))
-
-    def __post_init__(self):
-        object.__setattr__(self, "error", checked_error(self.error))
-        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
-        if self.max_cut < 1:
-            raise UserError(f"--max-cut must be >= 1, got {self.max_cut}")
-        object.__setattr__(self, "max_cut", int(self.max_cut))
-        object.__setattr__(self, "record_cuts", int(self.record_cuts))
 
     def build(self, vpls, device=None) -> Structure:
         tree, arrays, stats = light_tree_structure(vpls, device, self.tree_build, self.seed,

@@ -7,32 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..base.errors import UserError
-from ..base.option_types import positive_int
 from ..device.kernel_constants import SLC_ENTRY_BYTES
 from ..structures.light_trees_on_device import prepare_tree_build
-from .base import TREE_BUILD, ShadeInputs, ShadingMethod, Structure, checked_tree_build
+from .base import TREE_BUILD, ShadeInputs, ShadingMethod, Structure
 from .lightcuts import HEAP_BUDGET, light_tree_structure
 from .params import Param
-
-# Chosen on the bench's fronts (docs/results.md): at 100k VPLs and one gather point per pixel it
-# matches the default method's error at its default on the Cornell box (rel. RMSE 0.0010) and is
-# within 1.4x of it on the other scenes (which need 330-400 to match it).
-DEFAULT_CUT_SIZE = 256
-CUT_SIZE = Param("cut_size", DEFAULT_CUT_SIZE, "nodes of each pixel's cut, one VPL drawn and one "
-                 "shadow ray each; above the VPL count it is clamped to it, with a warning "
-                 "(default: {default})", type=positive_int, metavar="K", bench="knob",
-                 sweep=(8, 16, 32, 64, 128, 256, 512, 1024), quick_sweep=(4, 32),
-                 bench_label="cut sizes")
-
-
-def checked_cut_size(value) -> int:
-    """--cut-size as an int; a UserError unless it is a whole number >= 1 (an int, or a float
-    such as the bench's knob 16.0)."""
-    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    if not (number and np.isfinite(value) and value == int(value) and value >= 1):
-        raise UserError(f"--cut-size must be a whole number >= 1, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -46,16 +25,19 @@ class StochasticLightcuts(ShadingMethod):
     the tree has that many inner nodes to split, rather than by Lightcuts' error bound: choosing
     a cut by the bound needs each node's estimate, and so its shadow ray, while this cut needs
     none and costs every point the same cut_size rays."""
-    cut_size: int = CUT_SIZE.default
+    # The default was chosen on the bench's fronts (docs/results.md): at 100k VPLs and one
+    # gather point per pixel it matches the default method's error at its default on the
+    # Cornell box (rel. RMSE 0.0010) and is within 1.4x of it on the other scenes (which need
+    # 330-400 to match it). A whole float (the bench's knob 16.0) is taken as its int.
+    cut_size: int = Param("cut_size", 256, "nodes of each pixel's cut, one VPL drawn and one "
+                          "shadow ray each; above the VPL count it is clamped to it, with a "
+                          "warning (default: {default})", lo=1, metavar="K", bench="knob",
+                          sweep=(8, 16, 32, 64, 128, 256, 512, 1024), quick_sweep=(4, 32),
+                          bench_label="cut sizes").field()
     seed: int = 0
-    tree_build: str = TREE_BUILD.default
+    tree_build: str = TREE_BUILD.field()
     name = "slc"
     kernel_files = ("slc.cl",)
-    params = (CUT_SIZE, TREE_BUILD)
-
-    def __post_init__(self):
-        object.__setattr__(self, "cut_size", checked_cut_size(self.cut_size))
-        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
 
     def build(self, vpls, device=None) -> Structure:
         if self.cut_size > len(vpls):

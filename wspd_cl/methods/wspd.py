@@ -5,21 +5,18 @@ import os
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..structures.octree_arrays import octree_structure_arrays
 from ..base.errors import UserError
-from ..base.option_types import positive_float
 from ..structures.octree import build_octree
 from ..structures.wspd_pairs import wspd_pairs
 from .base import ShadeInputs, ShadingMethod, Structure, arrays_bytes
 from .params import Param
 
-DEFAULT_EPS = 0.5
-EPS = Param("eps", DEFAULT_EPS, "separation epsilon, larger is coarser and faster "
-            "(default: {default})", type=positive_float, metavar="E", bench="knob",
-            sweep=(0.2, 0.35, 0.5, 1.0, 2.0, 4.0), quick_sweep=(0.25, 2.0), bench_label="eps values")
-EPS_RANGE = (1e-9, 1e9)          # float32 thresholds stay normal numbers
+# The range keeps the kernel's float32 thresholds normal numbers.
+EPS = Param("eps", 0.5, "separation epsilon, larger is coarser and faster (default: {default})",
+            lo=1e-9, hi=1e9, metavar="E", bench="knob", sweep=(0.2, 0.35, 0.5, 1.0, 2.0, 4.0),
+            quick_sweep=(0.25, 2.0), bench_label="eps values")
+DEFAULT_EPS = EPS.default        # its old name, which tests/test_wspd_query.py imports
 HOST_BYTES_PER_PAIR = 64         # peak host memory of the WSPD build per pair (measured ~62)
 RAYS_PER_PIXEL_CAP = 2000.0      # the batch-sizing guess of rays per pixel, at most
 
@@ -46,25 +43,18 @@ class OctreeClusters(ShadingMethod):
     """`cut=False`: WSPD (clusters borrowed from the nearest VPL's pairs); `cut=True`: the same
     octree and separation test applied top-down from the root. eps: the separation (larger is
     coarser). The structure's tree is the octree."""
-    eps: float = EPS.default
-    cut: bool = False
+    eps: float = EPS.field()
+    cut: bool = False         # not a parameter: which of the two methods (wspd, octree-cut) it is
     seed: int = 0
     kernel_files = ("wspd.cl",)
-    params = (EPS,)           # cut: which of the two methods (wspd, octree-cut) it is
 
     @classmethod
-    def wspd(cls, eps: float = DEFAULT_EPS, seed: int = 0) -> "OctreeClusters":
+    def wspd(cls, eps: float = EPS.default, seed: int = 0) -> "OctreeClusters":
         return cls(eps, cut=False, seed=seed)
 
     @classmethod
-    def octree_cut(cls, eps: float = DEFAULT_EPS, seed: int = 0) -> "OctreeClusters":
+    def octree_cut(cls, eps: float = EPS.default, seed: int = 0) -> "OctreeClusters":
         return cls(eps, cut=True, seed=seed)
-
-    def __post_init__(self):
-        if not (np.isfinite(self.eps) and EPS_RANGE[0] <= self.eps <= EPS_RANGE[1]):
-            raise UserError(f"--eps must lie in [{EPS_RANGE[0]:g}, {EPS_RANGE[1]:g}], "
-                            f"got {self.eps}")
-        object.__setattr__(self, "eps", float(self.eps))
 
     @property
     def name(self) -> str:

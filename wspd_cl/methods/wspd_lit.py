@@ -10,7 +10,7 @@ from ..device.kernel_constants import LIT_ENTRY_BYTES
 from ..structures.light_trees_on_device import lit_tree_of, prepare_tree_build
 from .params import Param
 from .base import (ERROR, TREE_BUILD, Output, ShadeInputs, ShadingMethod, Structure, arrays_bytes,
-                   checked_error, checked_tree_build, device_for)
+                   tree_build_device)
 
 COARSE_CAPACITY = 256      # coarse-cut entries kept per pixel, in a scratch array
 RAYS_PER_PIXEL_CAP = 500   # the batch-sizing guess of rays per pixel, at most
@@ -31,28 +31,25 @@ class WspdLit(ShadingMethod):
     (n_pixels, K) int32, the first K entries of each pixel's cut in preorder (accepted node x as
     x, dropped x as -x - 1; NO_ENTRY past the end) and "cut_entries" (n_pixels,) int32 their
     number. Node ids are those of the structure's tree."""
-    error: float = ERROR.default
+    error: float = ERROR.field()
     seed: int = 0
-    record_cuts: int = 0
-    given_estimate: np.ndarray | None = None
-    tree_build: str = TREE_BUILD.default
+    record_cuts: int = Param("record_cuts", 0, "entries of each pixel's cut kept as a diagnostic",
+                             lo=0).field()
+    given_estimate: np.ndarray | None = Param("given_estimate", None, "each pixel's estimate, "
+                                              "given instead of the coarse cut's").field()
+    tree_build: str = TREE_BUILD.field()
     name = "wspd-lit"
     kernel_files = ("wspd_lit.cl",)
-    params = (ERROR, TREE_BUILD,
-              Param("record_cuts", 0, "entries of each pixel's cut kept as a diagnostic"),
-              Param("given_estimate", None, "each pixel's estimate, given instead of the coarse "
-                    "cut's"))
 
     def __post_init__(self):
-        object.__setattr__(self, "error", checked_error(self.error))
-        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
-        object.__setattr__(self, "record_cuts", int(self.record_cuts))
+        super().__post_init__()
         if self.given_estimate is not None:
             object.__setattr__(self, "given_estimate",
                                np.ascontiguousarray(self.given_estimate, np.float32).ravel())
 
     def build(self, vpls, device=None) -> Structure:
-        tree, arrays, stats = lit_tree_of(vpls, self.seed, device_for(self.tree_build, device))
+        tree, arrays, stats = lit_tree_of(vpls, self.seed,
+                                          tree_build_device(self.tree_build, device))
         nbytes = arrays_bytes(arrays)
         return Structure(arrays, {"top_size": len(tree.top)},
                          {"error": self.error, **stats, "lit_tree_nodes": len(tree),

@@ -12,8 +12,6 @@ import numpy as np
 from ..device.opencl import array_bytes, event_seconds
 from ..structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                              launch_tiles, tree_rows)
-from ..base.errors import UserError
-from ..base.option_types import nonneg_int, positive_int
 from ..device.kernel_constants import MAX_TILE, VSTACK
 from ..tracing.gbuffer import sample_grid
 from ..structures.light_trees_on_device import lit_tree_of, prepare_tree_build
@@ -21,11 +19,9 @@ from ..structures.pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, 
                                      tile_node_counts)
 from .params import Param
 from .base import (ERROR, TREE_BUILD, Batch, Output, ShadeInputs, ShadingMethod, Structure,
-                   arrays_bytes, checked_error, checked_tree_build, device_for)
+                   arrays_bytes, tree_build_device)
 
 RAYS_PER_PIXEL_CAP = 200
-CHECK_SPACING = 8          # gather points of a pixel node per shadow ray drawn inside it (docs/wspd-tiles.md)
-CORRECTIONS = 0            # times a tile's image pass may rerun at corrected estimates
 # The kernel's scratch per slot of a launch's pixels (dtype, row), by argument name; tau: one
 # float per pixel node; stack: int2 entries (pixel node, light node) per tile.
 SLOT_SCRATCH = {"slot_sums": (np.float32, (4,)), "slot_u": (np.float32, ()),
@@ -57,53 +53,42 @@ class WspdTiles(ShadingMethod):
     and "pair_count" (n_tiles,) int32 their number (more than K: the record is partial). Light
     node ids are those of the structure's tree, pixel node ids those of the whole image's
     pixel tree (pixel_tree.build_pixel_tree of the G-buffer)."""
-    error: float = ERROR.default
+    error: float = ERROR.field()
     seed: int = 0
-    tile: int = TILE
-    shared_visibility: bool = True
-    check_spacing: int = CHECK_SPACING
-    corrections: int = CORRECTIONS
-    record_pairs: int = 0
-    tree_build: str = TREE_BUILD.default
-    pixel_tree: str | None = None
+    tile: int = Param("tile", TILE, "gather points (pixels at --spp 1) along the side of a tile "
+                      "of the image, {lo} to {hi} (default: {default})", lo=1, hi=MAX_TILE,
+                      must="must be between {lo} and {hi} pixels", metavar="T").field()
+    shared_visibility: bool = Param("shared_visibility", True, "every pixel traces its own "
+                                    "shadow ray for every light cluster it receives, instead of "
+                                    "sharing a few rays per pixel node",
+                                    flag="--no-shared-visibility").field()
+    # check_spacing, corrections: docs/wspd-tiles.md measures them
+    check_spacing: int = Param("check_spacing", 8, "with shared visibility, one more shadow ray "
+                               "per S gather points of a pixel node, drawn inside it, before its "
+                               "pixels share the representative's visibility; 0: only its "
+                               "extreme pixels (default: {default})", lo=0,
+                               must="must be {lo} or more", metavar="S").field()
+    corrections: int = Param("corrections", 0, "times a tile's image pass may run again where "
+                             "a pixel received a light cluster whose bound exceeds 1.25 x "
+                             "--error x the pixel's value, its estimate lowered to that value; "
+                             "0: never (default: {default})", lo=0, must="must be {lo} or more",
+                             metavar="K").field()
+    record_pairs: int = Param("record_pairs", 0, "pairs of each tile kept as a diagnostic",
+                              lo=0).field()
+    tree_build: str = TREE_BUILD.field()
+    pixel_tree: str | None = Param("pixel_tree", None, "where each launch builds its tiles' "
+                                   "pixel trees (None: as tree_build)").field()
     name = "wspd-tiles"
     kernel_files = ("wspd_tiles.cl", "pixel_tree.cl")
-    params = (ERROR,
-              Param("tile", TILE, "gather points (pixels at --spp 1) along the side of a tile of "
-                    "the image, 1 to 16 (default: {default})", type=positive_int, metavar="T"),
-              Param("shared_visibility", True, "every pixel traces its own shadow ray for every "
-                    "light cluster it receives, instead of sharing a few rays per pixel node",
-                    flag="--no-shared-visibility"),
-              Param("check_spacing", CHECK_SPACING, "with shared visibility, one more shadow ray "
-                    "per S gather points of a pixel node, drawn inside it, before its pixels share "
-                    "the representative's visibility; 0: only its extreme pixels (default: "
-                    "{default})", type=nonneg_int, metavar="S"),
-              Param("corrections", CORRECTIONS, "times a tile's image pass may run again where "
-                    "a pixel received a light cluster whose bound exceeds 1.25 x --error x the "
-                    "pixel's value, its estimate lowered to that value; 0: never (default: "
-                    "{default})", type=nonneg_int, metavar="K"),
-              TREE_BUILD,
-              Param("record_pairs", 0, "pairs of each tile kept as a diagnostic"),
-              Param("pixel_tree", None, "where each launch builds its tiles' pixel trees "
-                    "(None: as tree_build)"))
 
     def __post_init__(self):
-        object.__setattr__(self, "error", checked_error(self.error))
-        object.__setattr__(self, "tree_build", checked_tree_build(self.tree_build))
-        if not 1 <= int(self.tile) <= MAX_TILE:
-            raise UserError(f"--tile must be between 1 and {MAX_TILE} pixels, got {self.tile}")
-        for name, kind in (("tile", int), ("shared_visibility", bool), ("check_spacing", int),
-                           ("corrections", int), ("record_pairs", int)):
-            object.__setattr__(self, name, kind(getattr(self, name)))
-        for option, value in (("--check-spacing", self.check_spacing),
-                              ("--corrections", self.corrections)):
-            if value < 0:
-                raise UserError(f"{option} must be 0 or more, got {value}")
-        object.__setattr__(self, "pixel_tree", checked_tree_build(
+        super().__post_init__()
+        object.__setattr__(self, "pixel_tree", TREE_BUILD.checked(
             self.tree_build if self.pixel_tree is None else self.pixel_tree))
 
     def build(self, vpls, device=None) -> Structure:
-        tree, arrays, stats = lit_tree_of(vpls, self.seed, device_for(self.tree_build, device))
+        tree, arrays, stats = lit_tree_of(vpls, self.seed,
+                                          tree_build_device(self.tree_build, device))
         nbytes = arrays_bytes(arrays)
         return Structure(arrays, {"top_size": len(tree.top), "lit_depth": int(tree.depth.max())},
                          {"error": self.error, "tile": self.tile,

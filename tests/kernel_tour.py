@@ -15,12 +15,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from wspd_cl.base.settings import RenderSettings
+from wspd_cl.base.settings import RenderSettings  # noqa: E402
 from wspd_cl.base.arrays import padded4  # noqa: E402
 from wspd_cl.structures.bvh import build_bvh  # noqa: E402
 from wspd_cl.device.opencl import Device, select_device  # noqa: E402
 from wspd_cl.structures.octree_arrays import list_clusters, octree_structure_arrays  # noqa: E402
-from wspd_cl.tracing.packed_scene import DeviceScene  # noqa: E402
+from wspd_cl.tracing.packed_scene import upload_scene  # noqa: E402
 from wspd_cl.tracing.gbuffer import primary_gbuffer  # noqa: E402
 from wspd_cl.methods import METHOD_NAMES, METHODS, make_method  # noqa: E402
 from wspd_cl.structures.octree import build_octree  # noqa: E402
@@ -85,10 +85,11 @@ def tour(base: Device) -> dict[str, np.ndarray]:
         with warnings.catch_warnings():   # the degenerate case's zero-area triangles are dropped
             warnings.simplefilter("ignore", UserWarning)
             scene = load_scene(ROOT / path)
-        device = track(DeviceScene.device_for_scene(base, scene))   # the cut-out case: its builds
         bvh = build_bvh(scene.triangles)
-        dscene = DeviceScene.upload(device, scene, bvh)
-        vpls, _ = generate_vpls(device, dscene, n_vpls, 2, 0)                      # vpl.cl
+        dscene = upload_scene(base, scene, bvh)
+        device = track(dscene.device)                  # the cut-out case: its builds
+        vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=n_vpls, max_bounces=2,
+                                                       seed=0))                   # vpl.cl
         out[f"{case}/vpl_position"] = vpls.position
         trees = {} if case == DEVICE_TREE_CASE else {"tree_build": "numpy"}
 
@@ -133,7 +134,7 @@ def tour(base: Device) -> dict[str, np.ndarray]:
         out[f"{case}/node_bounds"] = device.read(bound)
 
         lit = method_of("wspd-tiles").build(vpls, device)                          # tile_pair_bounds
-        g = primary_gbuffer(device, dscene, scene, *res)
+        g = primary_gbuffer(dscene, RenderSettings(resolution=res))
         pixel_tree = build_pixel_tree(g.pos, g.normal, g.albedo, *res)
         roots = pixel_tree.tile_root              # whole tiles: the same pixels on any device
         roots = roots[roots >= 0]
@@ -146,14 +147,14 @@ def tour(base: Device) -> dict[str, np.ndarray]:
             lit_nodes=device.upload(lit.arrays["lit_nodes"]),
             dmin2=1e-4 * scene.diagonal ** 2, out=pair_bound)
         out[f"{case}/pair_bounds"] = device.read(pair_bound)
-        g4 = primary_gbuffer(device, dscene, scene, *res, 4, 0)                  # tile_estimates
+        g4 = primary_gbuffer(dscene, RenderSettings(resolution=res, spp=4))      # tile_estimates
         hit = np.flatnonzero(g4.hit)                     # one tile: at most 16 x 16 points
         hit = hit[(hit % g4.width < 16) & (hit // g4.width < 16)].astype(np.int32)
         out[f"{case}/tile_estimates"] = tile_estimates(
             device, lit.arrays, g4, hit, np.array([[0, 0, len(hit), len(hit)]], np.int32), 2, 2,
             1e-4 * scene.diagonal ** 2)
 
-        rays = RayQueries(device, dscene, bvh)                                   # trace.cl
+        rays = RayQueries(dscene)                                                # trace.cl
         dirs = rng.normal(size=(QUERIES, 3))
         hit, t = rays.closest(points, dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
         out[f"{case}/closest_hit"], out[f"{case}/closest_t"] = hit, t

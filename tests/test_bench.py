@@ -10,6 +10,7 @@ import pytest
 from conftest import ROOT, SCENES, exit_code, messages
 from scenes_util import occluder_scene
 from wspd_cl.bench.analysis import equal_error_ratios, front, growth_exponents, time_at_error
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.images.cache import ReferenceCache
 from wspd_cl.base.errors import UserError
 from wspd_cl.bench.devices_section import DEVICES_COLUMNS
@@ -19,7 +20,7 @@ from wspd_cl.bench.report import DISCUSSION_END, DISCUSSION_START
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.cli import main
 from wspd_cl.device.opencl import Device, select_device
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.images.files import read_image
 from wspd_cl.methods import METHOD_NAMES
 from wspd_cl.tracing.vpls import generate_vpls
@@ -265,9 +266,9 @@ def test_plan_knobs_and_parameters_follow_the_registry():
 def test_reference_cache_round_trip_and_keys(tmp_path):
     scene = occluder_scene()
     dev = Device.open(select_device(None))
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dev, dscene, 50, 1, 0)
-    other, _ = generate_vpls(dev, dscene, 50, 1, 1)
+    dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=50, max_bounces=1, seed=0))
+    other, _ = generate_vpls(dscene, RenderSettings(vpl_count=50, max_bounces=1, seed=1))
     key = ReferenceCache.key(scene, vpls, (8, 8), 0.01, dev)
     assert key == ReferenceCache.key(scene, vpls, (8, 8), 0.01, dev)
     assert len({key, ReferenceCache.key(scene, other, (8, 8), 0.01, dev),

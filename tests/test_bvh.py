@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from reference import closest_hits, ray_triangle_t, segment_occluded
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.tracing.ray_queries import RayQueries
 from wspd_cl.scene.loader import Camera, Scene, load_scene
 from conftest import SCENES
@@ -86,7 +86,7 @@ def _random_rays(scene, n, rng):
 def test_closest_hit_matches_numpy(dev, scene):
     rng = np.random.default_rng(7)
     bvh = build_bvh(scene.triangles)
-    rq = RayQueries(dev, DeviceScene.upload(dev, scene, bvh), bvh)
+    rq = RayQueries(upload_scene(dev, scene, bvh))
     origins, dirs = _random_rays(scene, 4000, rng)
     hit, t = rq.closest(origins, dirs)
     ref_hit, ref_t = closest_hits(origins, dirs, scene.triangles)
@@ -105,7 +105,7 @@ def test_closest_hit_matches_numpy(dev, scene):
 def test_any_hit_agrees_with_closest_hit(dev, scene):
     rng = np.random.default_rng(11)
     bvh = build_bvh(scene.triangles)
-    rq = RayQueries(dev, DeviceScene.upload(dev, scene, bvh), bvh)
+    rq = RayQueries(upload_scene(dev, scene, bvh))
     origins, dirs = _random_rays(scene, 4000, rng)
     length = rng.random(4000) * scene.diagonal
     targets = origins + dirs * length[:, None]
@@ -174,7 +174,7 @@ def test_no_ray_leaks_through_shared_edges_and_vertices(dev, origin):
     a, b = v[edges[:, 0]], v[edges[:, 1]]
     targets = np.concatenate([v, (a + b) / 2, a + (b - a) * np.float32(0.3)]).astype(np.float32)
     bvh = build_bvh(scene.triangles)
-    rq = RayQueries(dev, DeviceScene.upload(dev, scene, bvh), bvh)
+    rq = RayQueries(upload_scene(dev, scene, bvh))
     o = np.broadcast_to(np.float32(origin), targets.shape)
     dist = np.linalg.norm(targets - o, axis=1)
     hit, t = rq.closest(o, (targets - o) / dist[:, None])
@@ -212,7 +212,7 @@ def test_deep_bvh_fits_the_traversal_stack(dev):
     origins[:, 2] = -1
     dirs = np.tile([0.0, 0.0, 1.0], (3000, 1)) + rng.normal(size=(3000, 3)) * 0.05
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    rq = RayQueries(dev, DeviceScene.upload(dev, scene, bvh), bvh)
+    rq = RayQueries(upload_scene(dev, scene, bvh))
     hit, t = rq.closest(origins, dirs)
     ref_hit, ref_t = closest_hits(origins, dirs, tri)
     assert ((hit >= 0) == (ref_hit >= 0)).mean() > 0.999 and (hit >= 0).sum() > 100

@@ -11,7 +11,7 @@ from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                        launch_tiles, tree_rows)
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.base.errors import UserError
 from wspd_cl.tracing.gbuffer import GBuffer, primary_gbuffer
 from wspd_cl.device.kernel_constants import MAX_TILE, VSTACK
@@ -76,7 +76,7 @@ def test_the_device_builds_the_reference_tree_of_the_bundled_scenes(dev, name):
     scene = load_scene(SCENES / f"{name}.toml")
     bvh = build_bvh(scene.triangles)
     w, h = 61, 47
-    g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, w, h)
+    g = primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=(w, h)))
     for tile in TILES:
         k = tile_count(w, h, tile)
         for first, count in ((0, k), (k // 3, max(1, k // 4)), (k - 1, 1)):

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from conftest import SCENES
 from wspd_cl.scene.loader import load_scene
+from wspd_cl.base.settings import RenderSettings
 
 FAMILY = SCENES / "family"
 sys.path.insert(0, str(FAMILY))
@@ -34,7 +35,7 @@ def test_every_feature_appears_four_times():
 
 def test_every_family_scene_loads_lit_and_in_view(dev):
     from wspd_cl.tracing.gbuffer import primary_gbuffer
-    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.structures.bvh import build_bvh
     for k in range(make_family.COUNT):
         scene = load_scene(FAMILY / f"family_{k:02d}.toml")
@@ -42,5 +43,5 @@ def test_every_family_scene_loads_lit_and_in_view(dev):
         points = scene.triangles.reshape(-1, 3)
         eye = np.asarray(scene.camera.position)
         assert ((eye > points.min(axis=0)) & (eye < points.max(axis=0))).all(), k
-        dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-        assert primary_gbuffer(dev, dscene, scene, 16, 16).hit.mean() > 0.5, k
+        dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+        assert primary_gbuffer(dscene, RenderSettings(resolution=(16, 16))).hit.mean() > 0.5, k

@@ -8,6 +8,7 @@ import pytest
 
 from test_materials import IMAGE, _glb, caught, corner_map, write_image, write_obj
 from wspd_cl.scene.loader import load_mesh_file, load_scene
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.scene.materials import _pil_texture
 from wspd_cl.scene.surface import SRGB_TABLE, Surface
 
@@ -323,13 +324,13 @@ def test_no_light_path_leaves_a_smooth_surface_below_its_geometric_side(dev, tmp
     f = 0 (pbrt): the path ends. Drawn anyway, it left from just above the floor, hit the same
     floor at once and left a second VPL almost where the first was, the albedo applied twice
     (issue 39, item 10: 0.8 % of the directions at 10 degrees, 6.7 % at 30)."""
-    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.tracing.vpls import generate_vpls
     from wspd_cl.structures.bvh import build_bvh
     scene = tilted_floor(tmp_path, degrees)
     assert winding_normals(scene.triangles[~scene.emitter_mask])[:, 1].min() > 0.999
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dev, dscene, 20000, 3, 0)
+    dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=20000, max_bounces=3, seed=0))
     bounce = vpls.position[:, 3]
     assert (bounce == 1).sum() > 5000          # the floor is lit
     assert (bounce >= 2).sum() == 0
@@ -350,7 +351,7 @@ def test_light_paths_count_the_specular_depth_per_chain(dev, tmp_path):
     again up to the ceiling. The limit of 8 specular bounces holds per chain (between diffuse
     bounces), as for camera paths and the truth; counted per path, no path reached the ceiling
     (issue 39, item 12)."""
-    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.tracing.vpls import generate_vpls
     from wspd_cl.structures.bvh import build_bvh
     verts, faces, n = "", {"room": "", "glass": ""}, 1
@@ -363,8 +364,8 @@ def test_light_paths_count_the_specular_depth_per_chain(dev, tmp_path):
     write_obj(tmp_path, body, "newmtl room\nKd 0.8 0.8 0.8\nnewmtl glass\nNi 1.5\nillum 7\n")
     (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "m.obj"\n')
     scene = load_scene(tmp_path / "s.toml")
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dev, dscene, 20000, 2, 0)
+    dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=20000, max_bounces=2, seed=0))
     pos = vpls.position
     floor = (pos[:, 3] == 1) & (np.abs(pos[:, 1]) < 0.01)
     ceiling = (pos[:, 3] == 2) & (np.abs(pos[:, 1] - 6.0) < 0.01)
@@ -484,7 +485,7 @@ def test_camera_paths_stop_at_the_specular_depth_limit_and_not_before(dev):
     s.kind[:4] = MIRROR
     scene.surface = s
     g = _gbuffer(dev, scene)
-    o, d = camera_rays(scene, *scene.resolution, 1, 0)
+    o, d = camera_rays(scene.camera, RenderSettings(resolution=tuple(scene.resolution), spp=1, seed=0))
     # in numpy: the crossings of z = +-1 before x = 5, for rays climbing in z
     t_first = 1.0 / np.abs(d[:, 2])
     x_first = o[:, 0] + t_first * d[:, 0]
@@ -635,7 +636,7 @@ def test_camera_paths_pass_single_sided_triangles_from_behind(dev):
     one without the card), the card itself where it is double-sided; light paths meet both of
     its sides alike (the same VPLs, some on the card's back)."""
     from test_surface_kernels import _gbuffer
-    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.tracing.vpls import generate_vpls
     from wspd_cl.structures.bvh import build_bvh
     single, double = single_sided_scene(True), single_sided_scene(False)
@@ -649,8 +650,8 @@ def test_camera_paths_pass_single_sided_triangles_from_behind(dev):
     assert (g2.emission[on_card, :3] == 0).all() and (g2.albedo[on_card, :3] == 0.5).all()
     vpls = []
     for s in (single, double):
-        dscene = DeviceScene.upload(dev, s, build_bvh(s.triangles))
-        vpls.append(generate_vpls(dev, dscene, 4000, 2, 0)[0])
+        dscene = upload_scene(dev, s, build_bvh(s.triangles))
+        vpls.append(generate_vpls(dscene, RenderSettings(vpl_count=4000, max_bounces=2, seed=0))[0])
     np.testing.assert_array_equal(vpls[0].position, vpls[1].position)
     np.testing.assert_array_equal(vpls[0].intensity, vpls[1].intensity)
     on_card = (np.abs(vpls[0].position[:, 2]) < 1e-3) & (vpls[0].position[:, 3] >= 1)

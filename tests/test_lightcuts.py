@@ -7,7 +7,7 @@ from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import padded4
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.structures.lightcuts_tree import build_light_tree
 from wspd_cl.methods import make_method
 from wspd_cl.structures.lightcuts_tree import light_tree_arrays
@@ -22,7 +22,7 @@ LUM = np.array([0.2126, 0.7152, 0.0722])
 def cornell_vpls(dev, n, seed=0):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), n, 2, seed)
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=n, max_bounces=2, seed=seed))
     return scene, bvh, vpls
 
 
@@ -145,7 +145,7 @@ def test_no_cluster_of_a_cut_holds_its_point(dev):
     for error in (0.02, 0.5):
         method = Lightcuts(error=error, max_cut=2000, record_cuts=2000)
         result = _render(dev, scene, bvh, vpls, method, (20, 20))
-        g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, 20, 20)
+        g = primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=(20, 20)))
         tree = result.structure.tree
         for i in np.flatnonzero(g.hit):
             c = result.diagnostics["cut_nodes"][i, :result.clusters.ravel()[i]]

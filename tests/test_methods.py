@@ -8,7 +8,7 @@ from scenes_util import occluder_scene
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
 from wspd_cl.device.opencl import NamedKernel, kernel_signatures
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.base.errors import UserError
 from wspd_cl.methods import METHOD_NAMES, METHODS, ShadingMethod, make_method, method_spec
 from wspd_cl.images.metrics import relative_rmse
@@ -78,7 +78,7 @@ def occluders():
 def _vpls(dev, occluders):
     """The occluder scene's VPL set on dev (600 VPLs), shared by the methods a test compares."""
     scene, bvh = occluders
-    return generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), 600, 2, 1)[0]
+    return generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=600, max_bounces=2, seed=1))[0]
 
 
 def _render(dev, occluders, vpls, method, spp=1, **kw):

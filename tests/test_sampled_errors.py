@@ -10,6 +10,7 @@ import pytest
 
 from conftest import SCENES
 from wspd_cl.base.errors import UserError
+from wspd_cl.base.settings import RenderSettings
 from wspd_cl.images.metrics import compare_images
 from wspd_cl.images.sampled import (sampled_error_percentile, sampled_relative_rmse,
                                     stratified_pixels)
@@ -76,11 +77,10 @@ def test_sampled_errors_cover_the_full_images_errors(dev, cornell):
     relative error lie in the intervals estimated from 1024 stratified pixels of a brute-force
     render of those pixels alone."""
     settings = replace(cornell.settings, vpl_count=1000, resolution=(128, 128))
-    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.structures.bvh import build_bvh
     bvh = build_bvh(cornell.triangles)
-    vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, cornell, bvh), 1000,
-                            settings.max_bounces, settings.seed)
+    vpls, _ = generate_vpls(upload_scene(dev, cornell, bvh), RenderSettings(vpl_count=1000, max_bounces=settings.max_bounces, seed=settings.seed))
     common = {"vpls": vpls, "bvh": bvh}
     ref = render(cornell, dev, make_method("brute"), settings, **common).image
     pixels = stratified_pixels(128, 128, 1024, seed=0)

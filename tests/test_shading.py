@@ -4,11 +4,11 @@ import pytest
 
 from reference import closest_hits, shade_brute
 from scenes_util import occluder_scene
-from wspd_cl.base.settings import RenderSettings
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.methods import make_method
-from wspd_cl.tracing.gbuffer import camera_rays, gather_grid, jitter, primary_gbuffer, sample_grid
+from wspd_cl.base.settings import RenderSettings, sample_grid
+from wspd_cl.tracing.gbuffer import camera_rays, jitter, primary_gbuffer
 from wspd_cl.base.rng import philox4x32
 from wspd_cl.pipeline.render import render
 from wspd_cl.tracing.vpls import generate_vpls
@@ -48,11 +48,12 @@ def test_sample_grids_are_strata_as_square_as_spp_allows(spp):
 def test_gbuffer_matches_numpy_ray_casting(dev, scene, spp):
     w, h = 40, 30
     bvh = build_bvh(scene.triangles)
-    dscene = DeviceScene.upload(dev, scene, bvh)
-    g = primary_gbuffer(dev, dscene, scene, w, h, spp, seed=9)
-    assert (g.width, g.height) == gather_grid(w, h, spp) and g.spp == spp
+    dscene = upload_scene(dev, scene, bvh)
+    g = primary_gbuffer(dscene, RenderSettings(resolution=(w, h), spp=spp, seed=9))
+    assert (g.width, g.height) == RenderSettings(resolution=(w, h), spp=spp).gather_grid
+    assert g.spp == spp
     pos, nrm, alb, emi = g.pos, g.normal, g.albedo, g.emission
-    o, d = camera_rays(scene, w, h, spp, seed=9)      # the kernel's jitter drawn in numpy
+    o, d = camera_rays(scene.camera, RenderSettings(resolution=(w, h), spp=spp, seed=9))      # the kernel's jitter drawn in numpy
     hit, t = closest_hits(o, d, scene.triangles)
     assert ((pos[:, 3] > 0.5) == (hit >= 0)).mean() > 0.995
     both = (pos[:, 3] > 0.5) & (hit >= 0)
@@ -77,7 +78,7 @@ def test_gather_points_of_a_pixel_lie_in_their_strata(scene):
     """Each gather point's ray crosses the image plane inside its own stratum of its pixel."""
     w, h, spp = 5, 4, 6
     cols, rows = sample_grid(spp)
-    o, d = camera_rays(scene, w, h, spp, seed=2)
+    o, d = camera_rays(scene.camera, RenderSettings(resolution=(w, h), spp=spp, seed=2))
     cam = scene.camera
     forward = np.subtract(cam.look_at, cam.position)
     forward /= np.linalg.norm(forward)
@@ -97,14 +98,14 @@ def test_brute_matches_numpy_sum(dev, scene, spp):
     """The image is the box filter (mean) of the numpy sums at the pixel's gather points."""
     w, h = 32, 32
     bvh = build_bvh(scene.triangles)
-    dscene = DeviceScene.upload(dev, scene, bvh)
-    vpls, _ = generate_vpls(dev, dscene, 64, 1, seed=3)
+    dscene = upload_scene(dev, scene, bvh)
+    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=64, max_bounces=1, seed=3))
     clamp = 0.01
     result = render(scene, dev, make_method("brute"),
                     RenderSettings(vpl_count=64, max_bounces=1, clamp=clamp, seed=3,
                                    resolution=(w, h), spp=spp),
                     vpls=vpls, bvh=bvh)
-    g = primary_gbuffer(dev, dscene, scene, w, h, spp, seed=3)
+    g = primary_gbuffer(dscene, RenderSettings(resolution=(w, h), spp=spp, seed=3))
     buf = [b.astype(np.float64) for b in (g.pos, g.normal, g.albedo, g.emission)]
     args = (buf[0][:, :3], buf[1][:, :3], buf[2][:, :3], buf[3][:, :3], buf[0][:, 3] > 0.5,
             vpls.position[:, :3].astype(np.float64), vpls.normal[:, :3].astype(np.float64),

@@ -82,12 +82,11 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     """Octree partition and WSPD separation / coverage on each case's own VPL set."""
     from test_octree import check_octree
     from test_wspd import check_wspd
-    from wspd_cl.tracing.packed_scene import DeviceScene
+    from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.tracing.vpls import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dev, dscene, min(300, scene.settings.vpl_count),
-                            scene.settings.max_bounces, 0)
+    dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=min(300, scene.settings.vpl_count), max_bounces=scene.settings.max_bounces, seed=0))
     pos, inten = (a[:, :3].astype(np.float64) for a in (vpls.position, vpls.intensity))
     check_octree(pos, inten, build_octree(pos, inten))
     check_wspd(pos, 0.5, exhaustive_sets=False)

@@ -7,7 +7,8 @@ import pytest
 from reference import point_triangle_distance
 from scenes_util import make_scene, quad
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.base.settings import RenderSettings
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.tracing.gbuffer import camera_rays, primary_gbuffer
 from wspd_cl.scene.loader import Camera
 from wspd_cl.scene.surface import GLASS, MIRROR, WRAP_CLAMP, WRAP_REPEAT, Surface, Texture
@@ -18,13 +19,13 @@ LIGHT = (quad([0, 3.0, 0], [0.3, 0, 0], [0, 0, 0.3]), (0.5, 0.5, 0.5), (20, 20, 
 
 
 def _gbuffer(dev, scene, spp=1, seed=0):
-    return primary_gbuffer(dev, DeviceScene.upload(dev, scene, build_bvh(scene.triangles)),
-                           scene, *scene.resolution, spp, seed)
+    return primary_gbuffer(upload_scene(dev, scene, build_bvh(scene.triangles)),
+                           RenderSettings(resolution=scene.resolution, spp=spp, seed=seed))
 
 
 def _plane_hits(scene, point, normal, spp=1, seed=0):
     """(n, 3) float64: where the scene's camera rays meet the plane (point, normal)."""
-    o, d = camera_rays(scene, *scene.resolution, spp, seed)
+    o, d = camera_rays(scene.camera, RenderSettings(resolution=tuple(scene.resolution), spp=spp, seed=seed))
     t = ((np.asarray(point) - o) @ normal) / (d @ normal)
     return o + t[:, None] * d, t
 
@@ -120,7 +121,7 @@ def _mirror_scene(tint=(0.9, 0.8, 0.7)):
 def test_mirror_reflects_by_the_law_of_reflection(dev):
     scene = _mirror_scene()
     g = _gbuffer(dev, scene)
-    o, d = camera_rays(scene, *RES)
+    o, d = camera_rays(scene.camera, RenderSettings(resolution=tuple(RES)))
     t = -o[:, 0] / d[:, 0]                                 # the mirror plane x = 0
     p = o + t[:, None] * d
     on_mirror = (np.abs(p[:, 2]) < 1.9) & (np.abs(p[:, 1] - 1) < 1.9)
@@ -188,8 +189,8 @@ def test_vpls_lie_only_on_diffuse_surfaces_and_follow_the_mirror(dev):
     s.kind[:2] = MIRROR
     s.tint[:2] = 0.5
     scene.surface = s
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dev, dscene, 4000, 2, 0)
+    dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=4000, max_bounces=2, seed=0))
     pos = vpls.position[:, :3]
     dist = point_triangle_distance(pos, scene.triangles)
     nearest = dist.argmin(axis=1)
@@ -225,7 +226,8 @@ def _cutout_scene(dev, wrap=WRAP_REPEAT):
     scene.emission = np.concatenate([scene.emission, np.zeros((2, 3), np.float32)])
     plain = Surface.plain(2)
     scene.surface = Surface.concatenate([scene.surface, plain])
-    return scene, scene.surface.textures[0], DeviceScene.device_for_scene(dev, scene)
+    return (scene, scene.surface.textures[0],
+            upload_scene(dev, scene, build_bvh(scene.triangles)).device)
 
 
 def _cut_alpha(texture, points):
@@ -235,7 +237,7 @@ def _cut_alpha(texture, points):
 @pytest.mark.parametrize("wrap", [WRAP_REPEAT, WRAP_CLAMP])
 def test_cutout_holes_let_camera_rays_through(dev, wrap):
     scene, texture, cdev = _cutout_scene(dev, wrap)
-    assert cdev is not dev and DeviceScene.device_for_scene(cdev, scene) is cdev
+    assert cdev is not dev and upload_scene(cdev, scene, build_bvh(scene.triangles)).device is cdev
     assert cdev.variant.cutouts and cdev.context is dev.context and cdev.queue is dev.queue
     g = _gbuffer(cdev, scene)
     hits, _ = _plane_hits(scene, [0, 0, 0], np.array([0, 0, 1.0]))
@@ -256,7 +258,7 @@ def test_cutout_holes_let_shadow_rays_through(dev):
     from wspd_cl.tracing.ray_queries import RayQueries
     scene, texture, cdev = _cutout_scene(dev)
     bvh = build_bvh(scene.triangles)
-    rays = RayQueries(cdev, DeviceScene.upload(cdev, scene, bvh), bvh)
+    rays = RayQueries(upload_scene(cdev, scene, bvh))
     rng = np.random.default_rng(2)
     n = 4000
     a = np.c_[rng.uniform(-1.8, 1.8, (n, 2)), np.full(n, -0.5)]
@@ -272,7 +274,7 @@ def test_cutout_holes_let_shadow_rays_through(dev):
 def test_any_device_of_the_context_traces_with_the_build_the_scene_needs(dev):
     """The G-buffer of a cut-out scene is the same from the base device and from its cut-out
     twin, and so is that of a plain scene (each function switches to the build its DeviceScene
-    needs: DeviceScene.device_for)."""
+    needs: DeviceScene.device)."""
     scene, _, cdev = _cutout_scene(dev)
     assert cdev.with_variant(cutouts=False) is dev and dev.with_variant(cutouts=True) is cdev
     for s in (scene, _textured_wall()[0]):

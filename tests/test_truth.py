@@ -11,9 +11,9 @@ from conftest import SCENES, exit_code, messages
 mi = pytest.importorskip("mitsuba", reason="the truth tests need Mitsuba 3: pip install '.[truth]'")
 
 from wspd_cl.base.settings import RenderSettings
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.structures.bvh import build_bvh  # noqa: E402
 from wspd_cl.device.opencl import Device, select_devices  # noqa: E402
-from wspd_cl.tracing.packed_scene import DeviceScene  # noqa: E402
 from wspd_cl.methods import make_method  # noqa: E402
 from wspd_cl.images.metrics import relative_rmse  # noqa: E402
 from wspd_cl.tracing.ray_queries import RayQueries  # noqa: E402
@@ -62,11 +62,11 @@ def test_camera_rays_hit_the_same_triangles(scene, default_dev):
     triangle in Mitsuba as in our BVH."""
     mt = MitsubaTruth(scene, RES, 0)
     o, d = mt.camera_rays()
-    ours_o, ours_d = camera_rays(scene, *RES)
+    ours_o, ours_d = camera_rays(scene.camera, RenderSettings(resolution=tuple(RES)))
     np.testing.assert_allclose(d, ours_d, atol=1e-6)
     np.testing.assert_allclose(o, ours_o, atol=1e-5 * scene.diagonal)
     bvh = build_bvh(scene.triangles)
-    queries = RayQueries(default_dev, DeviceScene.upload(default_dev, scene, bvh), bvh)
+    queries = RayQueries(upload_scene(default_dev, scene, bvh))
     ours, _ = queries.closest(ours_o, ours_d)
     theirs = mt.primary_hits()
     assert (ours >= 0).sum() > 0.5 * len(ours)

@@ -6,14 +6,15 @@ from conftest import SCENES
 from reference import point_triangle_distance
 from scenes_util import closed_box_scene
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.base.settings import RenderSettings
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.scene.loader import load_scene
 from wspd_cl.tracing.vpls import VPLs, generate_vpls
 
 
 def _generate(dev, scene, count, bounces=2, seed=0):
-    dscene = DeviceScene.upload(dev, scene, build_bvh(scene.triangles))
-    return generate_vpls(dev, dscene, count, bounces, seed)[0]
+    dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
+    return generate_vpls(dscene, RenderSettings(vpl_count=count, max_bounces=bounces, seed=seed))[0]
 
 
 @pytest.fixture(scope="module")

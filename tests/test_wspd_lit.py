@@ -8,7 +8,7 @@ from scenes_util import open_floor_with_vpls, random_shading_points
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE, padded4
 from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.structures.wspd_lit_tree import TOP_CUT, build_lit_tree, normal_buckets
 from wspd_cl.methods import make_method
 from wspd_cl.structures.wspd_lit_tree import lit_tree_arrays
@@ -21,8 +21,7 @@ from wspd_cl.tracing.vpls import VPLs, generate_vpls
 def scene_vpls(dev, name, n, seed=0):
     scene = load_scene(SCENES / f"{name}.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(dev, DeviceScene.upload(dev, scene, bvh), n,
-                            scene.settings.max_bounces, seed)
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=n, max_bounces=scene.settings.max_bounces, seed=seed))
     return scene, bvh, vpls
 
 
@@ -210,7 +209,7 @@ def test_cuts_partition_drop_only_the_unreachable_and_never_hold_the_point(dev, 
     r = _render(dev, scene, bvh, vpls, method, (20, 20))
     tree, d = r.structure.tree, r.diagnostics
     from wspd_cl.tracing.gbuffer import primary_gbuffer
-    g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, 20, 20)
+    g = primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=(20, 20)))
     pos, nrm, inten = arrays64(vpls)
     sp, sn = pos[tree.vpl_order], nrm[tree.vpl_order]
     checked = dropped = 0

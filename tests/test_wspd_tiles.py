@@ -9,7 +9,7 @@ from scenes_util import box, make_scene, open_floor_with_vpls, quad
 from test_wspd_lit import _render, arrays64, scene_vpls
 from wspd_cl.base.settings import RenderSettings
 from wspd_cl.base.arrays import CONE_MARGIN, LUMINANCE
-from wspd_cl.tracing.packed_scene import DeviceScene
+from wspd_cl.tracing.packed_scene import upload_scene
 from wspd_cl.tracing.gbuffer import primary_gbuffer
 from wspd_cl.structures.wspd_lit_tree import lit_tree_arrays, normal_buckets
 from wspd_cl.structures.light_trees_on_device import lit_tree_of
@@ -23,7 +23,7 @@ from wspd_cl.tracing.vpls import VPLs
 
 
 def gbuffer(dev, scene, bvh, res):
-    return primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, *res)
+    return primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=tuple(res)))
 
 
 @pytest.mark.parametrize("tile", [1, 5, 8, 16])
@@ -163,7 +163,7 @@ def test_the_gather_points_of_a_pixel_share_its_u(dev):
     tiles of the Cornell box's gather points at spp 4 (8 x 16 each) in a shuffled slot order."""
     scene, bvh, vpls = scene_vpls(dev, "cornell_box", 3000)
     w, h, spp, cols, rows = 8, 8, 4, 2, 2              # tiles of at most 16 x 16 points
-    g = primary_gbuffer(dev, DeviceScene.upload(dev, scene, bvh), scene, w, h, spp, 0)
+    g = primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=(w, h), spp=spp, seed=0))
     gw = g.width
     assert (gw, g.height) == (w * cols, h * rows)
     hit = np.flatnonzero(g.hit)

@@ -9,7 +9,6 @@ import json
 import sys
 import time
 import warnings
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ from .base import option_types as cli_types
 from .bench import commands as bench_commands
 from .bench import options as bench_options
 from .base.errors import UserError
+from .base.settings import add_setting_options
 
 EXIT_USAGE = 2
 
@@ -48,27 +48,12 @@ def add_render_parser(sub) -> None:
     add_method_options(r)
     r.add_argument("--cluster-map", metavar="F.png",
                    help="write a heat map of the lights or clusters evaluated per pixel")
-    r.add_argument("--vpls", type=cli_types.positive_int, metavar="N",
-                   help="number of virtual point lights (scene default: 50000)")
-    r.add_argument("--max-bounces", type=cli_types.nonneg_int, metavar="B",
-                   help="diffuse bounces of the light paths, 0 = direct light only (default: 2)")
-    r.add_argument("--resolution", type=cli_types.resolution, metavar="WxH",
-                   help="image size in pixels (scene default: 256x256)")
-    r.add_argument("--spp", type=cli_types.spp, metavar="N",
-                   help="gather points per pixel, stratified and jittered, the pixel their mean "
-                   "(a box filter): anti-aliased edges; 1 is the pixel centre (scene default: 1; "
-                   "at most 256)")
-    r.add_argument("--seed", type=cli_types.seed, metavar="S", help="seed of the light paths, "
-                   "of the gather points' jitter, of the clusters' representatives and of slc's "
-                   "draws (default: 0)")
-    r.add_argument("--clamp", type=cli_types.nonneg_float, metavar="C",
-                   help="minimum VPL distance as a fraction of the scene's bounding-box diagonal "
-                   "(default: 0.01); bounds the 1/d^2 spikes near VPLs")
-    r.add_argument("--device", metavar="SPEC",
-                   help="OpenCL device: P:D index or a name substring such as 'pocl' or 'intel'; "
-                   "'all' or a comma list renders on several devices at once, sharing the pixel "
-                   "batches (default: $WSPD_CL_DEVICE, else the first PoCL CPU device); see "
-                   "`wspd-cl devices`")
+    add_setting_options(r, "vpl_count", "max_bounces", "resolution", "spp", "seed", "clamp",
+                        "device", device={"help": "OpenCL device: P:D index or a name substring "
+                                          "such as 'pocl' or 'intel'; 'all' or a comma list "
+                                          "renders on several devices at once, sharing the pixel "
+                                          "batches (default: $WSPD_CL_DEVICE, else the first "
+                                          "PoCL CPU device); see `wspd-cl devices`"})
     r.add_argument("--scheduler", metavar="ADDR", help="shade pixel batches on a Dask cluster "
                    "(pip install 'wspd-cl[dask]'): tcp://HOST:PORT of a running `dask scheduler` "
                    "with `dask worker` processes, each on its own OpenCL device ($WSPD_CL_DEVICE "
@@ -126,12 +111,10 @@ def add_truth_parser(sub) -> None:
                    "SCENE_NAME-truth.exr in the current folder)")
     t.add_argument("--spp", type=cli_types.positive_int, default=DEFAULT_TRUTH_SPP, metavar="N",
                    help=f"samples per pixel, even, at least 2 (default: {DEFAULT_TRUTH_SPP})")
-    t.add_argument("--resolution", type=cli_types.resolution, metavar="WxH",
-                   help="image size in pixels (scene default: 256x256)")
-    t.add_argument("--max-bounces", type=cli_types.nonneg_int, metavar="B",
-                   help="diffuse bounces, as in `render` (0 = direct light only; scene default: 2)")
-    t.add_argument("--seed", type=cli_types.seed, default=0, metavar="S",
-                   help="seed of the samples (default: 0)")
+    add_setting_options(t, "resolution", "max_bounces", "seed",
+                        max_bounces={"help": "diffuse bounces, as in `render` (0 = direct light "
+                                     "only; scene default: 2)"},
+                        seed={"default": 0, "help": "seed of the samples (default: 0)"})
     t.add_argument("--pixel-filter", choices=PIXEL_FILTERS, default="centre",
                    help="box: every sample through a random point of the pixel's footprint, the "
                    "truth of images rendered with --spp > 1; centre: through the pixel centre, "
@@ -188,11 +171,7 @@ def cmd_render(args) -> int:
     t0 = time.perf_counter()
     scene = load_scene(args.scene)
     load_s = time.perf_counter() - t0
-    overrides = {k: v for k, v in (("vpl_count", args.vpls), ("max_bounces", args.max_bounces),
-                                   ("seed", args.seed), ("clamp", args.clamp),
-                                   ("resolution", args.resolution), ("spp", args.spp))
-                 if v is not None}
-    settings = replace(scene.settings, **overrides).checked("options", "--resolution", "--spp")
+    settings = scene.settings.with_options(args)
     vpls = None
     if args.load_vpls:
         vpls = VPLs.load(args.load_vpls)
@@ -309,7 +288,6 @@ def cmd_truth(args) -> int:
     """`wspd-cl truth`: the outputs and options checked, the extra found, the truth rendered
     (or read from the cache) and written with its statistics."""
     from .images.files import atomic_outputs, check_output_path, write_image
-    from .base.settings import check_resolution
     from .scene.loader import load_scene
     from .images.cache import chosen_cache
     from .truth.mitsuba import FAST_VARIANT, choose_variant, render_truth
@@ -325,9 +303,8 @@ def cmd_truth(args) -> int:
                         "compares two halves)")
     variant, why = choose_variant()          # the missing extra is an error before the scene
     scene = load_scene(args.scene)
-    resolution = (check_resolution(args.resolution, "--resolution") if args.resolution
-                  else scene.resolution)
-    bounces = scene.settings.max_bounces if args.max_bounces is None else args.max_bounces
+    settings = scene.settings.with_options(args)
+    resolution, bounces = settings.resolution, settings.max_bounces
     if variant != FAST_VARIANT and not args.quiet:
         warnings.warn(f"Mitsuba's {variant} variant on one core ({why})", stacklevel=1)
     truth, cached = render_truth(scene, resolution, args.spp, bounces, args.seed,

@@ -40,11 +40,6 @@ def int_range(low: int, high: int | None = None):
 positive_int, nonneg_int, seed = int_range(1), int_range(0), int_range(0, 2**32)
 
 
-def spp(text: str) -> int:
-    """An argparse type: gather points per pixel, an integer in [1, settings.MAX_SPP]."""
-    from .settings import MAX_SPP
-    return int_range(1, MAX_SPP + 1)(text)
-
 
 def finite_float(text: str) -> float:
     try:

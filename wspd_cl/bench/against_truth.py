@@ -15,20 +15,20 @@ noise is recorded with it (an error below it cannot be measured)."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
-from ..tracing.packed_scene import DeviceScene
+from ..tracing.packed_scene import PackedScene
+from ..tracing.scene_setup import set_up_scene
 from ..base.errors import UserError
 from ..methods import METHOD_NAMES, make_method
 from ..images.metrics import compare_images
 from ..pipeline.render import render
 from ..scene.loader import Scene
-from ..tracing.vpls import generate_vpls
 from .plan import default_knob
 from .shared import Timed, run_meta
 
@@ -147,15 +147,14 @@ class TruthBench(Timed):
         (brute force's records: sweep "vpls", the others' "method"); at clamp_vpls, brute force
         at each clamp (sweep "clamp"). images gets brute force's at clamp_vpls (the picture's)."""
         plan, s = self.plan, scene.settings
-        device = DeviceScene.device_for_scene(self.device, scene)        # a scene with cut-outs: their builds
-        dscene = DeviceScene.upload(device, scene, bvh)
+        packed = PackedScene.pack(scene, bvh)
         methods = ("brute",) + tuple(m for m in plan.methods if m != "brute")
-        device.programs.program("vpl.cl")              # built before the VPL generation is timed
         out = []
         for n in sorted(set(plan.vpls) | {plan.clamp_vpls}):
-            t0 = time.perf_counter()
-            vpls, _ = generate_vpls(device, dscene, n, s.max_bounces, s.seed)
-            vpl_s = time.perf_counter() - t0
+            setup = set_up_scene(scene, self.device, replace(s, vpl_count=n, spp=1,
+                                                             resolution=plan.resolution),
+                                 bvh=bvh, packed=packed)
+            vpl_s = setup.stats["vpl_generation_s"]        # kernels built before it is timed
             runs = ([(m, s.clamp, "vpls" if m == "brute" else "method") for m in methods]
                     if n in plan.vpls else [])
             if n == plan.clamp_vpls:
@@ -163,9 +162,7 @@ class TruthBench(Timed):
                          if not (c == s.clamp and n in plan.vpls)]
             for method, clamp, sweep in runs:
                 r = render(scene, self.device, make_method(method, seed=s.seed),
-                           RenderSettings(vpl_count=n, max_bounces=s.max_bounces, clamp=clamp,
-                                          seed=s.seed, resolution=plan.resolution),
-                           vpls=vpls, bvh=bvh)
+                           **setup.render_args(clamp=clamp))
                 st = r.stats
                 seconds = vpl_s + st["gbuffer_s"] + st["method_build_s"] + st["render_s"]
                 rec = self._record(scene, sweep, method, n, clamp, None, seconds, r.image, truth,

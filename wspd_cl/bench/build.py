@@ -7,15 +7,18 @@ from __future__ import annotations
 import platform
 import time
 import tracemalloc
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..base.settings import RenderSettings
 from ..structures.bvh import build_bvh
 from ..device.opencl import Device
 from ..structures.light_trees_on_device import (build_light_tree_on_device, build_lit_tree_on_device,
                                              prepare_tree_build)
-from ..tracing.packed_scene import DeviceScene
+from ..tracing.packed_scene import upload_scene
+from ..tracing.scene_setup import set_up_scene
 from ..structures.lightcuts_tree import build_light_tree
 from ..structures.wspd_lit_tree import build_lit_tree
 from ..methods import make_method
@@ -24,7 +27,6 @@ from ..images.metrics import relative_error_map, relative_rmse
 from ..structures.octree import build_octree
 from ..pipeline.render import render
 from ..scene.loader import Scene
-from ..tracing.vpls import generate_vpls
 from ..structures.wspd_pairs import wspd_pairs
 from .report import json_text, markdown_table
 from .shared import shared_inputs
@@ -42,10 +44,8 @@ def build_figures(scene: Scene, device: Device, sizes, eps_list, progress=print)
     and the light tree's and the lit tree's build seconds for each size, built by numpy and on
     device (numpy peak memory beside them), on VPL sets of the scene (the first n of one set of
     max(sizes)). Returns (wspd rows, tree rows)."""
-    bvh = build_bvh(scene.triangles)
-    device = DeviceScene.device_for_scene(device, scene)
-    dscene = DeviceScene.upload(device, scene, bvh)
-    vpls, _ = generate_vpls(device, dscene, max(sizes), scene.settings.max_bounces, 0)
+    setup = set_up_scene(scene, device, replace(scene.settings, vpl_count=max(sizes), seed=0))
+    vpls, device = setup.vpls, setup.dscene.device
     prepare_tree_build(device)
     rows, tree_rows = [], []
     for n in sizes:
@@ -111,11 +111,11 @@ def pixel_tree_figures(scene: Scene, device: Device, resolutions, repeats: int =
                                                  tree_rows)
     from ..tracing.gbuffer import primary_gbuffer
     from ..structures.pixel_tree import TILE, build_pixel_tree, pixel_tree_arrays, tile_count
-    device = DeviceScene.device_for_scene(device, scene)
-    dscene = DeviceScene.upload(device, scene, build_bvh(scene.triangles))
+    dscene = upload_scene(device, scene, build_bvh(scene.triangles))
+    device = dscene.device
     rows = []
     for w, h in resolutions:
-        g = primary_gbuffer(device, dscene, scene, w, h)
+        g = primary_gbuffer(dscene, RenderSettings(resolution=(w, h)))
         g_arrays, k = g.upload(device), tile_count(w, h, TILE)
         runs = {"numpy_s": [], "device_kernel_s": [], "device_s": []}
         for rep in range(repeats + 1):

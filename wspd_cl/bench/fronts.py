@@ -83,9 +83,9 @@ def check_fronts_plan(device, plan: FrontsPlan) -> None:
     index), with the plan's VPLs."""
     from ..base.settings import RenderSettings
     for w, h, spp in plan.settings:
-        check_image_fits(device, RenderSettings(vpl_count=plan.vpls, resolution=(w, h),
-                                                spp=spp).checked("bench", "--resolutions"),
-                         plan.vpls)
+        check_image_fits(device, RenderSettings.made("bench", {"resolution": "--resolutions"},
+                                                     vpl_count=plan.vpls, resolution=(w, h),
+                                                     spp=spp), plan.vpls)
 
 
 def fronts_bench(bench, scenes, plan: FrontsPlan, kind: str) -> BenchResult:

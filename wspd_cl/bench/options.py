@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..base.option_types import nonneg_int, positive_float, positive_int, resolution
 from ..base.errors import UserError
+from ..base.settings import add_setting_options
 
 
 def choice_list(text: str, choices, what: str) -> tuple[str, ...]:
@@ -38,14 +39,14 @@ def add_bench_rays_parser(sub) -> None:
     p.add_argument("scene", help="scene file (.toml) or mesh file")
     p.add_argument("--rays", type=positive_int, default=1 << 21, metavar="R",
                    help="rays per ray set (default: 2097152)")
-    p.add_argument("--vpls", type=positive_int, default=4096, metavar="N",
-                   help="VPLs the shadow rays go to (default: 4096)")
+    add_setting_options(p, "vpl_count", vpl_count={"default": 4096, "help": "VPLs the shadow "
+                                                   "rays go to (default: 4096)"})
     p.add_argument("--repeat", type=positive_int, default=5, metavar="K",
                    help="runs; the median is reported (default: 5)")
     p.add_argument("--sets", type=lambda v: choice_list(v, RAY_SETS, "ray set"), metavar="LIST",
                    help=f"ray sets, comma-separated (default: {','.join(RAY_SETS)})")
-    p.add_argument("--device", metavar="SPEC",
-                   help="OpenCL device(s): a spec, a comma list or 'all' (default: all)")
+    add_setting_options(p, "device", device={"help": "OpenCL device(s): a spec, a comma list "
+                                             "or 'all' (default: all)"})
     p.add_argument("--embree", action="store_true",
                    help="also trace the same rays with Embree (pip install 'wspd-cl[peer]')")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -144,11 +145,12 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--methods", type=method_list, metavar="LIST", help="comma list of "
                    f"{','.join(METHOD_NAMES)} (default: all; brute force is always rendered, "
                    "as the reference)")
-    p.add_argument("--vpls", type=positive_int, nargs="+", metavar="N",
-                   help="VPL counts of the knob sweeps (default: 100000)")
-    p.add_argument("--resolution", type=resolution, metavar="WxH",
-                   help="resolution of the knob sweeps (default: 128x128, so that the methods' ratios stand "
-                   "above the timing noise; brute force is slow)")
+    add_setting_options(p, "vpl_count", "resolution",
+                        vpl_count={"nargs": "+", "help": "VPL counts of the knob sweeps "
+                                   "(default: 100000)"},
+                        resolution={"help": "resolution of the knob sweeps (default: 128x128, so "
+                                    "that the methods' ratios stand above the timing noise; "
+                                    "brute force is slow)"})
     add_bench_method_options(p)
     p.add_argument("--repeat", type=positive_int, metavar="K",
                    help="runs per setting, medians reported (default: 3)")
@@ -167,8 +169,8 @@ def add_bench_parser(sub) -> None:
                    "(default: $XDG_CACHE_HOME/wspd-cl/references or ~/.cache/wspd-cl/references)")
     p.add_argument("--no-cache", action="store_true", help="render every reference afresh and "
                    "keep none")
-    p.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`); "
-                   "with --devices a comma list or 'all'")
+    add_setting_options(p, "device", device={"help": "OpenCL device (see `wspd-cl devices`); "
+                                             "with --devices a comma list or 'all'"})
 
 
 def add_bench_build_parser(sub) -> None:
@@ -202,7 +204,7 @@ def add_bench_build_parser(sub) -> None:
     p.add_argument("-o", "--output", default="docs/build-results.md", metavar="F.md",
                    help="markdown report; the measurements go beside it as .json "
                    "(default: docs/build-results.md)")
-    p.add_argument("--device", metavar="SPEC", help="OpenCL device (see `wspd-cl devices`)")
+    add_setting_options(p, "device")
 
 
 def results_page_path(args) -> Path:

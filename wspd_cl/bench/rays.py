@@ -23,14 +23,15 @@ import os
 import statistics
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
 from ..structures.bvh import build_bvh, sah_cost
 from ..device.opencl import Device
-from ..tracing.packed_scene import DeviceScene
+from ..base.settings import RenderSettings
+from ..tracing.packed_scene import DeviceScene, PackedScene
 from ..base.errors import UserError
 from ..tracing.ray_queries import RayQueries
 from ..tracing.gbuffer import camera_rays, primary_gbuffer
@@ -95,19 +96,18 @@ def camera_image(scene: Scene, n_rays: int) -> tuple[int, int]:
     return max(1, round(h * aspect)), h
 
 
-def ray_sets(scene: Scene, device: Device, dscene: DeviceScene, n_rays: int, vpl_count: int,
+def ray_sets(scene: Scene, dscene: DeviceScene, n_rays: int, vpl_count: int,
              seed: int, sets: tuple[str, ...] = RAY_SETS) -> list[RaySet]:
     """The scene's ray sets named in sets, in RAY_SETS order (the VPLs and camera hits traced on
-    device)."""
+    dscene's device)."""
     out = []
     if "camera" in sets:
-        co, cd = camera_rays(scene, *camera_image(scene, n_rays))
+        co, cd = camera_rays(scene.camera, RenderSettings(resolution=camera_image(scene, n_rays)))
         out.append(RaySet("camera", "closest-hit", co.astype(np.float32), cd.astype(np.float32)))
     if not {"renderer", "random"} & set(sets):
         return out
-    vpls, _ = generate_vpls(device, dscene, vpl_count, scene.settings.max_bounces, seed)
-    w, h = scene.resolution
-    g = primary_gbuffer(device, dscene, scene, w, h)
+    vpls, _ = generate_vpls(dscene, replace(scene.settings, vpl_count=vpl_count, seed=seed))
+    g = primary_gbuffer(dscene, RenderSettings(resolution=scene.resolution))
     hit = np.flatnonzero(g.pos[:, 3] > 0.5)
     if len(hit) == 0:
         raise UserError(f"{scene.name}: the camera sees no surface, so there are no shadow rays")
@@ -185,9 +185,9 @@ def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
         bvh = build_bvh(scene.triangles)
     bvh_s = time.perf_counter() - t0
     say = progress or (lambda _msg: None)
-    devices = [DeviceScene.device_for_scene(d, scene) for d in devices]
-    dscenes = [DeviceScene.upload(d, scene, bvh) for d in devices]
-    chosen = ray_sets(scene, devices[0], dscenes[0], n_rays, vpl_count, seed, sets)
+    packed = PackedScene.pack(scene, bvh)
+    dscenes = [packed.to_device(d) for d in devices]
+    chosen = ray_sets(scene, dscenes[0], n_rays, vpl_count, seed, sets)
     eps = dscenes[0].eps
     peer = EmbreePeer(scene.triangles, eps) if embree else None
     cores = os.cpu_count() or 1
@@ -202,7 +202,7 @@ def ray_throughput(scene: Scene, devices: list[Device], n_rays: int = 1 << 21,
                      "embree_seconds": e_times, "embree_threads": cores,
                      "embree_1thread_mrays_per_s": len(rays.origins) / e1_med / 1e6}
         for device, dscene in zip(devices, dscenes):
-            med, times, answer = timed(our_query(RayQueries(device, dscene, bvh), rays, eps), repeats)
+            med, times, answer = timed(our_query(RayQueries(dscene), rays, eps), repeats)
             row = {**base, "device": device.name, "seconds": times,
                    "mrays_per_s": len(rays.origins) / med / 1e6}
             if rays.query == "any-hit":

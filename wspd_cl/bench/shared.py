@@ -8,25 +8,19 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ..base.settings import RenderSettings
-from ..device.opencl import Device
-from ..tracing.packed_scene import DeviceScene
 from ..base.errors import UserError
+from ..device.opencl import Device
 from ..scene.loader import Scene
-from ..tracing.vpls import generate_vpls
+from ..tracing.scene_setup import set_up_scene
 
 
 def shared_inputs(device: Device, scene: Scene, bvh, n: int, resolution) -> dict:
-    """The render arguments every method of a comparison shares: one VPL set of n VPLs drawn on
-    device with the scene's bounces and seed, the BVH, and the settings (the scene's clamp and
-    seed, resolution: width, height in pixels), by render's keyword names."""
-    s = scene.settings
-    device = DeviceScene.device_for_scene(device, scene)
-    vpls, _ = generate_vpls(device, DeviceScene.upload(device, scene, bvh), n, s.max_bounces,
-                            s.seed)
-    settings = RenderSettings(vpl_count=n, max_bounces=s.max_bounces, clamp=s.clamp, seed=s.seed,
-                              resolution=tuple(resolution))
-    return dict(settings=settings, vpls=vpls, bvh=bvh)
+    """The render arguments every method of a comparison shares (SceneSetup.render_args): one
+    VPL set of n VPLs drawn on device with the scene's bounces and seed, the BVH and the scene
+    packed with it, and the settings (the scene's clamp and seed, resolution: width, height in
+    pixels, one gather point each), by render's keyword names."""
+    settings = replace(scene.settings, vpl_count=n, resolution=tuple(resolution), spp=1)
+    return set_up_scene(scene, device, settings, bvh=bvh).render_args()
 
 
 def with_spp(common: dict, spp: int) -> dict:

@@ -13,7 +13,6 @@ from ..device.opencl import array_bytes, event_seconds
 from ..structures.pixel_tree_kernels import (TREE_ARRAYS, depth_bound, enqueue_pixel_trees,
                                              launch_tiles, tree_rows)
 from ..device.kernel_constants import MAX_TILE, VSTACK
-from ..tracing.gbuffer import sample_grid
 from ..structures.light_trees_on_device import lit_tree_of, prepare_tree_build
 from ..structures.pixel_tree import (TILE, build_pixel_tree, pixel_tree_arrays, tile_groups,
                                      tile_node_counts)
@@ -174,7 +173,7 @@ class WspdTiles(ShadingMethod):
         args = {k: v for k, v in inputs.kernel_args(0).items()
                 if k not in ("n_pixels", "g_pos", "g_normal", "g_albedo")}
         kernel = device.programs.kernel("wspd_tiles.cl", "shade_wspd_tiles")
-        cols, rows = sample_grid(inputs.gbuf.spp)
+        cols, rows = inputs.gbuf.sample_grid
         return kernel(device.queue, (count,), **args, **arrays, **batch.params,
                       **inputs.structure, top_size=structure.params["top_size"], error=self.error,
                       grid_width=inputs.gbuf.width, gather_cols=cols, gather_rows=rows,

@@ -45,8 +45,8 @@ def require_distributed():
 @dataclass
 class RenderJob:
     """What every worker shades from, sent once: key names the render (a worker keeps its
-    device state per key); prep: the PreparedRender without its G-buffer and statistics (scene,
-    BVH, VPLs, the method and its host structure): each worker traces the G-buffer itself, one
+    device state per key); prep: the PreparedRender as shipped() leaves it (the packed scene,
+    the VPLs, the method and its host structure): each worker traces the G-buffer itself, one
     camera ray per pixel, as the client did, and builds from it what is local to its tasks."""
     key: str
     prep: PreparedRender
@@ -88,10 +88,12 @@ class WorkerState:
 
 
 def shipped(prep: PreparedRender) -> PreparedRender:
-    """What a worker needs of prep: no G-buffer (it traces its own), no statistics, and the
-    method's structure without its host tree (the kernels read its arrays; the tree's node ids
-    only name what the client reads in the diagnostics)."""
-    return replace(prep, gbuf=None, stats={}, structure=replace(prep.structure, tree=None))
+    """What a worker needs of prep: the packed scene (uploaded there as it is, never packed
+    again), no scene or BVH (what the packed scene was made of), no G-buffer (it traces its
+    own), no statistics, and the method's structure without its host tree (the kernels read
+    its arrays; the tree's node ids only name what the client reads in the diagnostics)."""
+    return replace(prep, scene=None, bvh=None, gbuf=None, stats={},
+                   structure=replace(prep.structure, tree=None))
 
 
 def shade_batch(job: RenderJob, offset: int, count: int) -> TaskResult:
@@ -169,7 +171,7 @@ def connect(spec: str, timeout: float = DEFAULT_TIMEOUT):
 
 
 def render_distributed(scene, client, device, method, settings, *, vpls=None, bvh=None,
-                       structure=None, batch: int | None = None,
+                       packed=None, structure=None, batch: int | None = None,
                        progress: bool = False) -> RenderResult:
     """Render scene with method at settings (base/settings.py) on the workers of client:
     prepared on device (the client's),
@@ -181,11 +183,12 @@ def render_distributed(scene, client, device, method, settings, *, vpls=None, bv
     from concurrent.futures import CancelledError
 
     from distributed import as_completed
-    from tqdm import tqdm
+    from ..base.progress import progress_bar
 
     workers = len(client.scheduler_info()["workers"])
     prep, _ = prepare_render(scene, [device], method, settings, vpls=vpls, bvh=bvh,
-                             structure=structure, shading_devices=max(2, workers))
+                             packed=packed, structure=structure,
+                             shading_devices=max(2, workers))
     if batch is not None:
         prep.batch = max(1, int(batch))
     job = RenderJob(uuid.uuid4().hex, shipped(prep))
@@ -194,7 +197,7 @@ def render_distributed(scene, client, device, method, settings, *, vpls=None, bv
     tasks = prep.batches()
     pending = dict(enumerate(tasks))         # task index -> (offset, count), not yet shaded
     parts, answer_bytes, scatter_s, sends = [], [], 0.0, 0
-    with tqdm(total=len(tasks), unit="tile", disable=not progress, leave=False,
+    with progress_bar(total=len(tasks), unit="tile", disable=not progress, leave=False,
               desc=f"{method.name} on {workers} worker{'s' * (workers != 1)}") as bar:
         while pending:
             # Dask keeps a scattered value only where it is held: a worker lost while it holds

@@ -17,15 +17,17 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pyopencl as cl
 
-from ..structures.bvh import BVH, build_bvh
-from ..device.opencl import Device, event_seconds, opencl_error
 from ..base.errors import UserError
-from ..tracing.packed_scene import DeviceScene
-from ..tracing.gbuffer import GBuffer, box_filter, gather_grid, primary_gbuffer
-from ..methods import ShadeInputs, ShadingMethod, Structure
+from ..base.progress import progress_bar
 from ..base.settings import RenderSettings
+from ..device.opencl import Device, event_seconds, opencl_error
+from ..methods import ShadeInputs, ShadingMethod, Structure
 from ..scene.loader import Scene
-from ..tracing.vpls import VPLs, generate_vpls
+from ..structures.bvh import BVH
+from ..tracing.gbuffer import GBuffer, primary_gbuffer
+from ..tracing.packed_scene import DeviceScene, PackedScene
+from ..tracing.scene_setup import set_up_scene
+from ..tracing.vpls import VPLs
 
 RAYS_PER_BATCH = 1 << 23     # shadow rays per kernel launch: keeps launches ~1 s on a CPU
 
@@ -51,16 +53,19 @@ class RenderResult:
 
 @dataclass
 class PreparedRender:
-    """What a render shades from: the scene, the method, the VPLs, the BVH, the G-buffer (None
-    in what a distributed render sends: each worker traces its own), the squared clamp distance
-    dmin2 (scene units^2), the method's host structure, the render settings (checked: the image
-    size in pixels, the gather points per pixel and the seed of their jitter among them), the
-    batch size in groups one launch shades and the statistics so far. Groups: see
-    ShadingMethod.groups, of the gather grid (made again where needed, never sent)."""
-    scene: Scene
+    """What a render shades from: the method, the VPLs, the packed scene (what each device
+    uploads: PackedScene), the G-buffer (None in what a distributed render sends: each worker
+    traces its own), the squared clamp distance dmin2 (scene units^2), the method's host
+    structure, the render settings (the image size in pixels, the gather points per pixel and
+    the seed of their jitter among them), the batch size in groups one launch shades and the
+    statistics so far; scene and bvh: where it was prepared (None in what a distributed render
+    sends). Groups: see ShadingMethod.groups, of the gather grid (made again where needed,
+    never sent)."""
+    scene: Scene | None
     method: ShadingMethod
     vpls: VPLs
-    bvh: BVH
+    packed: PackedScene
+    bvh: BVH | None
     gbuf: GBuffer | None
     dmin2: float
     structure: Structure
@@ -73,55 +78,29 @@ class PreparedRender:
         return {**self.__dict__, "_groups": None}
 
     @property
-    def width(self) -> int:
-        return self.settings.width
-
-    @property
-    def height(self) -> int:
-        return self.settings.height
-
-    @property
-    def spp(self) -> int:
-        return self.settings.spp
-
-    @property
-    def seed(self) -> int:
-        return self.settings.seed
-
-    @property
-    def grid(self) -> tuple[int, int]:
-        """(width, height) of the grid of gather points the method shades."""
-        return gather_grid(self.width, self.height, self.spp)
-
-    @property
     def n_pixels(self) -> int:
         """The gather points (the method's pixels)."""
-        return self.grid[0] * self.grid[1]
+        return self.settings.gather_points
 
     def restricted(self, pixels: np.ndarray) -> "PreparedRender":
         """This render of the image's pixels only (row-major ids (k,)): a k x 1 image of their
         gather points (GBuffer.of_pixels), for methods that shade each gather point on its own
         (brute force: the sampled references of the bench)."""
-        if self.method.groups(*self.grid) is not None:
+        if self.method.groups(*self.settings.gather_grid) is not None:
             raise ValueError(f"{self.method.name} shades gather points in groups: it renders "
                              f"whole images only")
         pixels = np.asarray(pixels, dtype=np.int64)
         gbuf = self.gbuf.of_pixels(pixels)
-        settings = replace(self.settings, resolution=(len(pixels), 1))
+        settings = self.settings.restricted(len(pixels))
         stats = {**self.stats, "resolution": [len(pixels), 1], "gather_points": gbuf.n_pixels,
                  "sampled_from": list(self.settings.resolution)}
         return replace(self, gbuf=gbuf, settings=settings, stats=stats, _groups=None,
                        batch=max(1, min(self.batch, gbuf.n_pixels)))
 
-    def trace_gbuffer(self, device: Device, dscene: DeviceScene) -> GBuffer:
-        """The render's G-buffer traced on device (the same gather points on every device)."""
-        return primary_gbuffer(device, dscene, self.scene, self.width, self.height, self.spp,
-                               self.seed)
-
     def groups(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The method's groups of the gather grid (order, bounds), or None (one by one)."""
         if self._groups is None:
-            self._groups = (self.method.groups(*self.grid),)
+            self._groups = (self.method.groups(*self.settings.gather_grid),)
         return self._groups[0]
 
     @property
@@ -147,10 +126,9 @@ def check_image_fits(device: Device, settings: RenderSettings, n_vpls: int) -> N
     """A UserError naming the resolution (and spp) when a render of settings' gather points over
     n_vpls VPLs is more than a kernel can index or device can hold (the G-buffer, the image and
     its counts, the VPLs)."""
-    (width, height), spp = settings.resolution, settings.spp
-    gw, gh = gather_grid(width, height, spp)
-    n = gw * gh
-    what = f"--resolution {width}x{height}" + (f" at --spp {spp}" if spp > 1 else "")
+    n = settings.gather_points
+    what = f"--resolution {settings.width}x{settings.height}" + (
+        f" at --spp {settings.spp}" if settings.spp > 1 else "")
     if n >= 2**31:
         raise UserError(f"{what}: {n} gather points, more than a kernel can index (2^31)")
     device.check_fits(n * (5 * 16 + 4) + 3 * 16 * n_vpls, n * 16, what)
@@ -158,70 +136,50 @@ def check_image_fits(device: Device, settings: RenderSettings, n_vpls: int) -> N
 
 def prepare_render(scene: Scene, devices: list, method: ShadingMethod,
                    settings: RenderSettings, *, vpls: VPLs | None = None, bvh: BVH | None = None,
-                   structure: Structure | None = None, ray_budget: int = RAYS_PER_BATCH,
-                   shading_devices: int | None = None) -> tuple[PreparedRender, DeviceScene]:
-    """The first half of every render: kernels built on every device, the BVH, the VPLs (of
-    settings' count, bounces and seed, unless given) and the G-buffer of settings' gather points
-    traced on the first device (their jitter seeded by the settings' seed too), the method's
-    host structure built (unless given: one of the same method and VPL set) and the batches
-    sized. Returns the PreparedRender and the first device's DeviceScene. shading_devices: how
-    many devices will share the batches (default len(devices)), which sizes them."""
-    settings = settings.checked("settings", "--resolution", "--spp")
-    (width, height), spp, seed = settings.resolution, settings.spp, settings.seed
-    resolution, clamp = settings.resolution, settings.clamp
-    devices = [DeviceScene.device_for_scene(d, scene) for d in devices]   # their kernel builds
+                   packed: PackedScene | None = None, structure: Structure | None = None,
+                   ray_budget: int = RAYS_PER_BATCH, shading_devices: int | None = None
+                   ) -> tuple[PreparedRender, list[DeviceScene]]:
+    """The first half of every render: the scene set up on every device (tracing.scene_setup:
+    the BVH, the packed scene, unless given, uploaded, the kernels built, the VPLs of settings'
+    count, bounces and seed traced on the first device, unless given), the G-buffer of
+    settings' gather points traced on the first device (their jitter seeded by the settings'
+    seed too), the method's host structure built (unless given: one of the same method and VPL
+    set) and the batches sized. Returns the PreparedRender and the scene on each device.
+    shading_devices: how many devices will share the batches (default len(devices)), which
+    sizes them."""
     stats: dict = {"scene": scene.name, "method": method.name,
                    "device": " + ".join(d.name for d in devices),
-                   "resolution": list(resolution), "spp": spp,
+                   "resolution": list(settings.resolution), "spp": settings.spp,
                    "triangles": int(len(scene.triangles))}
+    setup = set_up_scene(scene, devices, settings, vpls=vpls, bvh=bvh, packed=packed,
+                         kernel_files=method.kernel_files)
     t0 = time.perf_counter()
-    for k, device in enumerate(devices):   # not timed below; VPLs, G-buffer traced on the first
-        first = ((("vpl.cl",) if vpls is None else ()) + ("primary.cl",)) if k == 0 else ()
-        for filename in first + method.kernel_files:
-            device.programs.program(filename)
     if structure is None:
-        method.prepare(devices[0])
-    stats["kernel_build_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    if bvh is None:
-        bvh = build_bvh(scene.triangles)
-    stats["bvh_build_s"] = time.perf_counter() - t0
-    stats["bvh_nodes"], stats["bvh_depth"] = int(len(bvh.nodes)), int(bvh.depth)
-    dscene = DeviceScene.upload(devices[0], scene, bvh)
-    if scene.surface is not None:      # textures, shading normals, mirrors, glass
-        stats["textures"] = len(scene.surface.textures)
-        stats["texture_bytes"], stats["surface_bytes"] = dscene.texel_bytes, dscene.surface_bytes
-        stats["surface_upload_s"] = dscene.upload_seconds
+        method.prepare(setup.dscene.device)
+    stats.update(setup.stats)
+    stats["kernel_build_s"] += time.perf_counter() - t0
+    vpls = setup.vpls
+    stats["clamp"] = settings.clamp
 
+    n = settings.gather_points
     t0 = time.perf_counter()
-    vpl_kernel_s = 0.0
-    if vpls is None:
-        vpls, vpl_kernel_s = generate_vpls(devices[0], dscene, settings.vpl_count,
-                                           settings.max_bounces, seed)
-        vpls.scene = scene.fingerprint()
-    stats["vpl_generation_s"] = time.perf_counter() - t0
-    stats["vpl_generation_kernel_s"] = vpl_kernel_s
-    stats["vpls"], stats["light_paths"] = len(vpls), int(vpls.n_paths)
-    stats["clamp"] = clamp
-
-    gw, gh = gather_grid(width, height, spp)
-    n = gw * gh
-    t0 = time.perf_counter()
-    for device in devices:
-        check_image_fits(device, settings, len(vpls))
-    gbuf = primary_gbuffer(devices[0], dscene, scene, width, height, spp, seed)
-    dmin2 = float((clamp * dscene.diagonal) ** 2)
+    for dscene in setup.dscenes:
+        check_image_fits(dscene.device, settings, len(vpls))
+    gbuf = primary_gbuffer(setup.dscene, settings)
+    dmin2 = float((settings.clamp * setup.packed.diagonal) ** 2)
     stats["gbuffer_s"] = time.perf_counter() - t0
     stats["gbuffer_kernel_s"] = gbuf.seconds
     stats["gather_points"] = n
 
     t0 = time.perf_counter()
     if structure is None:
-        structure = replace(method.build(vpls, devices[0]), method=method.name, n_vpls=len(vpls))
+        structure = replace(method.build(vpls, setup.dscene.device), method=method.name,
+                            n_vpls=len(vpls))
     elif (structure.method, structure.n_vpls) != (method.name, len(vpls)):
         raise ValueError(f"a structure of {structure.method} over {structure.n_vpls} VPLs given "
                          f"to a render of {method.name} over {len(vpls)}")
-    prep = PreparedRender(scene, method, vpls, bvh, gbuf, dmin2, structure, settings, 1, stats)
+    prep = PreparedRender(scene, method, vpls, setup.packed, setup.bvh, gbuf, dmin2, structure,
+                          settings, 1, stats)
     k = prep.n_groups
     per_pixel = max(1.0, method.rays_per_pixel(len(vpls), ray_budget))
     batch = int(min(n, max(256, ray_budget // per_pixel)))
@@ -231,7 +189,7 @@ def prepare_render(scene: Scene, devices: list, method: ShadingMethod,
     prep.batch = max(1, min(k, round(batch * k / n)))                  # in groups
     stats.update(structure.stats)
     stats["method_build_s"] = time.perf_counter() - t0
-    return prep, dscene
+    return prep, setup.dscenes
 
 
 @dataclass
@@ -262,20 +220,22 @@ class DeviceShading:
 
     def __init__(self, device: Device, prep: PreparedRender, dscene: DeviceScene | None = None,
                  where: str | None = None):
-        device = DeviceScene.device_for_scene(device, prep.scene)
-        self.device, self.prep, self.where = device, prep, where or device.name
+        """device: where to shade; dscene: prep's packed scene already on device (else it is
+        uploaded here)."""
+        self.prep, self.where = prep, where or device.name
         self._lock = threading.Lock()
         try:
-            self._upload(dscene)
+            self._upload(device, dscene)
         except cl.Error as exc:
             raise opencl_error(device.name, exc) from None
 
-    def _upload(self, dscene: DeviceScene | None) -> None:
-        device, prep, method = self.device, self.prep, self.prep.method
+    def _upload(self, device: Device, dscene: DeviceScene | None) -> None:
+        prep, method = self.prep, self.prep.method
+        self.dscene = dscene or prep.packed.to_device(device)
+        self.device = device = self.dscene.device        # the build variant of its buffers
         for filename in ("primary.cl",) * (prep.gbuf is None) + method.kernel_files:
             device.programs.program(filename)
-        self.dscene = dscene or DeviceScene.upload(device, prep.scene, prep.bvh)
-        gbuf = prep.gbuf or prep.trace_gbuffer(device, self.dscene)
+        gbuf = prep.gbuf or primary_gbuffer(self.dscene, prep.settings)
         n = gbuf.n_pixels
         self._outputs = method.outputs(n)
         outputs = {}
@@ -370,7 +330,7 @@ def assemble(prep: PreparedRender, parts: list[ShadedPixels],
     hit = prep.gbuf.hit
     stats["devices"] = list(per_device.values())
     stats["render_kernel_s"] = sum(d["kernel_s"] for d in stats["devices"])
-    w, h, spp = prep.width, prep.height, prep.spp
+    w, h = prep.settings.resolution
     stats["shadow_rays"] = int(rays.sum(dtype=np.int64))
     stats["shadow_rays_per_pixel"] = stats["shadow_rays"] / (w * h)
     stats["shadow_rays_per_gather_point"] = stats["shadow_rays"] / n
@@ -378,21 +338,23 @@ def assemble(prep: PreparedRender, parts: list[ShadedPixels],
     stats["clusters_per_pixel"] = {"mean": float(per_hit.mean()),
                                    "p95": float(np.percentile(per_hit, 95)),
                                    "max": int(per_hit.max())}
-    image = box_filter(image.astype(np.float64), w, h, spp).astype(np.float32)
-    rays, clusters = (box_filter(a, w, h, spp, np.sum).astype(np.uint32) for a in (rays, clusters))
+    box_filter = prep.settings.box_filter
+    image = box_filter(image.astype(np.float64)).astype(np.float32)
+    rays, clusters = (box_filter(a, np.sum).astype(np.uint32) for a in (rays, clusters))
     return RenderResult(image, rays, clusters, prep.vpls, stats, diagnostics, prep.structure)
 
 
 def render(scene: Scene, devices, method: ShadingMethod, settings: RenderSettings, *,
-           vpls: VPLs | None = None, bvh: BVH | None = None, structure: Structure | None = None,
-           progress: bool = False, ray_budget: int = RAYS_PER_BATCH,
-           pixels: np.ndarray | None = None) -> RenderResult:
+           vpls: VPLs | None = None, bvh: BVH | None = None, packed: PackedScene | None = None,
+           structure: Structure | None = None, progress: bool = False,
+           ray_budget: int = RAYS_PER_BATCH, pixels: np.ndarray | None = None) -> RenderResult:
     """Render scene with method on one Device or a list of them, at settings (base/settings.py:
     the VPL count, bounces, clamp, seed, resolution and gather points per pixel; gbuffer.py).
-    Pass vpls to reuse a VPL set (then the settings' VPL count and bounces are not used), bvh to
-    reuse a BVH and structure to reuse the method's structure of that VPL set (a
-    RenderResult's); ray_budget: the shadow rays one kernel launch aims at (the batch size of
-    pixels follows from it).
+    Pass vpls to reuse a VPL set (then the settings' VPL count and bounces are not used), bvh
+    (and packed, the scene packed with it) to reuse a BVH, and structure to reuse the method's
+    structure of that VPL set (a RenderResult's); tracing.scene_setup.SceneSetup.render_args
+    gives them. ray_budget: the shadow rays one kernel launch aims at (the batch size of pixels
+    follows from it).
 
     With several devices the VPLs and the G-buffer are traced on the first one and every device
     shades batches of pixels taken from one shared queue (dynamic load balancing); each pixel is
@@ -402,13 +364,12 @@ def render(scene: Scene, devices, method: ShadingMethod, settings: RenderSetting
     gather point on its own (PreparedRender.restricted); the image is then (1, k, 3), the
     pixels' values in their order."""
     devices = list(devices) if isinstance(devices, (list, tuple)) else [devices]
-    prep, dscene = prepare_render(scene, devices, method, settings, vpls=vpls, bvh=bvh,
-                                  structure=structure, ray_budget=ray_budget)
+    prep, dscenes = prepare_render(scene, devices, method, settings, vpls=vpls, bvh=bvh,
+                                   packed=packed, structure=structure, ray_budget=ray_budget)
     if pixels is not None:
         prep = prep.restricted(pixels)
     t0 = time.perf_counter()
-    shaders = [DeviceShading(d, prep, dscene if k == 0 else None)
-               for k, d in enumerate(devices)]
+    shaders = [DeviceShading(d, prep, dscene) for d, dscene in zip(devices, dscenes)]
     prep.stats["method_build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
     parts = _shade_batches(shaders, prep, progress)
@@ -421,12 +382,11 @@ def _shade_batches(shaders: list[DeviceShading], prep: PreparedRender,
     """Shade prep's batches from one queue, one thread per device; the shaded parts."""
     import threading
 
-    from tqdm import tqdm
     todo = prep.batches()[::-1]
     lock = threading.Lock()
     parts: list[ShadedPixels] = []
     failures: list[BaseException] = []
-    with tqdm(total=prep.n_pixels, unit="px", unit_scale=True, disable=not progress, leave=False,
+    with progress_bar(total=prep.n_pixels, unit="px", unit_scale=True, disable=not progress, leave=False,
               desc=prep.method.name) as bar:
         def work(shader):
             try:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base.errors import UserError
-from ..base.settings import RenderSettings, check_spp
+from ..base.settings import RenderSettings
 from .materials import (DEFAULT_ALBEDO, Dropped, check_required_extensions, file_normals,
                         gltf_json, gltf_surface, mtl_files, mtl_surface, parse_mtl,
                         say_gltf_geometry)
@@ -415,7 +415,7 @@ def _finish(name, parts: list[_MeshPart], camera, settings: RenderSettings, sour
         camera = default_camera(tris)
     return Scene(name, tris.astype(np.float32), albedo.astype(np.float32),
                  emission.astype(np.float32), _check_camera(camera, source),
-                 settings.checked(source, spp_source=f"{source}: [image] spp"), surface)
+                 settings, surface)
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -445,11 +445,11 @@ def load_scene(path: str | Path) -> Scene:
         camera = Camera(tuple(cam["position"]), tuple(cam["look_at"]),
                         tuple(cam.get("up", (0.0, 1.0, 0.0))), float(cam.get("fov", 45.0)))
     image = _check_table(doc.get("image", {}), "image", str(path))
-    spp = check_spp(image.get("spp", 1), f"{path}: [image] spp")
     render = _check_table(doc.get("render", {}), "render", str(path))
-    settings = RenderSettings(**{("vpl_count" if k == "vpls" else k):
-                                 (float(v) if k == "clamp" else v) for k, v in render.items()},
-                              resolution=tuple(image.get("resolution", (256, 256))), spp=spp)
+    settings = RenderSettings.made(
+        str(path), {"spp": "[image] spp"},
+        **{("vpl_count" if k == "vpls" else k): v for k, v in render.items()},
+        resolution=tuple(image.get("resolution", (256, 256))), spp=image.get("spp", 1))
     meshes = doc.get("mesh", [])
     if not isinstance(meshes, list) or not meshes:
         raise UserError(f"{path}: no [[mesh]] entries")

@@ -2,7 +2,7 @@
 device (kernels/primary.cl), and the same rays in numpy.
 
 A pixel's spp gather points are the strata of a cols x rows grid over its footprint
-(`sample_grid`), each jittered within its stratum (kernels/include/rng.h, keyed by the render's seed
+(`base.settings.sample_grid`), each jittered within its stratum (kernels/include/rng.h, keyed by the render's seed
 and the gather point's id: the same points on every device); with spp = 1 the one gather point
 is the pixel centre. The gather points of a width x height image form the (width x cols) x
 (height x rows) grid of strata, row-major from the top: gather point (X, Y) belongs to pixel
@@ -15,33 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..device.opencl import Device, DeviceArray, event_seconds
-from .packed_scene import DeviceScene
-from ..device.kernel_constants import RNG_STREAM_CAMERA
 from ..base.rng import uniform4
-from ..scene.loader import Scene
-
-def sample_grid(spp: int) -> tuple[int, int]:
-    """(cols, rows) of a pixel's strata, cols x rows = spp, as square as spp's divisors allow
-    (cols >= rows): 16 -> (4, 4), 8 -> (4, 2), 2 -> (2, 1), 1 -> (1, 1)."""
-    rows = max(r for r in range(1, math.isqrt(spp) + 1) if spp % r == 0)
-    return spp // rows, rows
-
-
-def gather_grid(width: int, height: int, spp: int) -> tuple[int, int]:
-    """(width, height) of the grid of gather points of a width x height image at spp."""
-    cols, rows = sample_grid(spp)
-    return width * cols, height * rows
-
-
-def box_filter(values: np.ndarray, width: int, height: int, spp: int,
-               reduce=np.mean) -> np.ndarray:
-    """Per pixel of the width x height image, reduce (np.mean, np.sum) over its gather points:
-    values (n_points, ...) in gather-grid order -> (height, width, ...)."""
-    cols, rows = sample_grid(spp)
-    grid = values.reshape(height, rows, width, cols, *values.shape[1:])
-    return reduce(grid, axis=(1, 3))
-
+from ..base.settings import RenderSettings, sample_grid
+from ..device.kernel_constants import RNG_STREAM_CAMERA
+from ..device.opencl import Device, DeviceArray, event_seconds
+from ..scene.loader import Camera
+from .packed_scene import DeviceScene
 
 def jitter(n_points: int, spp: int, seed: int) -> np.ndarray:
     """(n_points, 2) float32: each gather point's position within its stratum, in [0, 1)^2
@@ -75,6 +54,11 @@ class GBuffer:
         return self.width * self.height
 
     @property
+    def sample_grid(self) -> tuple[int, int]:
+        """(cols, rows) of each pixel's strata (base.settings.sample_grid of spp)."""
+        return sample_grid(self.spp)
+
+    @property
     def hit(self) -> np.ndarray:
         """(n,) bool: the gather points whose camera ray hits a surface."""
         return self.pos[:, 3] > 0.5
@@ -83,7 +67,7 @@ class GBuffer:
         """The gather points of the image's pixels (row-major ids, (k,) int) as the G-buffer
         of a k x 1 image at the same spp: pixel s of it holds pixel pixels[s]'s gather points,
         in the same places of its stratum grid."""
-        cols, rows = sample_grid(self.spp)
+        cols, rows = self.sample_grid
         width = self.width // cols
         x, y = np.asarray(pixels) % width, np.asarray(pixels) // width
         j, i = np.mgrid[0:rows, 0:cols]                          # (rows, cols) within a pixel
@@ -99,48 +83,49 @@ class GBuffer:
                 zip(self.NAMES, (self.pos, self.normal, self.albedo, self.emission))}
 
 
-def camera_vectors(scene: Scene, width: int, height: int) -> tuple[np.ndarray, ...]:
-    """origin, forward (unit), right and up scaled to the image plane at distance 1 (float4)."""
-    cam = scene.camera
-    pos, at, up = (np.asarray(v, dtype=np.float64) for v in (cam.position, cam.look_at, cam.up))
+def camera_vectors(camera: Camera, width: int, height: int) -> tuple[np.ndarray, ...]:
+    """origin, forward (unit), right and up scaled to the image plane at distance 1 (float4),
+    for an image of width x height pixels."""
+    pos, at, up = (np.asarray(v, dtype=np.float64)
+                   for v in (camera.position, camera.look_at, camera.up))
     forward = (at - pos) / np.linalg.norm(at - pos)
     right = np.cross(forward, up)
     right /= np.linalg.norm(right)
     true_up = np.cross(right, forward)
-    tan_half = math.tan(math.radians(cam.fov) / 2)
+    tan_half = math.tan(math.radians(camera.fov) / 2)
     vecs = (pos, forward, right * tan_half * width / height, true_up * tan_half)
     return tuple(np.append(v, 0.0).astype(np.float32) for v in vecs)
 
 
-def camera_rays(scene: Scene, width: int, height: int, spp: int = 1,
-                seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """The gather points' camera rays of a width x height image, in gather-grid order, as
-    kernels/primary.cl forms them: (n, 3) float64 origins and unit directions."""
-    gw, gh = gather_grid(width, height, spp)
+def camera_rays(camera: Camera, settings: RenderSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The gather points' camera rays of settings' image (its resolution, spp and seed), in
+    gather-grid order, as kernels/primary.cl forms them: (n, 3) float64 origins and unit
+    directions."""
+    gw, gh = settings.gather_grid
     origin, forward, right, up = (v[:3].astype(np.float64)
-                                  for v in camera_vectors(scene, width, height))
+                                  for v in camera_vectors(camera, settings.width, settings.height))
     y, x = np.mgrid[0:gh, 0:gw]
-    j = jitter(gw * gh, spp, seed).astype(np.float64)
+    j = jitter(gw * gh, settings.spp, settings.seed).astype(np.float64)
     sx = 2 * (x.ravel() + j[:, 0]) / gw - 1
     sy = 1 - 2 * (y.ravel() + j[:, 1]) / gh
     d = forward + sx[:, None] * right + sy[:, None] * up
     return np.broadcast_to(origin, d.shape), d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def primary_gbuffer(device: Device, dscene: DeviceScene, scene: Scene, width: int,
-                    height: int, spp: int = 1, seed: int = 0) -> GBuffer:
-    """The G-buffer of a width x height image's gather points at spp (jitter seeded by seed),
-    traced on device (kernels/primary.cl) and read back."""
-    gw, gh = gather_grid(width, height, spp)
+def primary_gbuffer(dscene: DeviceScene, settings: RenderSettings) -> GBuffer:
+    """The G-buffer of settings' gather points (its resolution and spp, jitter seeded by its
+    seed) seen by the scene's camera, traced on dscene's device (kernels/primary.cl) and read
+    back."""
+    device = dscene.device
+    gw, gh = settings.gather_grid
     n = gw * gh
     bufs = {k: device.array(np.float32, n, (4,)) for k in GBuffer.NAMES}
-    device = dscene.device_for(device)
     kernel = device.programs.kernel("primary.cl", "primary_rays")
-    origin, forward, right, up = camera_vectors(scene, width, height)
-    ev = kernel(device.queue, (n,), width=gw, height=gh, seed=np.uint32(seed),
-                jittered=int(spp > 1), eps=dscene.eps, origin=origin, forward=forward,
-                right=right, up=up, nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
-                emission=dscene.emission, **dscene.surface, **bufs)
+    origin, forward, right, up = camera_vectors(dscene.packed.camera, settings.width,
+                                                settings.height)
+    ev = kernel(device.queue, (n,), width=gw, height=gh, seed=np.uint32(settings.seed),
+                jittered=int(settings.spp > 1), eps=dscene.eps, origin=origin, forward=forward,
+                right=right, up=up, **dscene.traced_args(), **bufs)
     ev.wait()
     arrays = [device.read(bufs[k]) for k in GBuffer.NAMES]
-    return GBuffer(*arrays, gw, gh, event_seconds([ev]), spp)
+    return GBuffer(*arrays, gw, gh, event_seconds([ev]), settings.spp)

@@ -10,15 +10,15 @@ from typing import Callable
 import numpy as np
 
 from ..base.arrays import padded4
-from ..structures.bvh import BVH
-from ..device.opencl import Device
 from .packed_scene import DeviceScene
 
 
 class RayQueries:
-    def __init__(self, device: Device, dscene: DeviceScene, bvh: BVH):
-        self.device, self.dscene, self.bvh = device, dscene, bvh
-        device = dscene.device_for(device)
+    """The ray queries of a scene on a device (dscene's)."""
+
+    def __init__(self, dscene: DeviceScene):
+        self.device = device = dscene.device
+        self.dscene = dscene
         self._closest = device.programs.kernel("trace.cl", "closest_hit_rays")
         self._occluded = device.programs.kernel("trace.cl", "occluded_segments")
         self._grouped = device.programs.kernel("trace.cl", "occluded_segment_groups")
@@ -36,7 +36,7 @@ class RayQueries:
                           nodes=self.dscene.nodes, hit=hit, t_hit=t)
             h = dev.read(hit)
             return np.where(h >= 0, order[np.maximum(h, 0)], -1), dev.read(t)
-        order = self.bvh.order
+        order = self.dscene.packed.order
         return run
 
     def occluded_query(self, origins: np.ndarray, targets: np.ndarray, eps: float,

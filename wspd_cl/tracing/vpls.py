@@ -9,10 +9,11 @@ import numpy as np
 import pyopencl.array as cla
 
 from ..base.arrays import padded4
-from ..device.opencl import Device, event_seconds
+from ..device.opencl import event_seconds
 from ..device.scans import device_scans
 from .packed_scene import DeviceScene
 from ..base.errors import UserError
+from ..base.settings import RenderSettings
 
 
 @dataclass
@@ -73,14 +74,15 @@ class VPLs:
         return cls(**arrays, **meta)
 
 
-def generate_vpls(device: Device, dscene: DeviceScene, count: int, max_bounces: int,
-                  seed: int) -> tuple[VPLs, float]:
-    """Exactly `count` VPLs from light paths 0, 1, 2, ...: the first `count` VPLs in path order
-    (the last path may lose its deepest bounces), intensities divided by the number of paths
-    they come from. Launches of light paths until they hold count VPLs (each launch reads back
-    one number, its VPL count), then the VPLs compacted on the device into (count, 4) arrays,
-    read back once. Returns (VPLs, kernel seconds)."""
-    device = dscene.device_for(device)
+def generate_vpls(dscene: DeviceScene, settings: RenderSettings) -> tuple[VPLs, float]:
+    """Exactly settings.vpl_count VPLs from light paths 0, 1, 2, ... of settings.max_bounces
+    bounces, seeded by settings.seed, traced on dscene's device: the first count VPLs in path
+    order (the last path may lose its deepest bounces), intensities divided by the number of
+    paths they come from. Launches of light paths until they hold count VPLs (each launch reads
+    back one number, its VPL count), then the VPLs compacted on the device into (count, 4)
+    arrays, read back once. Returns (VPLs, kernel seconds)."""
+    device = dscene.device
+    count, max_bounces, seed = settings.vpl_count, settings.max_bounces, settings.seed
     paths_kernel = device.programs.kernel("vpl.cl", "light_paths")
     per_path = max_bounces + 1
     slots = (count + 64) * per_path * 16
@@ -98,9 +100,7 @@ def generate_vpls(device: Device, dscene: DeviceScene, count: int, max_bounces: 
                                    max_bounces=max_bounces, eps=dscene.eps,
                                    emitter_cdf=dscene.emitter_cdf, emitter_tri=dscene.emitter_tri,
                                    n_emitters=dscene.n_emitters, total_power=dscene.total_power,
-                                   nodes=dscene.nodes, tris=dscene.tris, albedo=dscene.albedo,
-                                   emission=dscene.emission, **dscene.surface,
-                                   vpl_pos=bufs[0],
+                                   **dscene.traced_args(), vpl_pos=bufs[0],
                                    vpl_normal=bufs[1], vpl_intensity=bufs[2], count=counts.data))
         events.append(scans["slots"](counts, offsets, total_count, queue=q))
         launches.append((first, batch, bufs, counts, offsets, total))

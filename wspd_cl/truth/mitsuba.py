@@ -519,13 +519,13 @@ class MitsubaTruth:
         return total
 
     def __call__(self, spp: int, seed: int = 0, progress: bool = False) -> Truth:
-        from tqdm import tqdm
+        from ..base.progress import progress_bar
         if spp < 2:
             raise UserError(f"--spp {spp}: the truth needs at least 2 samples per pixel")
         width, height = self.resolution
         half = spp // 2
         t0 = time.perf_counter()
-        with tqdm(total=width * height * 2 * half, unit="sample", unit_scale=True,
+        with progress_bar(total=width * height * 2 * half, unit="sample", unit_scale=True,
                   disable=not progress, leave=False, desc=f"mitsuba {self.variant}") as bar:
             a = self._radiance(2 * seed, half, bar)
             b = self._radiance(2 * seed + 1, half, bar)

@@ -184,3 +184,22 @@ def test_bad_scheduler_specs(spec, message):
 def test_scheduler_options_are_checked(tmp_path, capsys):
     assert "--scheduler-timeout applies to --scheduler only" in _one_line_error(
         capsys, tmp_path, ["--scheduler-timeout", "3"])
+
+
+def test_a_worker_uploads_the_shipped_packed_scene_without_packing_it(client_device, scene,
+                                                                        monkeypatch):
+    """What a worker receives holds the packed scene only (no Scene, BVH or G-buffer); its
+    DeviceShading uploads it as it is and shades the one-process image."""
+    import pickle
+
+    from wspd_cl.pipeline.distributed import shipped
+    from wspd_cl.pipeline.render import DeviceShading, assemble, prepare_render
+    from wspd_cl.tracing.packed_scene import PackedScene
+    method = make_method("wspd-tiles", seed=0)
+    one = render(scene, client_device, method, SETTINGS)
+    prep, _ = prepare_render(scene, [client_device], method, SETTINGS)
+    job = pickle.loads(pickle.dumps(shipped(prep)))
+    assert job.scene is None and job.bvh is None and job.gbuf is None
+    monkeypatch.setattr(PackedScene, "pack", classmethod(lambda *a: pytest.fail("packed again")))
+    worker = DeviceShading(Device(client_device.context), job)       # a device of its own
+    _same(assemble(prep, [worker.shade(o, c) for o, c in job.batches()]), one)

@@ -6,15 +6,18 @@ Device specs (``--device`` or the WSPD_CL_DEVICE environment variable):
                (case-insensitive), e.g. ``pocl``, ``intel``, ``nvidia``
   ``all``, ``A,B``  several devices (render only): every device, or a comma list of specs
 The default is the first usable PoCL CPU device, else the first usable device of any
-platform; a device is usable when a small program builds and runs on it (wspd_cl.device.probe).
+platform; a device is usable when a program of the kernels' headers builds and runs on it
+(wspd_cl.device.probe), and, for the devices a command opens (open_devices), when the command's
+kernels build there.
 """
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import re
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,17 +26,22 @@ import pyopencl as cl
 
 from ..base.errors import UserError
 from .kernel_constants import build_defines
-from .probe import Usability, build_error_line, usability
-from .variants import BuildVariant
+from .atomic_files import replace_file
+from .probe import ProbeProgram, Usability, build_error_line, usability
+from .variants import VARIANT_FLAGS, BuildVariant
+
+SYSTEM_ICD_DIR = Path("/etc/OpenCL/vendors")    # the system ICD loader's files, one per runtime
+PIP_ICD = "intel-cpu.icd"        # the file naming pip's Intel CPU runtime in our vendors folder
+INTEL_CPU_LIBRARY = re.compile(r"libintelocl\.so(\.\d+)*")   # Intel's CPU runtime (not its _emu)
 
 
 def register_pip_runtimes() -> None:
     """Make OpenCL runtimes installed by pip visible to pyopencl's ICD loader (which finds PoCL
     beside itself): Intel's CPU runtime (a dependency on x86-64 Linux) ships an .icd naming a
     path that does not exist, so a vendors folder naming the installed libintelocl.so is written
-    and OCL_ICD_VENDORS set to it, with the system's own .icd files kept. Must run before the
-    loader's first query (importing pyopencl makes none: list_devices calls this first); a
-    user's own OCL_ICD_VENDORS is left alone."""
+    (write_icd_folder, with the ICD files of SYSTEM_ICD_DIR) and OCL_ICD_VENDORS set to it. Must
+    run before the loader's first query (importing pyopencl makes none: list_devices calls this
+    first); a user's own OCL_ICD_VENDORS is left alone."""
     if os.environ.get("OCL_ICD_VENDORS"):
         return
     import sys
@@ -41,18 +49,44 @@ def register_pip_runtimes() -> None:
     found = [lib for lib in libs if lib.is_file()]
     if not found:
         return
-    import hashlib
     import tempfile
     key = hashlib.sha1(str(found[0]).encode()).hexdigest()[:12]
     vendors = Path(tempfile.gettempdir()) / f"wspd-cl-icd-{os.getuid()}-{key}"
-    vendors.mkdir(exist_ok=True)
-    (vendors / "intel-cpu.icd").write_text(f"{found[0]}\n")
-    system = Path("/etc/OpenCL/vendors")
-    if system.is_dir():
-        for icd in system.glob("*.icd"):
-            if not icd.name.startswith("intel"):
-                (vendors / icd.name).write_text(icd.read_text())
+    write_icd_folder(vendors, found[0], SYSTEM_ICD_DIR)
     os.environ["OCL_ICD_VENDORS"] = str(vendors)
+
+
+def write_icd_folder(vendors: Path, library: Path, system: Path) -> None:
+    """Make the folder vendors hold an ICD file naming library (pip's Intel CPU runtime, as
+    PIP_ICD) and a copy of every ICD file of the folder system, but those that name Intel's CPU
+    runtime (libintelocl.so, which library replaces): every other runtime's, Intel's GPU runtime
+    (intel.icd, libigdrcl.so) included, is kept. Processes that start together (pytest's
+    workers) share the folder, so a file is written only where its content differs, each
+    atomically (replace_file), and files no longer wanted are removed: a reader never sees a
+    part of one."""
+    wanted = {}
+    for icd in sorted(system.glob("*.icd")) if system.is_dir() else ():
+        try:
+            text = icd.read_text()
+        except OSError:         # unreadable to us, and so to the loader
+            continue
+        if not INTEL_CPU_LIBRARY.fullmatch(Path(text.strip()).name):
+            wanted[icd.name] = text
+    ours = PIP_ICD
+    while ours in wanted:       # a system file of that name naming another runtime keeps it
+        ours = f"pip-{ours}"
+    wanted[ours] = f"{library}\n"
+    vendors.mkdir(exist_ok=True)
+    for name, text in wanted.items():
+        try:
+            current = (vendors / name).read_text()
+        except OSError:
+            current = None
+        if current != text:
+            replace_file(vendors / name, text)
+    for stale in vendors.glob("*.icd"):
+        if stale.name not in wanted:
+            stale.unlink(missing_ok=True)
 
 
 KERNEL_DIR = Path(__file__).resolve().parents[1] / "kernels"     # installed: wspd_cl/kernels
@@ -69,6 +103,7 @@ class DeviceInfo:
     name: str
     kind: str
     device: cl.Device
+    failure: str = ""       # why the command's kernels did not build here (open_devices)
 
     @property
     def label(self) -> str:
@@ -81,8 +116,11 @@ class DeviceInfo:
 
     @property
     def usability(self) -> Usability:
-        """Whether kernels build and run here (wspd_cl.device.probe; once per process)."""
-        return usability(self.device, base_build_options(self.device))
+        """Whether kernels build and run here: the probe's verdict (wspd_cl.device.probe, kept
+        for the process and across processes), or not, with the failure's reason."""
+        if self.failure:
+            return Usability(False, self.failure)
+        return usability(self.device, probe_program(self.device))
 
 
 POCL_PLATFORM = "portable computing language"
@@ -92,6 +130,9 @@ OTHER_RUNTIMES = ("install a runtime that builds on this CPU: Debian's PoCL (apt
 
 class DeviceWarning(UserWarning):
     """A device was passed over because it cannot build or run kernels."""
+
+
+_said: set[str] = set()     # the notes of the default's passing over said in this process
 
 
 def list_devices() -> list[DeviceInfo]:
@@ -179,9 +220,21 @@ def none_usable(devices: list[DeviceInfo]) -> UserError:
                      f"{OTHER_RUNTIMES}")
 
 
-def select_devices(spec: str | None = None) -> list[DeviceInfo]:
+def note_passed_over(skipped: list[DeviceInfo], chosen: DeviceInfo, verbose: bool) -> None:
+    """Say, in a DeviceWarning and once per process, that the default passed over the devices
+    skipped (each with its reason) for chosen, where that tells the user something: with
+    verbose, or where the default left the runtime a user expects (chosen is not a PoCL CPU
+    device while a PoCL device was passed over). Otherwise `wspd-cl devices` says it."""
+    left_pocl = any(i.is_pocl for i in skipped) and not (chosen.is_pocl and "CPU" in chosen.kind)
+    note = f"passed over {passed_over(skipped)}; using {chosen.label}"
+    if skipped and (verbose or left_pocl) and note not in _said:
+        _said.add(note)
+        warnings.warn(DeviceWarning(note), stacklevel=3)
+
+
+def select_devices(spec: str | None = None, verbose: bool = False) -> list[DeviceInfo]:
     """Several devices: ``all`` (the usable ones, the others named in a DeviceWarning), or a
-    comma list of specs; else the one of select_device."""
+    comma list of specs; else the one of select_device (verbose: as there)."""
     if spec is None and os.environ.get("WSPD_CL_DEVICE"):
         spec = os.environ["WSPD_CL_DEVICE"]
     if spec is not None and spec.strip().lower() == "all":
@@ -191,14 +244,14 @@ def select_devices(spec: str | None = None) -> list[DeviceInfo]:
         if len({c.spec for c in chosen}) < len(chosen):
             raise UserError(f"--device {spec}: a device is named twice")
         return chosen
-    return [select_device(spec)]
+    return [select_device(spec, verbose)]
 
 
-def select_device(spec: str | None = None) -> DeviceInfo:
+def select_device(spec: str | None = None, verbose: bool = False) -> DeviceInfo:
     """The device named by spec (or $WSPD_CL_DEVICE, or the default), which must be usable: a
     text spec takes the first usable device it matches. UserError if none matches or the one
-    named cannot build or run kernels; passing over an unusable device for the default is said
-    in a DeviceWarning."""
+    named cannot build or run kernels; the default's passing over an unusable device is said
+    as note_passed_over says (verbose: always)."""
     source = "--device"
     if spec is None and os.environ.get("WSPD_CL_DEVICE"):
         spec, source = os.environ["WSPD_CL_DEVICE"], "WSPD_CL_DEVICE="
@@ -208,10 +261,7 @@ def select_device(spec: str | None = None) -> DeviceInfo:
         chosen = next((i for i in order if i.usability.usable), None)
         if chosen is None:
             raise none_usable(devices)
-        skipped = order[:order.index(chosen)]
-        if skipped:
-            warnings.warn(DeviceWarning(f"passed over {passed_over(skipped)}; using {chosen.label}"),
-                          stacklevel=2)
+        note_passed_over(order[:order.index(chosen)], chosen, verbose)
         return chosen
     where = f"WSPD_CL_DEVICE={spec}" if source != "--device" else f"--device {spec}"
     if not spec.strip():
@@ -263,6 +313,74 @@ def _reachable_dirs(dirs: tuple[Path, ...]) -> tuple[Path, ...]:
     for i, d in enumerate(dirs):
         (links / str(i)).symlink_to(d, target_is_directory=True)
     return tuple(links / str(i) for i in range(len(dirs)))
+
+
+def open_devices(spec: str | None, kernel_files: tuple[str, ...],
+                 variant: BuildVariant | dict = BuildVariant(), verbose: bool = False
+                 ) -> list[Device]:
+    """The devices a command runs on, opened, with kernel_files (names in kernels/) built on each
+    in variant (a BuildVariant, or its flags as a dict: Device.with_variant's twin; the Device
+    returned is the plain one, its twin kept). spec as select_devices takes it (None: the
+    default, or $WSPD_CL_DEVICE). The default passes over a device whose build fails as it
+    passes over one the probe finds unusable (its reason "cannot build kernels: <the build
+    log's first error line> (<file>)"; said as note_passed_over says, verbose: always) and
+    takes the next usable one; ``all`` passes it over, named in a DeviceWarning. A device the
+    user named, or the default's first choice when no device builds, stops the command with
+    the build's one-line UserError."""
+    flags = variant if isinstance(variant, dict) else asdict(variant)
+    named = spec if spec is not None else os.environ.get("WSPD_CL_DEVICE") or None
+    if named is not None and named.strip().lower() != "all":
+        return [_built(Device.open(info), kernel_files, flags)
+                for info in select_devices(spec, verbose)]
+    candidates = select_devices("all") if named is not None else preference_order(found_devices())
+    opened, skipped, first_error = [], [], None
+    for info in candidates:
+        if not info.usability.usable:
+            skipped.append(info)
+            continue
+        try:
+            opened.append(_built(Device.open(info), kernel_files, flags))
+        except KernelBuildError as exc:
+            skipped.append(replace(info, failure=exc.reason))
+            first_error = first_error or exc
+            continue
+        if named is None:
+            note_passed_over(skipped, info, verbose)
+            return opened
+    if not opened:
+        raise first_error or none_usable(candidates)
+    if skipped:
+        warnings.warn(DeviceWarning(f"--device all: passed over {passed_over(skipped)}"),
+                      stacklevel=2)
+    return opened
+
+
+def _built(device: Device, kernel_files: tuple[str, ...], flags: dict) -> Device:
+    """device, once kernel_files are built in its twin of flags (KernelBuildError if one fails)."""
+    twin = device.with_variant(**flags)
+    for filename in kernel_files:
+        twin.programs.program(filename)
+    return device
+
+
+def probe_program(device: cl.Device) -> ProbeProgram:
+    """What the probe builds on device: every header of kernels/include/, with the options of
+    every wspd-cl build there (base_build_options), once with no variant flag and once with
+    every flag of device/variants.py."""
+    base = base_build_options(device)
+    every = BuildVariant(**{name: True for name in VARIANT_FLAGS}).options()
+    headers = sorted(INCLUDE_DIR.glob("*.h"))
+    return ProbeProgram(tuple(h.name for h in headers), (base, base + every),
+                        headers_digest(headers))
+
+
+def headers_digest(headers: list[Path]) -> str:
+    """A SHA-256 hex digest of the names and contents of headers and of pyopencl's version (the
+    headers ours include from its OpenCL folder, Random123's, change only with it)."""
+    h = hashlib.sha256(cl.VERSION_TEXT.encode())
+    for path in headers:
+        h.update(b"\0" + path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
 
 
 def platform_build_options(device: cl.Device) -> list[str]:
@@ -376,6 +494,15 @@ class NamedKernel:
                            *(a.value(values[a.name], self.where) for a in self.args))
 
 
+class KernelBuildError(UserError):
+    """A kernel file that did not build on a device: the message names both and the build log's
+    first error lines; reason is what open_devices says of the device it passes over."""
+
+    def __init__(self, message: str, filename: str, first_line: str):
+        super().__init__(message)
+        self.reason = f"cannot build kernels: {first_line} ({filename})"
+
+
 class Programs:
     """The wspd-cl kernels of one context and build variant (options: its -D flags,
     device/variants.py): each .cl file is built once, its kernels kept.
@@ -401,8 +528,9 @@ class Programs:
                 lines = [" ".join(ln.split()) for ln in str(exc).splitlines()
                          if "error" in ln.lower()][:3]
                 dev = self.context.devices[0].name.strip()
-                raise UserError(f"kernel build of {filename} failed on {dev}: "
-                                + " | ".join(lines or [build_error_line(exc)])) from None
+                raise KernelBuildError(f"kernel build of {filename} failed on {dev}: "
+                                       + " | ".join(lines or [build_error_line(exc)]),
+                                       filename, build_error_line(exc)) from None
             for name, args in kernel_signatures(source).items():   # each checked at build time
                 self._kernels[filename, name] = NamedKernel(getattr(program, name), filename, args)
             self._programs[filename] = program
@@ -450,6 +578,14 @@ class Device:
             twin._twins = self._twins
             self._twins[variant] = twin
         return self._twins[variant]
+
+    def upload_for_variant(self, arrays: dict[str, np.ndarray], flags: dict[str, bool]
+                           ) -> tuple["Device", dict[str, "DeviceArray"]]:
+        """arrays uploaded (read-only, by name) with the twin of this device whose kernels read
+        them: this device's variant with the given flags (device/variants.py) set as given
+        (arrays that need a build, such as a scene with cut-outs, travel with it; no caller
+        picks one)."""
+        return self.with_variant(**flags), {k: self.upload(a) for k, a in arrays.items()}
 
     @property
     def name(self) -> str:

@@ -27,13 +27,12 @@ CORNELL = str(SCENES / "cornell_box.toml")
 REJECTED = ["-target-cpu", "generic"]     # what PoCL on Zen 5 does to itself, as an option
 
 
-@pytest.fixture
+@pytest.fixture(autouse=True)
 def probe_cache(tmp_path, monkeypatch):
-    """A process of its own, as the probe sees it: no verdict kept in this process, and a cache
-    file of its own (its path)."""
+    """A cache file of the probe's verdicts for each test (its path), so that the verdicts of
+    the broken builds below stay out of the user's."""
     path = tmp_path / "probes.json"
     monkeypatch.setenv("WSPD_CL_PROBE_CACHE", str(path))
-    monkeypatch.setattr(probe_module, "_results", {})
     return path
 
 
@@ -62,8 +61,9 @@ def test_every_tested_device_passes_the_probe():
         assert why and "\n" not in why
 
 
-def test_the_probe_is_asked_once_per_device_and_options(monkeypatch, probe_cache):
+def test_the_probe_is_asked_once_per_device_and_options(monkeypatch):
     info = devices_under_test()[0]      # (chosen before the probe is counted)
+    monkeypatch.setattr(probe_module, "_results", {})
     calls = []
     real = probe_module.probe_in_child
     monkeypatch.setattr(probe_module, "probe_in_child",

@@ -72,6 +72,8 @@ def add_render_parser(sub) -> None:
                    help="PNG only: scale radiance by 2^EV before tonemapping, EV in [-100, 100] "
                    "(default: 0)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+    r.add_argument("-v", "--verbose", action="store_true",
+                   help="also name the devices the default passed over, and why")
 
 
 def add_compare_parser(sub) -> None:
@@ -141,11 +143,12 @@ def add_devices_parser(sub) -> None:
 def cmd_render(args) -> int:
     """`wspd-cl render`: the outputs checked, then the method's options, the devices, the scene
     and the settings; the render; the image and what else was asked for, written together."""
-    from .device.opencl import Device, opencl_error, select_devices
+    from .device.opencl import open_devices, opencl_error, select_devices
     from .images.files import atomic_outputs, check_output_path, write_heatmap, write_image
     from .methods import METHODS, cli_params, make_method
     from .pipeline.render import render
     from .scene.loader import load_scene
+    from .tracing.packed_scene import scene_variant_flags
     from .tracing.vpls import VPLs
 
     out = check_output_path(args.output or f"{Path(args.scene).stem}.png")
@@ -158,7 +161,7 @@ def cmd_render(args) -> int:
     method_with = functools.partial(make_method, args.method,
                                     **{p.name: getattr(args, p.name) for p in cli_params()})
     method_with(seed=0)     # an option the method does not take fails before the devices
-    infos = select_devices(args.device)
+    infos = select_devices(args.device, verbose=args.verbose)   # a bad --device: before the scene
     if args.scheduler is None and args.scheduler_timeout is not None:
         raise UserError("--scheduler-timeout applies to --scheduler only")
     if args.scheduler is not None:
@@ -186,9 +189,11 @@ def cmd_render(args) -> int:
                           f"({vpls.scene})", stacklevel=1)
 
     import pyopencl as cl
+    method = method_with(seed=settings.seed)
     try:
-        devices = [Device.open(info) for info in infos]
-        method = method_with(seed=settings.seed)
+        devices = open_devices(args.device, ("vpl.cl", "primary.cl") + method.kernel_files,
+                               scene_variant_flags(scene), verbose=args.verbose)
+        names = [d.context.devices[0].name.strip() for d in devices]   # as `devices` lists them
         if args.scheduler is None:
             result = render(scene, devices, method, settings, vpls=vpls,
                             progress=not args.quiet)
@@ -220,7 +225,7 @@ def cmd_render(args) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the outputs: {exc}") from None
     if not args.quiet:
-        where = " + ".join(i.name for i in infos)
+        where = " + ".join(names)
         if "distributed" in stats:
             d = stats["distributed"]
             where = (f"{d['workers']} Dask worker{'s' * (d['workers'] != 1)} ({d['tasks']} tiles, "

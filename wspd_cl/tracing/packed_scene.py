@@ -78,7 +78,8 @@ class PackedScene:
         diag = scene.diagonal
         eps = max(RAY_EPSILON * diag, ULP_EPSILON * float(np.abs(scene.triangles).max()))
         rows, tex_info, texels = surface_records(scene.surface, bvh.order)
-        cutouts = scene.surface is not None and scene.surface.has_cutouts
+        flags = scene_variant_flags(scene)
+        cutouts = flags["cutouts"]
         nodes = device_nodes(bvh, scene.triangles, header_rows=int(cutouts))
         if cutouts:
             nodes = cutout_rows(nodes, scene.surface.take(bvh.order))
@@ -88,7 +89,7 @@ class PackedScene:
                    emitter_cdf=cdf, emitter_tri=emitters, total_power=total,
                    surface=rows, tex_info=tex_info, texels=texels, has_surface=has_surface,
                    order=np.asarray(bvh.order), eps=eps, diagonal=diag, camera=scene.camera,
-                   variant_flags={"cutouts": bool(cutouts)},
+                   variant_flags=flags,
                    texel_bytes=texels.nbytes if has_surface else 0,
                    surface_bytes=rows.nbytes if has_surface else 0,
                    pack_s=time.perf_counter() - t0)
@@ -153,6 +154,12 @@ class DeviceScene:
         nodes, tris, albedo, emission and the surface's."""
         return {"nodes": self.nodes, "tris": self.tris, "albedo": self.albedo,
                 "emission": self.emission, **self.surface}
+
+
+def scene_variant_flags(scene: Scene) -> dict[str, bool]:
+    """The build-variant flags (device/variants.py) of the kernels that read scene's packed
+    arrays: cut-outs where a surface has any."""
+    return {"cutouts": bool(scene.surface is not None and scene.surface.has_cutouts)}
 
 
 def upload_scene(device: Device, scene: Scene, bvh: BVH) -> DeviceScene:

@@ -1,5 +1,6 @@
 """The package's layers: no import cycle among its modules (imports inside functions count too),
-the renderer never imports the bench, and importing a module changes nothing outside it."""
+the renderer never imports the bench (only the CLI and the tools do), and importing a module
+changes nothing outside it."""
 import ast
 import os
 import subprocess
@@ -93,7 +94,7 @@ def test_no_import_cycle_among_the_modules():
 # The layers, in order (CONTRIBUTING.md's table): a module imports only modules of its own layer
 # and of the layers before it; the entry points (ENTRY_POINTS) may import any.
 LAYERS = ("base", "device", "scene", "structures", "tracing", "methods", "pipeline", "images",
-          "truth", "bench")
+          "truth", "bench", "tools")
 ENTRY_POINTS = ("__init__.py", "__main__.py", "cli.py")
 
 
@@ -123,10 +124,12 @@ def test_a_layer_imports_only_the_layers_before_it():
 
 
 def test_the_renderer_never_imports_the_bench():
-    """Only the command line (cli.py) and the bench itself reach into wspd_cl.bench."""
+    """Only the command line (cli.py), the measurement tools (the last layer) and the bench
+    itself reach into wspd_cl.bench."""
     graph = import_graph()
     users = {m for m, targets in graph.items() if any(t.startswith("wspd_cl.bench") for t in targets)}
-    assert {m for m in users if not m.startswith("wspd_cl.bench")} == {"wspd_cl.cli"}
+    others = {m for m in users if not m.startswith(("wspd_cl.bench", "wspd_cl.tools"))}
+    assert others == {"wspd_cl.cli"}
 
 
 def run_fresh(code: str, tmp: Path) -> str:

@@ -16,32 +16,31 @@
    32x32 pixels and 50k VPLs (the samples bench's inputs), against brute force at 16 spp on the
    same VPLs and gather points, and the equal-error ratios of their fronts.
 
-python docs/slc_measure.py [RESOLUTION] [--part=N ...] (128 by default, as the bench's, for part 1; about 15
-minutes on 2 cores with the bench's brute-force references cached, those of part 3 rendered
-and cached if missing, about 4 minutes)."""
+python -m wspd_cl.tools.slc_measure [RESOLUTION] [--part=N ...] (128 by default, as the bench's,
+for part 1; about 15 minutes on 2 cores with the bench's brute-force references cached, those of
+part 3 rendered and cached if missing, about 4 minutes; --help lists the sizes of each part)."""
+from __future__ import annotations
+
+import argparse
+import shutil
 import statistics
-import sys
+import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from wspd_cl.base.settings import RenderSettings
-from wspd_cl.bench.shared import shared_inputs
-from wspd_cl.structures.bvh import build_bvh
-from wspd_cl.device.opencl import KERNEL_DIR, Device, select_device
-from wspd_cl.methods import make_method
-from wspd_cl.images.metrics import relative_rmse
-from wspd_cl.pipeline.render import render
-from wspd_cl.scene.loader import load_scene
-from wspd_tiles_measure import reference      # beside this script: the cached reference
+from ..device.opencl import KERNEL_DIR, Device
+from ..images.metrics import relative_rmse
+from ..methods import make_method
+from .common import (image_errors, measured_scene, names, numbers, open_device, scene_file,
+                     tool_parser)
 
-RES = int(next((a for a in sys.argv[1:] if a.isdigit()), 128))
-N = 100_000
-CUTS = (64, 256, 1024)
 SCENES = ("cornell_box", "sphere_hall", "lamp_city")
+SWEEPS = {"slc": ("cut_size", (4, 8, 16, 32, 64, 128, 256)),
+          "lightcuts": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)),
+          "wspd-tiles": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2))}
 
-# pbrt-v4's LightBounds::Importance in the kernel's terms (the shipped bound's two lines replaced)
 BOUND = """    return luminance(s->albedo * lt_power[c].xyz)
            * cluster_bound(f, lt_lo[c].xyz, lt_hi[c].xyz, lt_cone[c], dmin2);"""
 CENTRE = """    float3 lo = lt_lo[c].xyz, hi = lt_hi[c].xyz;
@@ -59,113 +58,154 @@ CENTRE = """    float3 lo = lt_lo[c].xyz, hi = lt_hi[c].xyz;
                                   / fmax(fmax(d2, r2), dmin2);"""
 
 
-def median_render_s(dev, scene, method, common, built, runs=3):
-    return statistics.median(render(scene, dev, method, **common, **built).stats["render_s"]
-                             for _ in range(runs))
+def median_render_s(ms, method, structure, device=None, runs=3):
+    """The median shading seconds of runs renders of ms with method's structure given."""
+    return statistics.median(ms.render(method, device=device, structure=structure)
+                             .stats["render_s"] for _ in range(runs))
 
 
-def time_split(info):
-    print(f"Where slc's time goes ({RES}x{RES}, {N} VPLs; medians of 3; seconds):\n")
+def time_split(base: Device, a) -> list[dict]:
+    print(f"Where slc's time goes ({a.resolution}x{a.resolution}, {a.vpls} VPLs; medians of "
+          f"{a.runs}; seconds):\n")
     print("| scene | cut size | render s | without the descent | without descent and rays "
           "| descent share | cut share | shadow-ray share | rel. RMSE |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
-    base = Device.open(info)
     variants = [base.with_variant(slc_skip_descent=True),
                 base.with_variant(slc_skip_descent=True, skip_shadow_rays=True)]
-    for name in SCENES:
-        scene = load_scene(f"scenes/{name}.toml")
-        common = shared_inputs(base, scene, build_bvh(scene.triangles), N, (RES, RES))
-        ref = reference(base, scene, common)
-        for k in CUTS:
-            method = make_method("slc", cut_size=k, seed=scene.settings.seed)
-            first = render(scene, base, method, **common)
-            built = {"structure": first.structure}
-            full = median_render_s(base, scene, method, common, built)
-            no_descent, bare = (median_render_s(d, scene, method, common, built) for d in variants)
-            print(f"| {name} | {k} | {full:.3f} | {no_descent:.3f} | {bare:.3f} | "
+    rows = []
+    for name in a.scenes:
+        ms = measured_scene(base, scene_file(name), a.vpls, a.resolution, seed=None)
+        ref = ms.reference()
+        for k in a.cuts:
+            method = make_method("slc", cut_size=k, seed=ms.scene.settings.seed)
+            first = ms.render(method)
+            full = median_render_s(ms, method, first.structure, runs=a.runs)
+            no_descent, bare = (median_render_s(ms, method, first.structure, d, a.runs)
+                                for d in variants)
+            row = {"scene": ms.name, "cut_size": k, "render_s": full,
+                   "without_descent_s": no_descent, "without_descent_and_rays_s": bare,
+                   "rel_rmse": relative_rmse(first.image, ref)}
+            rows.append(row)
+            print(f"| {ms.name} | {k} | {full:.3f} | {no_descent:.3f} | {bare:.3f} | "
                   f"{(full - no_descent) / full:.0%} | {bare / full:.0%} | "
-                  f"{(no_descent - bare) / full:.0%} | {relative_rmse(first.image, ref):.4f} |")
+                  f"{(no_descent - bare) / full:.0%} | {row['rel_rmse']:.4f} |")
+    return rows
 
 
-def importances(info):
-    print("\nTwo importances (12x12 pixels, 2000 VPLs, 32 seeds; per-render relative RMSE "
+def importances(base: Device, a) -> list[dict]:
+    print(f"\nTwo importances ({a.importance_resolution}x{a.importance_resolution} pixels, "
+          f"{a.importance_vpls} VPLs, {a.importance_seeds} seeds; per-render relative RMSE "
           "against brute force: median / mean / max):\n")
     print("| scene | cut size | Lightcuts bound (shipped) | centre distance (pbrt-v4) |")
     print("| --- | ---: | --- | --- |")
-    import shutil
-    import tempfile
-
     import wspd_cl.device.opencl as device_module
     source = (KERNEL_DIR / "slc.cl").read_text()
     assert BOUND in source, "kernels/slc.cl changed: update BOUND"
     variant = Path(tempfile.mkdtemp()) / "kernels"
-    shutil.copytree(KERNEL_DIR, variant)
-    (variant / "slc.cl").write_text(source.replace(BOUND, CENTRE))
-    for name in ("cornell_box", "lamp_city"):
-        scene = load_scene(f"scenes/{name}.toml")
-        dev = Device.open(info)
-        kw = dict(settings=RenderSettings(vpl_count=2000, max_bounces=scene.settings.max_bounces,
-                                          clamp=scene.settings.clamp, seed=0, resolution=(12, 12)),
-                  bvh=build_bvh(scene.triangles))
-        ref = render(scene, dev, make_method("brute"), **kw)
-        kw["vpls"] = ref.vpls
-        for k in (8, 64):
-            cells = []
-            for folder in (KERNEL_DIR, variant):
-                device_module.KERNEL_DIR = folder        # read when a program is first built
-                dev = Device.open(info)
-                first = render(scene, dev, make_method("slc", cut_size=k), **kw)
-                errors = [relative_rmse(render(scene, dev, make_method("slc", cut_size=k, seed=s),
-                                               structure=first.structure, **kw).image, ref.image)
-                          for s in range(32)]
-                cells.append(f"{np.median(errors):.4f} / {np.mean(errors):.4f} / "
-                             f"{np.max(errors):.4f}")
-            device_module.KERNEL_DIR = KERNEL_DIR
-            print(f"| {name} | {k} | {cells[0]} | {cells[1]} |")
-    shutil.rmtree(variant.parent)
+    rows = []
+    try:
+        shutil.copytree(KERNEL_DIR, variant)
+        (variant / "slc.cl").write_text(source.replace(BOUND, CENTRE))
+        for name in a.importance_scenes:
+            ms = measured_scene(base, scene_file(name), a.importance_vpls,
+                                a.importance_resolution, seed=0)
+            ref = ms.render(make_method("brute")).image
+            for k in a.importance_cuts:
+                cells = {}
+                for label, folder in (("bound", KERNEL_DIR), ("centre", variant)):
+                    device_module.KERNEL_DIR = folder        # read when a program is first built
+                    try:
+                        dev = Device(base.context)           # programs of its own, built now
+                        first = ms.render(make_method("slc", cut_size=k), device=dev)
+                        cells[label] = [relative_rmse(ms.render(
+                            make_method("slc", cut_size=k, seed=s), device=dev,
+                            structure=first.structure).image, ref)
+                            for s in range(a.importance_seeds)]
+                    finally:
+                        device_module.KERNEL_DIR = KERNEL_DIR
+                rows.append({"scene": ms.name, "cut_size": k, **cells})
+                text = [f"{np.median(e):.4f} / {np.mean(e):.4f} / {np.max(e):.4f}"
+                        for e in cells.values()]
+                print(f"| {ms.name} | {k} | {text[0]} | {text[1]} |")
+    finally:
+        shutil.rmtree(variant.parent)
+    return rows
 
 
-def many_samples(info, spp=16, resolution=(32, 32), n=50_000):
-    from wspd_cl.bench.analysis import equal_error_ratios
-    from wspd_cl.images.metrics import relative_error_map
-    print(f"\nAt {spp} spp ({resolution[0]}x{resolution[1]} pixels, {n} VPLs; render s, median "
-          "of 3; rel. RMSE and p99 against brute force at the same spp):\n")
-    sweeps = {"slc": ("cut_size", (4, 8, 16, 32, 64, 128, 256)),
-              "lightcuts": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)),
-              "wspd-tiles": ("error", (0.005, 0.01, 0.02, 0.05, 0.1, 0.2))}
-    dev = Device.open(info)
+def many_samples(dev: Device, a) -> list[dict]:
+    from ..bench.analysis import equal_error_ratios
+    spp, res, n = a.spp, a.samples_resolution, a.samples_vpls
+    print(f"\nAt {spp} spp ({res}x{res} pixels, {n} VPLs; render s, median of {a.runs}; rel. "
+          "RMSE and p99 against brute force at the same spp):\n")
     records = []
     print("| scene | method | knob | render s | rays per gather point | rel. RMSE | p99 |")
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
-    for name in SCENES:
-        scene = load_scene(f"scenes/{name}.toml")
-        common = {**shared_inputs(dev, scene, build_bvh(scene.triangles), n, resolution),
-                  "spp": spp}
-        ref = reference(dev, scene, common)
-        for method, (knob, values) in sweeps.items():
-            for v in values:
-                m = make_method(method, seed=scene.settings.seed, **{knob: v})
-                first = render(scene, dev, m, **common)
-                t = median_render_s(dev, scene, m, common, {"structure": first.structure})
-                rmse = relative_rmse(first.image, ref)
-                p99 = float(np.percentile(relative_error_map(first.image, ref), 99))
-                records.append({"scene": name, "vpls": n, "method": method, "sweep": "knob",
-                                "render_s": t, "rel_rmse": rmse, "rel_err_p99": p99})
-                rays = first.stats["shadow_rays"] / (resolution[0] * resolution[1] * spp)
-                print(f"| {name} | {method} | {v:g} | {t:.3f} | {rays:.0f} | {rmse:.4f} | "
+    for name in a.scenes:
+        ms = measured_scene(dev, scene_file(name), n, res, seed=None)
+        ref = ms.reference(spp)
+        for method, (knob, values) in SWEEPS.items():
+            for v in values[:a.knob_values]:
+                m = make_method(method, seed=ms.scene.settings.seed, **{knob: v})
+                first = ms.render(m, spp=spp)
+                t = statistics.median(ms.render(m, spp=spp, structure=first.structure)
+                                      .stats["render_s"] for _ in range(a.runs))
+                rmse, p99 = image_errors(ref, first.image)
+                records.append({"scene": ms.name, "vpls": n, "method": method, "knob": v,
+                                "sweep": "knob", "render_s": t, "rel_rmse": rmse,
+                                "rel_err_p99": p99})
+                rays = first.stats["shadow_rays"] / (res * res * spp)
+                print(f"| {ms.name} | {method} | {v:g} | {t:.3f} | {rays:.0f} | {rmse:.4f} | "
                       f"{p99:.3f} |")
-    for a, b in (("slc", "wspd-tiles"), ("lightcuts", "slc")):
+    for x, y in (("slc", "wspd-tiles"), ("lightcuts", "slc")):
         for metric in ("rel_rmse", "rel_err_p99"):
-            ratios = equal_error_ratios(records, a, b, metric)
+            ratios = equal_error_ratios(records, x, y, metric)
             text = "; ".join(f"{r['scene']} {r['error']:.4f}: {r['ratio']:.2f}x" for r in ratios)
-            print(f"\n{a} s / {b} s at equal {metric}: {text or 'no common error'}")
+            print(f"\n{x} s / {y} s at equal {metric}: {text or 'no common error'}")
+    return records
+
+
+PARTS = {1: ("time_split", time_split), 2: ("importances", importances),
+         3: ("many_samples", many_samples)}
+
+
+def parser() -> argparse.ArgumentParser:
+    p = tool_parser("wspd_cl.tools.slc_measure", __doc__)
+    p.add_argument("resolution", nargs="?", type=int, default=128,
+                   help="part 1: pixels on a side (default 128)")
+    p.add_argument("--part", type=int, action="append", choices=sorted(PARTS),
+                   help="the parts to run (default all; --part=1 --part=3: two)")
+    p.add_argument("--scenes", type=names, default=list(SCENES), help="parts 1 and 3")
+    p.add_argument("--runs", type=int, default=3, help="parts 1 and 3: renders per median")
+    p.add_argument("--vpls", type=int, default=100_000, help="part 1")
+    p.add_argument("--cuts", type=lambda t: numbers(t, int), default=[64, 256, 1024],
+                   help="part 1: cut sizes")
+    p.add_argument("--importance-scenes", type=names, default=["cornell_box", "lamp_city"],
+                   help="part 2")
+    p.add_argument("--importance-cuts", type=lambda t: numbers(t, int), default=[8, 64],
+                   help="part 2")
+    p.add_argument("--importance-seeds", type=int, default=32, help="part 2")
+    p.add_argument("--importance-vpls", type=int, default=2000, help="part 2")
+    p.add_argument("--importance-resolution", type=int, default=12, help="part 2")
+    p.add_argument("--spp", type=int, default=16, help="part 3")
+    p.add_argument("--samples-resolution", type=int, default=32, help="part 3")
+    p.add_argument("--samples-vpls", type=int, default=50_000, help="part 3")
+    p.add_argument("--knob-values", type=int, default=None,
+                   help="part 3: the first K values of each method's sweep (default all)")
+    return p
+
+
+def main(argv=None, device=None) -> dict[str, list[dict]]:
+    """The parts' rows by part name, printed; device: the one to measure on."""
+    a = parser().parse_args(argv)
+    dev = open_device(device)
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for part in sorted(set(a.part or PARTS)):
+            name, run = PARTS[part]
+            out[name] = run(dev, a)
+    return out
 
 
 if __name__ == "__main__":
-    warnings.simplefilter("ignore")
-    info = select_device(None)
-    parts = [a for a in sys.argv[1:] if a.startswith("--part=")]
-    chosen = {int(p.split("=")[1]) for p in parts} or {1, 2, 3}
-    for part, run in ((1, time_split), (2, importances), (3, many_samples)):
-        if part in chosen:
-            run(info)
+    main()

@@ -28,7 +28,8 @@ def two_devices():
 
 def camera_hits(dev, scene, bvh, res):
     """(pixels, 4) float32 G-buffer positions (w = 1 on a hit) of the camera rays on dev."""
-    return primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=tuple(res))).pos
+    return primary_gbuffer(upload_scene(dev, scene, bvh),
+                           RenderSettings(resolution=tuple(res))).pos
 
 
 @pytest.mark.parametrize("scene_name", ["cornell_box", "sphere_hall", "lamp_city"])
@@ -40,8 +41,10 @@ def test_methods_agree_across_devices(two_devices, method, scene_name):
     scene = load_scene(SCENES / f"{scene_name}.toml")
     bvh = build_bvh(scene.triangles)
     a, b = two_devices
-    vpls, _ = generate_vpls(upload_scene(a, scene, bvh), RenderSettings(vpl_count=1500, max_bounces=2, seed=0))
-    vpls_b, _ = generate_vpls(upload_scene(b, scene, bvh), RenderSettings(vpl_count=1500, max_bounces=2, seed=0))
+    vpls, _ = generate_vpls(upload_scene(a, scene, bvh),
+                            RenderSettings(vpl_count=1500, max_bounces=2, seed=0))
+    vpls_b, _ = generate_vpls(upload_scene(b, scene, bvh),
+                              RenderSettings(vpl_count=1500, max_bounces=2, seed=0))
     # the same seed draws the same light paths on both devices (up to float rounding)
     np.testing.assert_allclose(vpls_b.position, vpls.position, atol=1e-4 * scene.diagonal)
     res = (40, 40)
@@ -75,7 +78,8 @@ def test_rendering_on_all_devices_at_once_equals_one_device(two_devices, method,
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
     a = two_devices[0]
-    vpls, _ = generate_vpls(upload_scene(a, scene, bvh), RenderSettings(vpl_count=800, max_bounces=2, seed=0))
+    vpls, _ = generate_vpls(upload_scene(a, scene, bvh),
+                            RenderSettings(vpl_count=800, max_bounces=2, seed=0))
     kw = dict(settings=RenderSettings(vpl_count=800, max_bounces=2, clamp=0.01, seed=0,
                                       resolution=(48, 40), spp=spp),
               vpls=vpls, bvh=bvh)

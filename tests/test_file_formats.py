@@ -485,7 +485,8 @@ def test_camera_paths_stop_at_the_specular_depth_limit_and_not_before(dev):
     s.kind[:4] = MIRROR
     scene.surface = s
     g = _gbuffer(dev, scene)
-    o, d = camera_rays(scene.camera, RenderSettings(resolution=tuple(scene.resolution), spp=1, seed=0))
+    o, d = camera_rays(scene.camera,
+                       RenderSettings(resolution=tuple(scene.resolution), spp=1, seed=0))
     # in numpy: the crossings of z = +-1 before x = 5, for rays climbing in z
     t_first = 1.0 / np.abs(d[:, 2])
     x_first = o[:, 0] + t_first * d[:, 0]
@@ -651,7 +652,8 @@ def test_camera_paths_pass_single_sided_triangles_from_behind(dev):
     vpls = []
     for s in (single, double):
         dscene = upload_scene(dev, s, build_bvh(s.triangles))
-        vpls.append(generate_vpls(dscene, RenderSettings(vpl_count=4000, max_bounces=2, seed=0))[0])
+        vpls.append(generate_vpls(dscene,
+                                  RenderSettings(vpl_count=4000, max_bounces=2, seed=0))[0])
     np.testing.assert_array_equal(vpls[0].position, vpls[1].position)
     np.testing.assert_array_equal(vpls[0].intensity, vpls[1].intensity)
     on_card = (np.abs(vpls[0].position[:, 2]) < 1e-3) & (vpls[0].position[:, 3] >= 1)

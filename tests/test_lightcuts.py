@@ -22,7 +22,8 @@ LUM = np.array([0.2126, 0.7152, 0.0722])
 def cornell_vpls(dev, n, seed=0):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=n, max_bounces=2, seed=seed))
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh),
+                            RenderSettings(vpl_count=n, max_bounces=2, seed=seed))
     return scene, bvh, vpls
 
 

@@ -78,7 +78,8 @@ def occluders():
 def _vpls(dev, occluders):
     """The occluder scene's VPL set on dev (600 VPLs), shared by the methods a test compares."""
     scene, bvh = occluders
-    return generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=600, max_bounces=2, seed=1))[0]
+    return generate_vpls(upload_scene(dev, scene, bvh),
+                         RenderSettings(vpl_count=600, max_bounces=2, seed=1))[0]
 
 
 def _render(dev, occluders, vpls, method, spp=1, **kw):

@@ -80,7 +80,9 @@ def test_sampled_errors_cover_the_full_images_errors(dev, cornell):
     from wspd_cl.tracing.packed_scene import upload_scene
     from wspd_cl.structures.bvh import build_bvh
     bvh = build_bvh(cornell.triangles)
-    vpls, _ = generate_vpls(upload_scene(dev, cornell, bvh), RenderSettings(vpl_count=1000, max_bounces=settings.max_bounces, seed=settings.seed))
+    vpls, _ = generate_vpls(upload_scene(dev, cornell, bvh),
+                            RenderSettings(vpl_count=1000, max_bounces=settings.max_bounces,
+                                           seed=settings.seed))
     common = {"vpls": vpls, "bvh": bvh}
     ref = render(cornell, dev, make_method("brute"), settings, **common).image
     pixels = stratified_pixels(128, 128, 1024, seed=0)

@@ -53,7 +53,9 @@ def test_gbuffer_matches_numpy_ray_casting(dev, scene, spp):
     assert (g.width, g.height) == RenderSettings(resolution=(w, h), spp=spp).gather_grid
     assert g.spp == spp
     pos, nrm, alb, emi = g.pos, g.normal, g.albedo, g.emission
-    o, d = camera_rays(scene.camera, RenderSettings(resolution=(w, h), spp=spp, seed=9))      # the kernel's jitter drawn in numpy
+    o, d = camera_rays(scene.camera,
+                       RenderSettings(resolution=(w, h), spp=spp,
+                                      seed=9))      # the kernel's jitter drawn in numpy
     hit, t = closest_hits(o, d, scene.triangles)
     assert ((pos[:, 3] > 0.5) == (hit >= 0)).mean() > 0.995
     both = (pos[:, 3] > 0.5) & (hit >= 0)

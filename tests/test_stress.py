@@ -86,7 +86,9 @@ def test_structures_are_valid_on_the_stress_vpl_sets(ctx_factory, cases, case):
     from wspd_cl.tracing.vpls import generate_vpls
     scene, dev = cases[case], Device(ctx_factory())
     dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
-    vpls, _ = generate_vpls(dscene, RenderSettings(vpl_count=min(300, scene.settings.vpl_count), max_bounces=scene.settings.max_bounces, seed=0))
+    vpls, _ = generate_vpls(dscene,
+                            RenderSettings(vpl_count=min(300, scene.settings.vpl_count),
+                                           max_bounces=scene.settings.max_bounces, seed=0))
     pos, inten = (a[:, :3].astype(np.float64) for a in (vpls.position, vpls.intensity))
     check_octree(pos, inten, build_octree(pos, inten))
     check_wspd(pos, 0.5, exhaustive_sets=False)

@@ -25,7 +25,8 @@ def _gbuffer(dev, scene, spp=1, seed=0):
 
 def _plane_hits(scene, point, normal, spp=1, seed=0):
     """(n, 3) float64: where the scene's camera rays meet the plane (point, normal)."""
-    o, d = camera_rays(scene.camera, RenderSettings(resolution=tuple(scene.resolution), spp=spp, seed=seed))
+    o, d = camera_rays(scene.camera,
+                       RenderSettings(resolution=tuple(scene.resolution), spp=spp, seed=seed))
     t = ((np.asarray(point) - o) @ normal) / (d @ normal)
     return o + t[:, None] * d, t
 

@@ -14,7 +14,8 @@ from wspd_cl.tracing.vpls import VPLs, generate_vpls
 
 def _generate(dev, scene, count, bounces=2, seed=0):
     dscene = upload_scene(dev, scene, build_bvh(scene.triangles))
-    return generate_vpls(dscene, RenderSettings(vpl_count=count, max_bounces=bounces, seed=seed))[0]
+    return generate_vpls(dscene,
+                         RenderSettings(vpl_count=count, max_bounces=bounces, seed=seed))[0]
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,9 @@ from wspd_cl.tracing.vpls import VPLs, generate_vpls
 def scene_vpls(dev, name, n, seed=0):
     scene = load_scene(SCENES / f"{name}.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=n, max_bounces=scene.settings.max_bounces, seed=seed))
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh),
+                            RenderSettings(vpl_count=n, max_bounces=scene.settings.max_bounces,
+                                           seed=seed))
     return scene, bvh, vpls
 
 

@@ -66,7 +66,8 @@ def test_clusters_partition_and_match_numpy(dev, kind, cut):
 def test_small_eps_reproduces_brute_force(dev, method):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=500, max_bounces=2, seed=0))
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh),
+                            RenderSettings(vpl_count=500, max_bounces=2, seed=0))
     kw = dict(settings=RenderSettings(vpl_count=500, max_bounces=2, clamp=0.01, seed=0,
                                       resolution=(24, 24)),
               vpls=vpls, bvh=bvh)
@@ -81,7 +82,8 @@ def test_small_eps_reproduces_brute_force(dev, method):
 def test_degenerate_vpl_sets_are_exact(dev, method, case):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=200, max_bounces=2, seed=0))
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh),
+                            RenderSettings(vpl_count=200, max_bounces=2, seed=0))
     if case == "one vpl":
         vpls = VPLs(vpls.position[:1], vpls.normal[:1], vpls.intensity[:1], 1, 0, 0)
     else:       # 200 VPLs at the position of the first, with their own normals and intensities
@@ -98,7 +100,8 @@ def test_degenerate_vpl_sets_are_exact(dev, method, case):
 def test_wspd_default_eps_error_on_cornell_box(dev):
     scene = load_scene(SCENES / "cornell_box.toml")
     bvh = build_bvh(scene.triangles)
-    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh), RenderSettings(vpl_count=3000, max_bounces=2, seed=0))
+    vpls, _ = generate_vpls(upload_scene(dev, scene, bvh),
+                            RenderSettings(vpl_count=3000, max_bounces=2, seed=0))
     kw = dict(settings=RenderSettings(vpl_count=3000, max_bounces=2, clamp=0.01, seed=0,
                                       resolution=(48, 48)),
               vpls=vpls, bvh=bvh)

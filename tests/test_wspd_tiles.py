@@ -163,7 +163,8 @@ def test_the_gather_points_of_a_pixel_share_its_u(dev):
     tiles of the Cornell box's gather points at spp 4 (8 x 16 each) in a shuffled slot order."""
     scene, bvh, vpls = scene_vpls(dev, "cornell_box", 3000)
     w, h, spp, cols, rows = 8, 8, 4, 2, 2              # tiles of at most 16 x 16 points
-    g = primary_gbuffer(upload_scene(dev, scene, bvh), RenderSettings(resolution=(w, h), spp=spp, seed=0))
+    g = primary_gbuffer(upload_scene(dev, scene, bvh),
+                        RenderSettings(resolution=(w, h), spp=spp, seed=0))
     gw = g.width
     assert (gw, g.height) == (w * cols, h * rows)
     hit = np.flatnonzero(g.hit)

@@ -18,7 +18,7 @@ VARIANT_FLAGS = {
                          "the bench's split of render time (bench/runner.py)"),
     "slc_skip_descent": ("-DWSPD_CL_SLC_SKIP_DESCENT", "Stochastic Lightcuts takes each cut "
                          "node's light at its representative, drawing nothing (kernels/slc.cl)",
-                         "docs/slc_measure.py's split of slc's time"),
+                         "the slc_measure tool's split of slc's time (wspd_cl/tools)"),
 }
 
 

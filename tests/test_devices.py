@@ -213,7 +213,7 @@ def pocl_after_a_broken_device(monkeypatch):
     monkeypatch.setattr(device_module.DeviceInfo, "usability",
                         property(lambda i: real_usability.fget(i) if i.is_pocl else broken))
     infos = list_devices()
-    pocl = next((i for i in real_order(infos) if i.is_pocl and i.usability.usable), None)
+    pocl = next((i for i in real_order(infos)[::-1] if i.is_pocl and i.usability.usable), None)
     if pocl is None or all(i.is_pocl for i in infos):
         pytest.skip("needs a usable PoCL and a device of another runtime")
     return pocl

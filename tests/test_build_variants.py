@@ -72,5 +72,5 @@ def test_no_caller_outside_the_device_layer_picks_the_scenes_variant():
             flags = set(re.findall(r"(\w+)\s*=", call))
             assert flags and flags <= measuring, (path, call)
         if path.name != "packed_scene.py":
-            assert "cutouts=" not in text, path
+            assert not re.search(r"cutouts\s*=\s*(True|False)|[\"']cutouts[\"']", text), path
         assert not re.search(r"\b(device_for|device_for_scene|variant_of)\b", text), path

@@ -15,7 +15,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..base.arrays import int_bits
 from ..base.errors import UserError
+from ..device.kernel_constants import SURFACE_ROWS
 
 DIFFUSE, MIRROR, GLASS = 0, 1, 2          # Surface.kind (kernels/include/surface.h: SURFACE_*)
 KIND_NAMES = {DIFFUSE: "diffuse", MIRROR: "mirror", GLASS: "glass"}
@@ -308,3 +310,30 @@ class Surface:
                           f"normals shade flat", stacklevel=4)
         return replace(self, normals=normals.astype(np.float32),
                        uv=np.nan_to_num(self.uv).astype(np.float32))
+
+
+def surface_records(s: Surface | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surface s in kernels/include/surface.h's layout, in its triangles' order (the BVH's:
+    Surface.take): rows (n * SURFACE_ROWS, 4) float32, tex_info (k, 4) int32, texels (m, 4)
+    uint8 (all textures, one after the other); one-element arrays for None."""
+    if s is None:
+        return (np.zeros((1, 4), np.float32), np.zeros((1, 4), np.int32),
+                np.zeros((1, 4), np.uint8))
+    n = len(s)
+    rows = np.zeros((n, SURFACE_ROWS, 4), np.float32)
+    rows[:, :3, :3] = s.normals
+    rows[:, 0, 3] = s.single_sided
+    rows[:, 3] = s.uv[:, :2].reshape(n, 4)
+    rows[:, 4, :2] = s.uv[:, 2]
+    rows[:, 4, 2] = int_bits(s.texture)
+    rows[:, 4, 3] = int_bits(s.kind)
+    rows[:, 5, :3] = s.tint
+    rows[:, 5, 3] = s.ior
+    sizes = [t.width * t.height for t in s.textures]
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if sizes else []
+    tex_info = np.array([[f, t.width, t.height, t.wrap] for f, t in zip(first, s.textures)],
+                        dtype=np.int32).reshape(-1, 4)
+    texels = (np.concatenate([t.texels.reshape(-1, 4) for t in s.textures])
+              if s.textures else np.zeros((1, 4), np.uint8))
+    return (rows.reshape(-1, 4), tex_info if len(tex_info) else np.zeros((1, 4), np.int32),
+            texels)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..base.arrays import int_bits
 from ..base.errors import UserError
 from ..device.kernel_constants import BVH_MAX_DEPTH as MAX_DEPTH  # levels of the binary BVH
 from ..device.kernel_constants import BVH_WIDTH
@@ -183,10 +184,11 @@ def device_triangles(triangles: np.ndarray, bvh: BVH) -> np.ndarray:
 ENTRY_ROWS, PACKET_ROWS = 8, 10     # float4 rows of an entry and of a leaf packet
 
 
-def device_nodes(bvh: BVH, triangles: np.ndarray, header_rows: int = 0) -> np.ndarray:
+def device_nodes(bvh: BVH, triangles: np.ndarray, cutouts=None) -> np.ndarray:
     """(r, 4) float32, the traversal layout kernels/include/bvh.h reads: entries of 8 rows, then leaf
-    packets of 10 rows (after header_rows zero rows, which every row reference counts in: the
-    cut-out build's header, kernels/include/bvh.h).
+    packets of 10 rows; with cutouts (the scene's Surface in BVH order, for a scene with alpha
+    cut-outs: the build variant WSPD_CL_CUTOUTS reads them) a header row first, which every row
+    reference counts in, and the cut-out rows after the packets (cutout_rows).
 
     Entries are collapsed from the binary BVH: the root's entry starts from its two children and
     twice replaces the inner one of largest box area by its own two children; every inner node
@@ -198,6 +200,7 @@ def device_nodes(bvh: BVH, triangles: np.ndarray, header_rows: int = 0) -> np.nd
     A leaf's triangles, 4 to a packet, in rows, one lane per triangle: v0.x, v0.y, v0.z, v1.x ..
     v2.z (float32, the scene's own vertices, so that shared vertices are bit-identical), and the
     BVH-order triangle index (int32 bit pattern; -1 and all-zero rows for an empty lane)."""
+    header_rows = int(cutouts is not None)
     ch = bvh.children
     lo, hi = bvh.boxes
     inner = ch[:, 1] >= 0
@@ -256,5 +259,37 @@ def device_nodes(bvh: BVH, triangles: np.ndarray, header_rows: int = 0) -> np.nd
     packets[p, 0:9, lane_of] = tri.reshape(len(tri), 9)
     index[p, lane_of] = tri_index
     packets[:, 9, :] = index.view(np.float32)
-    return np.concatenate([np.zeros((header_rows, 4), np.float32), entries_out.reshape(-1, 4),
-                           packets.reshape(-1, 4)])
+    nodes = np.concatenate([np.zeros((header_rows, 4), np.float32), entries_out.reshape(-1, 4),
+                            packets.reshape(-1, 4)])
+    return nodes if cutouts is None else cutout_rows(nodes, cutouts)
+
+
+def cutout_rows(nodes: np.ndarray, surface) -> np.ndarray:
+    """The nodes of a device_nodes layout with its header row, with kernels/include/bvh.h's
+    cut-out header, records and masks: surface (scene.surface.Surface) in BVH order; each
+    texture of a cut-out triangle becomes a mask of its alpha bytes."""
+    n = len(surface)
+    used = sorted(set(surface.texture[surface.alpha_cutoff > 0].tolist()))
+    mask_of = {t: k for k, t in enumerate(used)}
+    records = np.zeros((n, 2, 4), np.float32)
+    records[:, 0] = surface.uv[:, :2].reshape(n, 4)
+    records[:, 1, :2] = surface.uv[:, 2]
+    cut = (surface.alpha_cutoff > 0) & (surface.texture >= 0)
+    records[:, 1, 2] = int_bits(np.array([mask_of.get(t, 0) for t in surface.texture]))
+    records[:, 1, 3] = np.where(cut, surface.alpha_cutoff, 0)
+    first_record = len(nodes)
+    first_mask = first_record + 2 * n
+    first_bytes = first_mask + len(used)
+    table, chunks, row = [], [], first_bytes
+    for t in used:
+        tex = surface.textures[t]
+        alpha = tex.texels[..., 3].ravel()
+        alpha = np.concatenate([alpha, np.zeros(-len(alpha) % 16, np.uint8)])
+        table.append([row, tex.width, tex.height, tex.wrap])
+        chunks.append(alpha.view(np.float32).reshape(-1, 4))
+        row += len(chunks[-1])
+    out = np.concatenate([nodes, records.reshape(-1, 4),
+                          np.asarray(table, np.int32).reshape(-1, 4).view(np.float32),
+                          *chunks])
+    out[0, :2] = int_bits(np.array([first_record, first_mask]))
+    return out

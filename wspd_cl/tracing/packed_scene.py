@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..base.arrays import LUMINANCE, int_bits, padded4
-from ..device.kernel_constants import SURFACE_ROWS
+from ..base.arrays import LUMINANCE, padded4
 from ..device.opencl import Device, DeviceArray
 from ..scene.loader import Camera, Scene, triangle_areas
-from ..scene.surface import SRGB_TABLE, Surface
+from ..scene.surface import SRGB_TABLE, surface_records
 from ..structures.bvh import BVH, device_nodes, device_triangles
 
 RAY_EPSILON = 2e-5    # ray-origin offset, as a fraction of the scene diagonal ...
@@ -77,13 +76,11 @@ class PackedScene:
         cdf[-1] = 1.0
         diag = scene.diagonal
         eps = max(RAY_EPSILON * diag, ULP_EPSILON * float(np.abs(scene.triangles).max()))
-        rows, tex_info, texels = surface_records(scene.surface, bvh.order)
+        surface = None if scene.surface is None else scene.surface.take(bvh.order)
+        rows, tex_info, texels = surface_records(surface)
         flags = scene_variant_flags(scene)
-        cutouts = flags["cutouts"]
-        nodes = device_nodes(bvh, scene.triangles, header_rows=int(cutouts))
-        if cutouts:
-            nodes = cutout_rows(nodes, scene.surface.take(bvh.order))
-        has_surface = scene.surface is not None
+        nodes = device_nodes(bvh, scene.triangles, cutouts=surface if flags["cutouts"] else None)
+        has_surface = surface is not None
         return cls(nodes=nodes, tris=device_triangles(scene.triangles, bvh),
                    albedo=padded4(scene.albedo[bvh.order]), emission=padded4(emission),
                    emitter_cdf=cdf, emitter_tri=emitters, total_power=total,
@@ -165,63 +162,3 @@ def scene_variant_flags(scene: Scene) -> dict[str, bool]:
 def upload_scene(device: Device, scene: Scene, bvh: BVH) -> DeviceScene:
     """scene packed with bvh and uploaded to device (PackedScene.pack(...).to_device(device))."""
     return PackedScene.pack(scene, bvh).to_device(device)
-
-
-def cutout_rows(nodes: np.ndarray, surface: Surface) -> np.ndarray:
-    """The nodes of a device_nodes(..., header_rows=1) layout with kernels/include/bvh.h's cut-out
-    header, records and masks: surface in BVH order; each texture of a cut-out triangle becomes
-    a mask of its alpha bytes."""
-    n = len(surface)
-    used = sorted(set(surface.texture[surface.alpha_cutoff > 0].tolist()))
-    mask_of = {t: k for k, t in enumerate(used)}
-    records = np.zeros((n, 2, 4), np.float32)
-    records[:, 0] = surface.uv[:, :2].reshape(n, 4)
-    records[:, 1, :2] = surface.uv[:, 2]
-    cut = (surface.alpha_cutoff > 0) & (surface.texture >= 0)
-    records[:, 1, 2] = int_bits(np.array([mask_of.get(t, 0) for t in surface.texture]))
-    records[:, 1, 3] = np.where(cut, surface.alpha_cutoff, 0)
-    first_record = len(nodes)
-    first_mask = first_record + 2 * n
-    first_bytes = first_mask + len(used)
-    table, chunks, row = [], [], first_bytes
-    for t in used:
-        tex = surface.textures[t]
-        alpha = tex.texels[..., 3].ravel()
-        alpha = np.concatenate([alpha, np.zeros(-len(alpha) % 16, np.uint8)])
-        table.append([row, tex.width, tex.height, tex.wrap])
-        chunks.append(alpha.view(np.float32).reshape(-1, 4))
-        row += len(chunks[-1])
-    out = np.concatenate([nodes, records.reshape(-1, 4),
-                          np.asarray(table, np.int32).reshape(-1, 4).view(np.float32),
-                          *chunks])
-    out[0, :2] = int_bits(np.array([first_record, first_mask]))
-    return out
-
-
-def surface_records(surface: Surface | None, order: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The surface in kernels/include/surface.h's layout, triangles in BVH order (order): rows
-    (n * SURFACE_ROWS, 4) float32, tex_info (k, 4) int32, texels (m, 4) uint8 (all textures,
-    one after the other); one-element arrays for None."""
-    if surface is None:
-        return (np.zeros((1, 4), np.float32), np.zeros((1, 4), np.int32),
-                np.zeros((1, 4), np.uint8))
-    s = surface.take(order)
-    n = len(s)
-    rows = np.zeros((n, SURFACE_ROWS, 4), np.float32)
-    rows[:, :3, :3] = s.normals
-    rows[:, 0, 3] = s.single_sided
-    rows[:, 3] = s.uv[:, :2].reshape(n, 4)
-    rows[:, 4, :2] = s.uv[:, 2]
-    rows[:, 4, 2] = int_bits(s.texture)
-    rows[:, 4, 3] = int_bits(s.kind)
-    rows[:, 5, :3] = s.tint
-    rows[:, 5, 3] = s.ior
-    sizes = [t.width * t.height for t in s.textures]
-    first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if sizes else []
-    tex_info = np.array([[f, t.width, t.height, t.wrap] for f, t in zip(first, s.textures)],
-                        dtype=np.int32).reshape(-1, 4)
-    texels = (np.concatenate([t.texels.reshape(-1, 4) for t in s.textures])
-              if s.textures else np.zeros((1, 4), np.uint8))
-    return (rows.reshape(-1, 4), tex_info if len(tex_info) else np.zeros((1, 4), np.int32),
-            texels)

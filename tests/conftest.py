@@ -113,7 +113,8 @@ DEVICE_NOTE = re.compile(r"wspd-cl: warning: (\S.*: )?passed over ")
 
 def messages(err: str) -> list[str]:
     """The lines of a command's stderr but its notes of devices passed over, which a machine
-    whose PoCL cannot build prints before every command's own output (docs/devices.md)."""
+    whose default leaves a PoCL that cannot build (for Intel's runtime) prints once before a
+    command's own output (docs/devices.md)."""
     return [ln for ln in err.strip().splitlines() if not DEVICE_NOTE.match(ln)]
 
 

@@ -19,8 +19,8 @@ import numpy as np
 from ..base.errors import UserError
 from ..base.settings import RenderSettings
 from .materials import (DEFAULT_ALBEDO, Dropped, check_required_extensions, file_normals,
-                        gltf_json, gltf_surface, mtl_files, mtl_surface, parse_mtl,
-                        say_gltf_geometry)
+                        gltf_json, gltf_primitives, gltf_surface, mtl_files, mtl_surface,
+                        parse_mtl, say_gltf_geometry)
 from .mesh_files import SNIFF_BYTES, SUFFIX_FORMATS, canonical_obj, check_contents, ply_face_colors
 from .surface import DIFFUSE, Surface
 
@@ -181,7 +181,8 @@ def _material_colors(geom, source: str) -> tuple[np.ndarray, np.ndarray]:
             emission[:] = _floats(np.ravel(kwargs["ke"])[:3], "MTL Ke", source)
         elif getattr(material, "emissiveFactor", None) is not None:
             emission[:] = np.asarray(material.emissiveFactor, dtype=np.float64)[:3]
-    elif getattr(visual, "kind", None) == "vertex":
+    elif getattr(visual, "kind", None) == "vertex":          # 8-bit codes: trimesh scales
+        # float and 16-bit colours (PLY, glTF's COLOR_0 without a material) to them
         albedo = np.asarray(visual.vertex_colors, dtype=np.float64)[geom.faces][:, :, :3].mean(1) / 255.0
     return albedo, emission
 
@@ -213,6 +214,7 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
         raise UserError(f"{path}: cannot read mesh file ({msg})") from None
     dropped = Dropped(str(path))
     say_gltf_geometry(doc, dropped)
+    primitives = gltf_primitives(doc, scene, str(path)) if fmt in ("glb", "gltf") else {}
     mtls = {}
     if fmt == "obj":
         for mtl in mtl_files(obj, path):
@@ -234,12 +236,14 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
         if faces.min() < 0 or faces.max() >= len(vertices):
             raise UserError(f"{path}: face index out of range (mesh has {len(vertices)} vertices)")
         albedo, emission = _material_colors(geom, str(path))
-        surface, factor, emitted = _file_surface(geom, faces, fmt, mtls, doc, str(path), dropped)
+        primitive = primitives.get(name, {})
+        surface, factor, emitted = _file_surface(geom, faces, fmt, mtls, doc, primitive,
+                                                 str(path), dropped)
         if factor is not None:
             albedo[:] = factor
         if emitted is not None:
             emission[:] = emitted
-        colours = _gltf_vertex_colours(geom, faces, fmt, dropped)
+        colours = _gltf_vertex_colours(geom, faces, doc, primitive, str(path), dropped)
         if colours is not None:          # base colour = factor x texture x COLOR_0 (glTF 2.0)
             albedo = albedo * colours
             if surface is not None:
@@ -253,19 +257,38 @@ def load_mesh_file(path: Path) -> list[_MeshPart]:
     return parts
 
 
-def _gltf_vertex_colours(geom, faces, fmt: str, dropped: Dropped) -> np.ndarray | None:
-    """(n, 3) float64 per triangle: the mean of its corners' glTF COLOR_0 (linear rgb; trimesh
-    keeps it beside the material as 8-bit codes), or None without one. Colours that vary inside
-    a triangle are averaged (the kernels hold one albedo per triangle), and that is said, as is
-    a COLOR_0 alpha, which the alpha mask does not read."""
-    if fmt not in ("glb", "gltf"):
+# COLOR_0's componentTypes, glTF 2.0's only three: FLOAT as it is, normalised UNSIGNED_BYTE and
+# UNSIGNED_SHORT (a code over the type's largest)
+GLTF_COLOUR_SCALES = {5126: 1.0, 5121: 255.0, 5123: 65535.0}
+
+
+def _gltf_vertex_colours(geom, faces, doc: dict, primitive: dict, source: str,
+                         dropped: Dropped) -> np.ndarray | None:
+    """(n, 3) float64 per triangle of a glTF primitive with a material (doc: the file's JSON,
+    primitive: the geometry's in it): the mean of its corners' COLOR_0, linear rgb in [0, 1]
+    (trimesh keeps the accessor's values beside the material: normalised here by its
+    componentType, GLTF_COLOUR_SCALES). None without a COLOR_0, or without a material (trimesh
+    then keeps COLOR_0 as 8-bit vertex colours, which _material_colors reads). Colours that vary
+    inside a triangle are averaged (the kernels hold one albedo per triangle), and that is said,
+    as is a COLOR_0 alpha, which the alpha mask does not read. A COLOR_0 naming no accessor, or
+    one of a componentType glTF 2.0 does not allow, is a UserError naming the file."""
+    attribute = primitive.get("attributes", {}).get("COLOR_0")
+    if attribute is None:
         return None
+    accessors = doc.get("accessors", [])
+    if not isinstance(attribute, int) or not 0 <= attribute < len(accessors):
+        raise UserError(f"{source}: COLOR_0 names accessor {attribute!r}, but the file has "
+                        f"{len(accessors)} accessors")
+    component = accessors[attribute].get("componentType")
+    if component not in GLTF_COLOUR_SCALES:
+        raise UserError(f"{source}: COLOR_0 of componentType {component!r} (glTF 2.0 allows "
+                        f"FLOAT, UNSIGNED_BYTE and UNSIGNED_SHORT: 5126, 5121, 5123)")
     visual = getattr(geom, "visual", None)
     colour = getattr(visual, "vertex_attributes", {}).get("color")
     if colour is None or len(colour) != len(geom.vertices):
         return None
     name = getattr(getattr(visual, "material", None), "name", None) or "(unnamed)"
-    corners = np.asarray(colour, dtype=np.float64)[faces] / 255.0          # (n, 3, 4 or 3)
+    corners = np.asarray(colour, dtype=np.float64)[faces] / GLTF_COLOUR_SCALES[component]
     if np.ptp(corners[..., :3], axis=1).max(initial=0) > 0:
         dropped.add(name, "COLOR_0 varying inside triangles (averaged per triangle)")
     if corners.shape[-1] > 3 and (corners[..., 3] < 1).any():
@@ -273,10 +296,11 @@ def _gltf_vertex_colours(geom, faces, fmt: str, dropped: Dropped) -> np.ndarray 
     return corners[..., :3].mean(axis=1)
 
 
-def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str, dropped: Dropped
-                  ) -> tuple[Surface | None, np.ndarray | None, np.ndarray | None]:
+def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, primitive: dict, source: str,
+                  dropped: Dropped) -> tuple[Surface | None, np.ndarray | None, np.ndarray | None]:
     """The surface of a trimesh geometry's triangles (None when plain), the albedo factor its
-    material implies and its emitted radiance (None: the ones _material_colors read)."""
+    material implies and its emitted radiance (None: the ones _material_colors read); doc and
+    primitive: a glTF file's JSON and the geometry's primitive in it (gltf_primitives)."""
     n = len(faces)
     visual = getattr(geom, "visual", None)
     material = getattr(visual, "material", None)
@@ -295,8 +319,9 @@ def _file_surface(geom, faces, fmt: str, mtls: dict, doc: dict, source: str, dro
     elif fmt == "obj" and getattr(visual, "kind", None) != "vertex" and \
             "kd" not in {k.lower() for k in (getattr(material, "kwargs", None) or {})}:
         factor = np.asarray(DEFAULT_ALBEDO)   # no MTL material: trimesh's default is 0.4 grey
-    elif fmt in ("glb", "gltf") and material is not None and hasattr(material, "baseColorTexture"):
-        surface, factor, emission = gltf_surface(material, doc, source, n, uv, dropped)
+    elif fmt in ("glb", "gltf") and "material" in primitive:
+        surface, factor, emission = gltf_surface(material, doc["materials"][primitive["material"]],
+                                                 doc, source, n, uv, dropped)
     elif fmt in ("glb", "gltf"):
         surface.single_sided[:] = True      # glTF's default material: not doubleSided
     normals = file_normals(geom)

@@ -271,6 +271,46 @@ def check_required_extensions(doc: dict, source: str) -> None:
 
 GLTF_POINTS_AND_LINES = {0: "points", 1: "lines", 2: "line loops", 3: "line strips"}
 GLTF_TRIANGLE_FAN = 6
+GLTF_READ_MODES = {0, 1, 4, 5}    # POINTS, LINES, TRIANGLES, TRIANGLE_STRIP: trimesh reads these
+
+
+def gltf_primitives(doc: dict, scene, source: str) -> dict[str, dict]:
+    """The JSON primitive each geometry of trimesh's scene of a glTF file was read from, by
+    geometry name (doc: the file's JSON). trimesh (5.2.5) makes one geometry per primitive of
+    the modes GLTF_READ_MODES, in the order of the meshes and of their primitives (it skips the
+    others), and one PBRMaterial per JSON material, shared by every primitive that names it. The
+    pairing is checked against both: each geometry's vertex count against its POSITION
+    accessor's count, and each triangle geometry's material against its primitive's index (none
+    without one, one object per index, another for another index). A UserError names the file
+    where they disagree (a trimesh that merges, drops or reorders primitives): a material found
+    any other way is a guess."""
+    read = [prim for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])
+            if prim.get("mode", 4) in GLTF_READ_MODES]
+    names = list(scene.geometry)
+    if len(names) != len(read):
+        problem = f"{len(names)} geometries for {len(read)} primitives"
+    else:
+        problem, materials = None, {}           # material index -> trimesh's object
+        for k, (name, prim) in enumerate(zip(names, read)):
+            geom = scene.geometry[name]
+            count = doc["accessors"][prim["attributes"]["POSITION"]]["count"]   # trimesh read it
+            material = getattr(getattr(geom, "visual", None), "material", None)
+            index = prim.get("material")
+            if len(geom.vertices) != count:
+                problem = f"geometry {k} has {len(geom.vertices)} vertices, its primitive {count}"
+            elif prim.get("mode", 4) in GLTF_POINTS_AND_LINES:
+                continue                        # trimesh gives these no material
+            elif (index is None) != (material is None) or \
+                    materials.setdefault(index, material) is not material:
+                problem = f"geometry {k} does not have the material of its primitive"
+            if problem:
+                break
+        if problem is None and len({id(m) for m in materials.values()}) != len(materials):
+            problem = "two materials read as one"
+    if problem:
+        raise UserError(f"{source}: cannot pair trimesh's geometries with the file's primitives "
+                        f"({problem}), so their materials are unknown")
+    return dict(zip(names, read))
 
 
 def say_gltf_geometry(doc: dict, dropped: Dropped) -> None:
@@ -309,21 +349,6 @@ def texture_transform(uv: np.ndarray, transform: dict) -> np.ndarray:
     return np.stack([u2, 1.0 - v2], axis=-1)
 
 
-def _json_material(doc: dict, material) -> dict | None:
-    """The JSON material that trimesh's PBRMaterial was read from: the one of the same name,
-    base colour, metallic and roughness factors (None when none or several differ)."""
-    def same(m):
-        pbr = m.get("pbrMetallicRoughness", {})
-        factor = np.round(np.asarray(pbr.get("baseColorFactor", [1, 1, 1, 1])) * 255)
-        ours = material.baseColorFactor
-        return (m.get("name") == material.name
-                and (ours is None or np.array_equal(factor, np.asarray(ours, dtype=float)))
-                and pbr.get("metallicFactor") == material.metallicFactor
-                and pbr.get("roughnessFactor") == material.roughnessFactor)
-    found = [m for m in doc.get("materials", []) if same(m)]
-    return found[0] if found and all(f == found[0] for f in found) else None
-
-
 PIL_WIDE_GREY = {"I;16": 65535, "I;16B": 65535, "I;16L": 65535, "I": 65535, "F": 1.0}
 
 
@@ -340,22 +365,16 @@ def _pil_texture(image, source: str, material: str, wrap: int) -> Texture:
     return Texture(rgba8(pixels.astype(np.uint8)), source, wrap)
 
 
-def gltf_factors(material, entry: dict) -> tuple[np.ndarray, float, np.ndarray | None]:
-    """(base colour rgb, base colour alpha, emitted radiance rgb or None) of a glTF material:
-    the JSON's exact factors where its entry is known (trimesh rounds baseColorFactor to 8
-    bits), else trimesh's; the emission times KHR_materials_emissive_strength."""
-    pbr = entry.get("pbrMetallicRoughness", {})
-    if "baseColorFactor" in pbr:
-        rgba = np.asarray(pbr["baseColorFactor"], dtype=np.float64)
-    elif material.baseColorFactor is not None:
-        rgba = np.asarray(material.baseColorFactor, dtype=np.float64) / 255.0
-    else:
-        rgba = np.ones(4)
-    emission = None
-    if entry:
-        strength = float(entry.get("extensions", {}).get("KHR_materials_emissive_strength", {})
-                         .get("emissiveStrength", 1.0))
-        emission = np.asarray(entry.get("emissiveFactor", [0, 0, 0]), dtype=np.float64) * strength
+def gltf_factors(entry: dict) -> tuple[np.ndarray, float, np.ndarray]:
+    """(base colour rgb, base colour alpha, emitted radiance rgb) of a glTF material's JSON
+    entry: its exact factors (trimesh rounds baseColorFactor to 8 bits), glTF 2.0's defaults
+    where it gives none; the radiance, in the renderer's units (Scene.emission), is
+    emissiveFactor times KHR_materials_emissive_strength, as the file writes them."""
+    rgba = np.asarray(entry.get("pbrMetallicRoughness", {}).get("baseColorFactor", [1, 1, 1, 1]),
+                      dtype=np.float64)
+    strength = float(entry.get("extensions", {}).get("KHR_materials_emissive_strength", {})
+                     .get("emissiveStrength", 1.0))
+    emission = np.asarray(entry.get("emissiveFactor", [0, 0, 0]), dtype=np.float64) * strength
     return rgba[:3], float(rgba[3]) if len(rgba) > 3 else 1.0, emission
 
 
@@ -437,29 +456,24 @@ def _emissive_texture(material, entry: dict, doc: dict, source: str, uv: np.ndar
     return emission * mean
 
 
-def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None,
-                 dropped: Dropped) -> tuple[Surface, np.ndarray | None, np.ndarray | None]:
-    """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial, doc the file's
-    JSON; single-sided unless doubleSided), the albedo it implies (black for specular kinds;
-    None: the one trimesh read) and
-    its emitted radiance (None: the one trimesh read), both from the JSON's exact factors
-    (gltf_factors) where the material's entry is found."""
+def gltf_surface(material, entry: dict, doc: dict, source: str, n: int, uv: np.ndarray | None,
+                 dropped: Dropped) -> tuple[Surface, np.ndarray, np.ndarray]:
+    """The surface of n triangles of a glTF PBR material (trimesh's PBRMaterial and the JSON
+    entry it was read from, found by the primitive's material index: gltf_primitives; doc the
+    file's JSON; single-sided unless doubleSided), the albedo it implies (black for specular
+    kinds) and its emitted radiance, both from the entry's exact factors (gltf_factors)."""
     name = material.name or "(unnamed)"
     surface = Surface.plain(n)
-    entry = _json_material(doc, material) or {}
     ext = entry.get("extensions", {})
     for key in ext:
         if key not in KNOWN_GLTF_EXTENSIONS:
             dropped.add(name, f"extension {key}")
-    base, base_alpha, emission = gltf_factors(material, entry)
-    double_sided = bool(entry.get("doubleSided", False) if entry else material.doubleSided)
+    base, base_alpha, emission = gltf_factors(entry)
+    double_sided = bool(entry.get("doubleSided", False))
     surface.single_sided[:] = not double_sided      # glTF 2.0: back faces culled
-    if emission is None and material.emissiveFactor is not None:
-        emission = np.asarray(material.emissiveFactor, dtype=np.float64)[:3]
-    if emission is not None and getattr(material, "emissiveTexture", None) is not None \
-            and emission.max() > 0:
+    if getattr(material, "emissiveTexture", None) is not None and emission.max() > 0:
         emission = _emissive_texture(material, entry, doc, source, uv, emission, dropped)
-    if double_sided and emission is not None and emission.max() > 0:
+    if double_sided and emission.max() > 0:
         dropped.add(name, "emission from the back of a double-sided material (emitted from "
                           "the front only)")
     metallic = 1.0 if material.metallicFactor is None else float(material.metallicFactor)
@@ -514,7 +528,7 @@ def gltf_surface(material, doc: dict, source: str, n: int, uv: np.ndarray | None
                 dropped.add(name, f"sampler {key} nearest (bilinear used)")
     if material.alphaMode == "MASK" and surface.texture[0] < 0:
         dropped.add(name, "alpha mask without a base colour texture (rendered opaque)")
-    return surface, (base if entry else None), emission
+    return surface, base, emission
 
 
 # --------------------------------------------------------------------------- normals

@@ -17,7 +17,7 @@ import hashlib
 import os
 import re
 import warnings
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np

@@ -5,7 +5,7 @@ settings they were made at."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..base.settings import RenderSettings
 from ..device.opencl import Device
@@ -39,7 +39,6 @@ class SceneSetup:
     def render_args(self, **settings) -> dict:
         """The keywords of pipeline.render.render that make a render shade from this setup
         (settings, vpls, bvh, packed), its settings with the given fields changed."""
-        from dataclasses import replace
         return {"settings": replace(self.settings, **settings), "vpls": self.vpls,
                 "bvh": self.bvh, "packed": self.packed}
 

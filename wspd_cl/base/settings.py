@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -138,10 +138,6 @@ class RenderSettings:
         cols, rows = self.sample_grid
         grid = values.reshape(self.height, rows, self.width, cols, *values.shape[1:])
         return reduce(grid, axis=(1, 3))
-
-    def restricted(self, n_pixels: int) -> "RenderSettings":
-        """These settings for an n_pixels x 1 image of some of this image's pixels."""
-        return replace(self, resolution=(int(n_pixels), 1))
 
 
 def check_resolution(resolution, source: str) -> tuple[int, int]:

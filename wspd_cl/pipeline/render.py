@@ -91,7 +91,7 @@ class PreparedRender:
                              f"whole images only")
         pixels = np.asarray(pixels, dtype=np.int64)
         gbuf = self.gbuf.of_pixels(pixels)
-        settings = self.settings.restricted(len(pixels))
+        settings = replace(self.settings, resolution=(len(pixels), 1))
         stats = {**self.stats, "resolution": [len(pixels), 1], "gather_points": gbuf.n_pixels,
                  "sampled_from": list(self.settings.resolution)}
         return replace(self, gbuf=gbuf, settings=settings, stats=stats, _groups=None,

@@ -91,12 +91,6 @@ class PackedScene:
                    surface_bytes=rows.nbytes if has_surface else 0,
                    pack_s=time.perf_counter() - t0)
 
-    @property
-    def nbytes(self) -> int:
-        return int(sum(getattr(self, k).nbytes for k in
-                       TRACED_ARRAYS + ("emitter_cdf", "emitter_tri", "surface", "tex_info",
-                                        "texels", "order")))
-
     def to_device(self, device: Device) -> "DeviceScene":
         """These arrays on device, with the twin of device (the same context and queue) whose
         kernels read them: device's own variant with this scene's flags set as variant_flags

@@ -60,15 +60,16 @@ def set_up_scene(scene: Scene, devices: Device | list[Device],
         bvh = build_bvh(scene.triangles)
     stats["bvh_build_s"] = time.perf_counter() - t0
     stats["bvh_nodes"], stats["bvh_depth"] = int(len(bvh.nodes)), int(bvh.depth)
-    if packed is None:
+    packed_here = packed is None
+    if packed_here:
         packed = PackedScene.pack(scene, bvh)
     dscenes = [packed.to_device(d) for d in devices]
-    stats["scene_pack_s"] = packed.pack_s
+    stats["scene_pack_s"] = packed.pack_s if packed_here else 0.0
     stats["scene_upload_s"] = sum(d.upload_s for d in dscenes)
     if packed.has_surface:      # textures, shading normals, mirrors, glass
         stats["textures"] = len(scene.surface.textures)
         stats["texture_bytes"], stats["surface_bytes"] = packed.texel_bytes, packed.surface_bytes
-        stats["surface_upload_s"] = packed.pack_s + dscenes[0].upload_s
+        stats["surface_upload_s"] = stats["scene_pack_s"] + dscenes[0].upload_s
     t0 = time.perf_counter()
     for k, d in enumerate(dscenes):
         first = (("vpl.cl",) if vpls is None else ()) + ("primary.cl",) if k == 0 else ()
